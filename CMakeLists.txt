@@ -1,0 +1,51 @@
+# peri-unsat: builds the LAMMPS plugin peri_unsatplugin.so against the
+# LAMMPS of the PyPI wheel in the project virtual environment (.venv).
+#
+#   cmake -S . -B build -DCMAKE_BUILD_TYPE=Release && cmake --build build
+#
+# The wheel's own LAMMPSConfig.cmake computes its prefix one directory too
+# high, so we declare the headers ourselves from the installed package.
+cmake_minimum_required(VERSION 3.16)
+
+set(PERI_UNSAT_VENV "${CMAKE_CURRENT_SOURCE_DIR}/.venv" CACHE PATH "virtual environment with lammps[mpi]")
+# the plugin must use the wheel's MPICH: Debian's OpenMPI loads but aborts
+if(NOT DEFINED CMAKE_CXX_COMPILER AND EXISTS "${PERI_UNSAT_VENV}/bin/mpicxx")
+  set(CMAKE_CXX_COMPILER "${PERI_UNSAT_VENV}/bin/mpicxx")
+endif()
+
+project(peri_unsat LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "build type" FORCE)
+endif()
+
+set(PERI_UNSAT_PYTHON "${PERI_UNSAT_VENV}/bin/python" CACHE FILEPATH "python that has the lammps wheel")
+execute_process(
+  COMMAND "${PERI_UNSAT_PYTHON}" -c
+          "import importlib.util as u; print(u.find_spec('lammps').submodule_search_locations[0])"
+  OUTPUT_VARIABLE LAMMPS_PKG_DIR OUTPUT_STRIP_TRAILING_WHITESPACE RESULT_VARIABLE _rc)
+if(NOT _rc EQUAL 0 OR NOT EXISTS "${LAMMPS_PKG_DIR}/include/lammps/pair.h")
+  message(FATAL_ERROR "no LAMMPS wheel found by ${PERI_UNSAT_PYTHON}; run 'make venv' first")
+endif()
+message(STATUS "LAMMPS wheel: ${LAMMPS_PKG_DIR}")
+
+# headers only: LAMMPS symbols resolve against the liblammps the host
+# process (lmp or the Python module) has already loaded
+add_library(lammps_headers INTERFACE)
+target_include_directories(lammps_headers INTERFACE "${LAMMPS_PKG_DIR}/include/lammps")
+target_compile_definitions(lammps_headers INTERFACE LAMMPS_SMALLBIG)
+
+add_library(peri_unsatplugin MODULE
+  lammps_plugin/peri_unsat_plugin.cpp
+  lammps_plugin/pair_peri_unsat.cpp
+  lammps_plugin/fix_peri_unsat_bonds.cpp
+  lammps_plugin/fix_suction_ramp.cpp
+  lammps_plugin/compute_peri_unsat_atom.cpp)
+target_include_directories(peri_unsatplugin PRIVATE lammps_plugin)
+target_link_libraries(peri_unsatplugin PRIVATE lammps_headers)
+target_compile_options(peri_unsatplugin PRIVATE -Wall -Wextra -Wno-unused-parameter)
+set_target_properties(peri_unsatplugin PROPERTIES PREFIX "" SUFFIX ".so"
+  LIBRARY_OUTPUT_DIRECTORY "${CMAKE_BINARY_DIR}/plugins")

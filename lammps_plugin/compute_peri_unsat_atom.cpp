@@ -1,0 +1,74 @@
+/* ----------------------------------------------------------------------
+   peri-unsat: compute peri/unsat/atom (see the header for the columns)
+   Values are those of the last force evaluation.
+------------------------------------------------------------------------- */
+
+#include "compute_peri_unsat_atom.h"
+
+#include "atom.h"
+#include "error.h"
+#include "fix_peri_unsat_bonds.h"
+#include "force.h"
+#include "memory.h"
+#include "pair_peri_unsat.h"
+#include "update.h"
+
+using namespace LAMMPS_NS;
+
+static constexpr int NCOL = 6;
+
+ComputePeriUnsatAtom::ComputePeriUnsatAtom(LAMMPS *lmp, int narg, char **arg) :
+    Compute(lmp, narg, arg), nmax(0), values(nullptr), pair(nullptr)
+{
+  if (narg != 3)
+    error->all(FLERR, "compute peri/unsat/atom takes no arguments after the style, got {}",
+               narg - 3);
+  peratom_flag = 1;
+  size_peratom_cols = NCOL;
+}
+
+ComputePeriUnsatAtom::~ComputePeriUnsatAtom()
+{
+  memory->destroy(values);
+}
+
+void ComputePeriUnsatAtom::init()
+{
+  pair = dynamic_cast<PairPeriUnsat *>(force->pair_match("peri/unsat", 1));
+  if (!pair) error->all(FLERR, "compute peri/unsat/atom requires pair_style peri/unsat");
+}
+
+void ComputePeriUnsatAtom::compute_peratom()
+{
+  invoked_peratom = update->ntimestep;
+  if (atom->nmax > nmax) {
+    memory->destroy(values);
+    nmax = atom->nmax;
+    memory->create(values, nmax, NCOL, "peri/unsat/atom:values");
+    array_atom = values;
+  }
+  const int nlocal = atom->nlocal;
+  const int *mask = atom->mask;
+  const int *type = atom->type;
+  auto *fb = pair->fix_bonds;
+  const bool have = fb && fb->built && pair->theta;
+  for (int i = 0; i < nlocal; i++) {
+    for (int c = 0; c < NCOL; c++) values[i][c] = 0.0;
+    if (!(mask[i] & groupbit) || !fb) continue;
+    const double s = fb->suction[i];
+    const double sr = pair->saturation(type[i], s);
+    values[i][0] = s;
+    values[i][1] = sr;
+    values[i][2] = sr * s;
+    if (have) {
+      values[i][3] = pair->theta[i];
+      values[i][4] = pair->damage[i];
+    }
+    values[i][5] = fb->wvolume[i];
+  }
+}
+
+double ComputePeriUnsatAtom::memory_usage()
+{
+  return (double) nmax * NCOL * sizeof(double);
+}

@@ -1,0 +1,359 @@
+/* ----------------------------------------------------------------------
+   peri-unsat: internal fix PERI_UNSAT_BONDS (see the header)
+
+   Families are built once, in setup_pre_force of the first run or minimize,
+   i.e. after neighbor lists exist and before the first force evaluation.
+   A bond is in the family of i when |X_j - X_i| < delta_ij (reference
+   positions x0).  The weighted volume m_i is computed then and kept fixed.
+------------------------------------------------------------------------- */
+
+#include "fix_peri_unsat_bonds.h"
+
+#include "atom.h"
+#include "comm.h"
+#include "domain.h"
+#include "error.h"
+#include "force.h"
+#include "memory.h"
+#include "neigh_list.h"
+#include "neighbor.h"
+#include "pair_peri_unsat.h"
+#include "peri_unsat_math.h"
+
+#include <cmath>
+#include <cstring>
+
+using namespace LAMMPS_NS;
+using namespace FixConst;
+using namespace PeriUnsat;
+
+// per-atom scalars carried in exchange/restart buffers before the bonds
+static constexpr int NSCALAR = 4;    // npartner, wvolume, vref, suction
+static constexpr int NPERBOND = 3;   // partner tag, r0, work
+
+/* ---------------------------------------------------------------------- */
+
+FixPeriUnsatBonds::FixPeriUnsatBonds(LAMMPS *lmp, int narg, char **arg) :
+    Fix(lmp, narg, arg), npartner(nullptr), partner(nullptr), r0(nullptr), work(nullptr),
+    wvolume(nullptr), vref(nullptr), suction(nullptr), list(nullptr), pair(nullptr)
+{
+  if (narg != 3) error->all(FLERR, "fix PERI_UNSAT_BONDS is internal to pair_style peri/unsat");
+
+  restart_global = 1;
+  restart_peratom = 1;
+  create_attribute = 1;
+
+  maxpartner = 1;
+  built = 0;
+  bond_version = 0;
+  nmax = 0;
+
+  grow_arrays(atom->nmax);
+  atom->add_callback(Atom::GROW);
+  atom->add_callback(Atom::RESTART);
+
+  for (int i = 0; i < atom->nlocal; i++) set_arrays(i);
+}
+
+/* ---------------------------------------------------------------------- */
+
+FixPeriUnsatBonds::~FixPeriUnsatBonds()
+{
+  atom->delete_callback(id, Atom::GROW);
+  atom->delete_callback(id, Atom::RESTART);
+  memory->destroy(npartner);
+  memory->destroy(partner);
+  memory->destroy(r0);
+  memory->destroy(work);
+  memory->destroy(wvolume);
+  memory->destroy(vref);
+  memory->destroy(suction);
+}
+
+/* ---------------------------------------------------------------------- */
+
+int FixPeriUnsatBonds::setmask()
+{
+  return PRE_FORCE | MIN_PRE_FORCE;
+}
+
+/* ---------------------------------------------------------------------- */
+
+void FixPeriUnsatBonds::init()
+{
+  pair = dynamic_cast<PairPeriUnsat *>(force->pair_match("peri/unsat", 1));
+  if (!pair) error->all(FLERR, "fix PERI_UNSAT_BONDS requires pair_style peri/unsat");
+  if (!built) neighbor->add_request(this, NeighConst::REQ_FULL | NeighConst::REQ_OCCASIONAL);
+}
+
+void FixPeriUnsatBonds::init_list(int, NeighList *ptr)
+{
+  list = ptr;
+}
+
+/* ---------------------------------------------------------------------- */
+
+void FixPeriUnsatBonds::setup_pre_force(int)
+{
+  if (!built) build_families();
+
+  // atoms created after the families were built have no bonds
+  int bad = 0;
+  tagint badtag = 0;
+  for (int i = 0; i < atom->nlocal; i++)
+    if (wvolume[i] <= 0.0) {
+      bad = 1;
+      badtag = atom->tag[i];
+      break;
+    }
+  int anybad = 0;
+  MPI_Allreduce(&bad, &anybad, 1, MPI_INT, MPI_MAX, world);
+  if (anybad) {
+    if (bad)
+      error->one(FLERR,
+                 "pair_style peri/unsat: atom {} has no bond family (it was created after the "
+                 "families were built in the first run)",
+                 badtag);
+    MPI_Barrier(world);
+  }
+}
+
+/* ---------------------------------------------------------------------- */
+
+void FixPeriUnsatBonds::build_families()
+{
+  neighbor->build_one(list);
+
+  const int nlocal = atom->nlocal;
+  double **x0 = atom->x0;
+  const double *vfrac = atom->vfrac;
+  const int *type = atom->type;
+  const tagint *tag = atom->tag;
+  double **cut = pair->cut;
+  const int periodic = domain->xperiodic || domain->yperiodic || domain->zperiodic;
+
+  const int inum = list->inum;
+  const int *ilist = list->ilist;
+  const int *numneigh = list->numneigh;
+  int **firstneigh = list->firstneigh;
+
+  auto inside = [&](int i, int j, double &rr) {
+    double d[3] = {x0[j][0] - x0[i][0], x0[j][1] - x0[i][1], x0[j][2] - x0[i][2]};
+    if (periodic) domain->minimum_image(FLERR, d);
+    const double rsq = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+    const double delta = cut[type[i]][type[j]];
+    rr = std::sqrt(rsq);
+    return delta > 0.0 && rsq < delta * delta;
+  };
+
+  // count partners, size the arrays once for the whole system
+
+  int mylocal = 0;
+  for (int ii = 0; ii < inum; ii++) {
+    const int i = ilist[ii];
+    int n = 0;
+    double rr;
+    for (int jj = 0; jj < numneigh[i]; jj++)
+      if (inside(i, firstneigh[i][jj] & NEIGHMASK, rr)) n++;
+    mylocal = MAX(mylocal, n);
+  }
+  int maxall;
+  MPI_Allreduce(&mylocal, &maxall, 1, MPI_INT, MPI_MAX, world);
+  grow_partner_width(MAX(maxall, 1));
+
+  for (int i = 0; i < nlocal; i++) {
+    npartner[i] = 0;
+    wvolume[i] = 0.0;
+    vref[i] = 0.0;
+  }
+
+  for (int ii = 0; ii < inum; ii++) {
+    const int i = ilist[ii];
+    for (int jj = 0; jj < numneigh[i]; jj++) {
+      const int j = firstneigh[i][jj] & NEIGHMASK;
+      double rr;
+      if (!inside(i, j, rr)) continue;
+      if (rr <= 0.0)
+        error->one(FLERR,
+                   "pair_style peri/unsat: atoms {} and {} share the same reference position",
+                   tag[i], tag[j]);
+      const int k = npartner[i]++;
+      partner[i][k] = tag[j];
+      r0[i][k] = rr;
+      work[i][k] = 0.0;
+      const double delta = cut[type[i]][type[j]];
+      const double wv = influence(pair->influence_kind, rr, delta) *
+          partial_volume(rr, delta, pair->lc_partial) * vfrac[j];
+      wvolume[i] += wv * rr * rr;
+      vref[i] += vfrac[j];
+    }
+  }
+
+  for (int i = 0; i < nlocal; i++)
+    if (npartner[i] == 0)
+      error->one(FLERR,
+                 "pair_style peri/unsat: atom {} (type {}) has no neighbour inside its horizon "
+                 "{}; the horizon must exceed the point spacing",
+                 tag[i], type[i], cut[type[i]][type[i]]);
+
+  built = 1;
+  bond_version++;
+
+  bigint nb = 0, nball;
+  for (int i = 0; i < nlocal; i++) nb += npartner[i];
+  MPI_Allreduce(&nb, &nball, 1, MPI_LMP_BIGINT, MPI_SUM, world);
+  if (comm->me == 0)
+    utils::logmesg(lmp,
+                   "peri/unsat: built bond families: {} bonds, {:.2f} per atom, at most {}\n",
+                   nball / 2, atom->natoms > 0 ? (double) nball / atom->natoms : 0.0, maxpartner);
+}
+
+/* ----------------------------------------------------------------------
+   widen the per-bond arrays to w columns, keeping their contents
+------------------------------------------------------------------------- */
+
+void FixPeriUnsatBonds::grow_partner_width(int w)
+{
+  if (w <= maxpartner && partner) return;
+  const int old = partner ? maxpartner : 0;
+  tagint **np;
+  double **nr, **nw;
+  memory->create(np, MAX(nmax, 1), w, "peri/unsat:partner");
+  memory->create(nr, MAX(nmax, 1), w, "peri/unsat:r0");
+  memory->create(nw, MAX(nmax, 1), w, "peri/unsat:work");
+  for (int i = 0; i < nmax; i++)
+    for (int k = 0; k < old; k++) {
+      np[i][k] = partner[i][k];
+      nr[i][k] = r0[i][k];
+      nw[i][k] = work[i][k];
+    }
+  memory->destroy(partner);
+  memory->destroy(r0);
+  memory->destroy(work);
+  partner = np;
+  r0 = nr;
+  work = nw;
+  maxpartner = w;
+}
+
+/* ---------------------------------------------------------------------- */
+
+void FixPeriUnsatBonds::grow_arrays(int n)
+{
+  memory->grow(npartner, n, "peri/unsat:npartner");
+  memory->grow(wvolume, n, "peri/unsat:wvolume");
+  memory->grow(vref, n, "peri/unsat:vref");
+  memory->grow(suction, n, "peri/unsat:suction");
+  memory->grow(partner, n, maxpartner, "peri/unsat:partner");
+  memory->grow(r0, n, maxpartner, "peri/unsat:r0");
+  memory->grow(work, n, maxpartner, "peri/unsat:work");
+  nmax = n;
+}
+
+void FixPeriUnsatBonds::copy_arrays(int i, int j, int)
+{
+  npartner[j] = npartner[i];
+  wvolume[j] = wvolume[i];
+  vref[j] = vref[i];
+  suction[j] = suction[i];
+  for (int k = 0; k < npartner[i]; k++) {
+    partner[j][k] = partner[i][k];
+    r0[j][k] = r0[i][k];
+    work[j][k] = work[i][k];
+  }
+}
+
+void FixPeriUnsatBonds::set_arrays(int i)
+{
+  npartner[i] = 0;
+  wvolume[i] = 0.0;
+  vref[i] = 0.0;
+  suction[i] = 0.0;
+}
+
+/* ---------------------------------------------------------------------- */
+
+int FixPeriUnsatBonds::pack_exchange(int i, double *buf)
+{
+  int m = 0;
+  buf[m++] = npartner[i];
+  buf[m++] = wvolume[i];
+  buf[m++] = vref[i];
+  buf[m++] = suction[i];
+  for (int k = 0; k < npartner[i]; k++) {
+    buf[m++] = ubuf(partner[i][k]).d;
+    buf[m++] = r0[i][k];
+    buf[m++] = work[i][k];
+  }
+  return m;
+}
+
+int FixPeriUnsatBonds::unpack_exchange(int nlocal, double *buf)
+{
+  int m = 0;
+  npartner[nlocal] = static_cast<int>(buf[m++]);
+  wvolume[nlocal] = buf[m++];
+  vref[nlocal] = buf[m++];
+  suction[nlocal] = buf[m++];
+  for (int k = 0; k < npartner[nlocal]; k++) {
+    partner[nlocal][k] = (tagint) ubuf(buf[m++]).i;
+    r0[nlocal][k] = buf[m++];
+    work[nlocal][k] = buf[m++];
+  }
+  return m;
+}
+
+/* ---------------------------------------------------------------------- */
+
+void FixPeriUnsatBonds::write_restart(FILE *fp)
+{
+  if (comm->me != 0) return;
+  double list[3] = {(double) built, (double) maxpartner, (double) bond_version};
+  int size = 3 * sizeof(double);
+  fwrite(&size, sizeof(int), 1, fp);
+  fwrite(list, sizeof(double), 3, fp);
+}
+
+void FixPeriUnsatBonds::restart(char *buf)
+{
+  auto *list = (double *) buf;
+  built = static_cast<int>(list[0]);
+  grow_partner_width(static_cast<int>(list[1]));
+  bond_version = static_cast<bigint>(list[2]) + 1;
+}
+
+int FixPeriUnsatBonds::pack_restart(int i, double *buf)
+{
+  const int m = pack_exchange(i, &buf[1]) + 1;
+  buf[0] = m;
+  return m;
+}
+
+void FixPeriUnsatBonds::unpack_restart(int nlocal, int nth)
+{
+  double **extra = atom->extra;
+  int m = 0;
+  for (int i = 0; i < nth; i++) m += static_cast<int>(extra[nlocal][m]);
+  m++;
+  const int n = static_cast<int>(extra[nlocal][m]);
+  if (n > maxpartner) grow_partner_width(n);
+  unpack_exchange(nlocal, &extra[nlocal][m]);
+}
+
+int FixPeriUnsatBonds::size_restart(int i)
+{
+  return 1 + NSCALAR + NPERBOND * npartner[i];
+}
+
+int FixPeriUnsatBonds::maxsize_restart()
+{
+  return 1 + NSCALAR + NPERBOND * maxpartner;
+}
+
+/* ---------------------------------------------------------------------- */
+
+double FixPeriUnsatBonds::memory_usage()
+{
+  return (double) nmax * (sizeof(int) + 3 * sizeof(double)) +
+      (double) nmax * maxpartner * (sizeof(tagint) + 2 * sizeof(double));
+}

@@ -1,0 +1,63 @@
+/* -*- c++ -*- ----------------------------------------------------------
+   peri-unsat: internal fix PERI_UNSAT_BONDS, created by pair_style peri/unsat.
+   Owns the per-atom bond families (reference partners and lengths, broken
+   flags, accumulated bond work), the weighted volume and the matric suction.
+   All of it migrates with atoms and is written to restart files.
+------------------------------------------------------------------------- */
+
+#ifndef PERI_UNSAT_FIX_BONDS_H
+#define PERI_UNSAT_FIX_BONDS_H
+
+#include "fix.h"
+
+namespace LAMMPS_NS {
+
+class FixPeriUnsatBonds : public Fix {
+ public:
+  FixPeriUnsatBonds(class LAMMPS *, int, char **);
+  ~FixPeriUnsatBonds() override;
+  int setmask() override;
+  void init() override;
+  void init_list(int, class NeighList *) override;
+  void setup_pre_force(int) override;
+  void min_pre_force(int) override {}
+  void pre_force(int) override {}
+
+  void grow_arrays(int) override;
+  void copy_arrays(int, int, int) override;
+  void set_arrays(int) override;
+  int pack_exchange(int, double *) override;
+  int unpack_exchange(int, double *) override;
+  void write_restart(FILE *) override;
+  void restart(char *) override;
+  int pack_restart(int, double *) override;
+  void unpack_restart(int, int) override;
+  int size_restart(int) override;
+  int maxsize_restart() override;
+  double memory_usage() override;
+
+  void build_families();    // find reference partners; called once, before the first force
+
+  // per-atom data (local atoms only)
+  int *npartner;        // number of bonds in the reference family
+  tagint **partner;     // partner tags; a negative tag marks a broken bond
+  double **r0;          // reference bond length |X_j - X_i| (m)
+  double **work;        // work done on the bond so far (J/m^6), used by fracture
+  double *wvolume;      // weighted volume m_i = sum omega r0^2 nu V_j (m^5 for omega = 1/r0)
+  double *vref;         // sum of V_j over the reference family (m^3), for damage
+  double *suction;      // matric suction s_i >= 0 (Pa), set by fix suction/ramp or flow
+
+  int maxpartner;       // max family size over all atoms (array width)
+  int built;            // 1 once families exist (restart keeps them)
+  bigint bond_version;  // bumped whenever a bond breaks: pair rebuilds its cache
+
+ private:
+  class NeighList *list;
+  class PairPeriUnsat *pair;
+  int nmax;
+  void grow_partner_width(int);
+};
+
+}    // namespace LAMMPS_NS
+
+#endif

@@ -1,0 +1,171 @@
+/* ----------------------------------------------------------------------
+   peri-unsat: fix suction/ramp
+
+   fix ID group suction/ramp s_start s_end N [step v_name] [type T]
+
+   Global vector (thermo f_ID[1..4]): k, s (Pa), S_r(s), S_r(s) s (Pa).
+------------------------------------------------------------------------- */
+
+#include "fix_suction_ramp.h"
+
+#include "atom.h"
+#include "comm.h"
+#include "error.h"
+#include "fix_peri_unsat_bonds.h"
+#include "force.h"
+#include "input.h"
+#include "modify.h"
+#include "pair_peri_unsat.h"
+#include "update.h"
+#include "variable.h"
+
+#include <cmath>
+#include <cstring>
+
+using namespace LAMMPS_NS;
+using namespace FixConst;
+
+/* ---------------------------------------------------------------------- */
+
+FixSuctionRamp::FixSuctionRamp(LAMMPS *lmp, int narg, char **arg) :
+    Fix(lmp, narg, arg), varname(nullptr), pair(nullptr), fix_bonds(nullptr)
+{
+  if (narg < 6) utils::missing_cmd_args(FLERR, "fix suction/ramp", error);
+
+  s_start = utils::numeric(FLERR, arg[3], false, lmp);
+  s_end = utils::numeric(FLERR, arg[4], false, lmp);
+  nsteps = utils::inumeric(FLERR, arg[5], false, lmp);
+  if (s_start < 0.0 || s_end < 0.0)
+    error->all(FLERR, "fix suction/ramp: suction values {} and {} must be >= 0 (Pa)", s_start,
+               s_end);
+  if (nsteps < 1)
+    error->all(FLERR, "fix suction/ramp: number of load steps N = {} must be at least 1", nsteps);
+
+  sr_type = 0;
+  int iarg = 6;
+  while (iarg < narg) {
+    if (strcmp(arg[iarg], "step") == 0) {
+      if (iarg + 2 > narg) utils::missing_cmd_args(FLERR, "fix suction/ramp step", error);
+      if (strncmp(arg[iarg + 1], "v_", 2) != 0)
+        error->all(FLERR, "fix suction/ramp: step needs an equal-style variable v_name, got {}",
+                   arg[iarg + 1]);
+      delete[] varname;
+      varname = utils::strdup(arg[iarg + 1] + 2);
+      iarg += 2;
+    } else if (strcmp(arg[iarg], "type") == 0) {
+      if (iarg + 2 > narg) utils::missing_cmd_args(FLERR, "fix suction/ramp type", error);
+      sr_type = utils::inumeric(FLERR, arg[iarg + 1], false, lmp);
+      if (sr_type < 1 || sr_type > atom->ntypes)
+        error->all(FLERR, "fix suction/ramp: type {} must be between 1 and {}", sr_type,
+                   atom->ntypes);
+      iarg += 2;
+    } else {
+      error->all(FLERR, "fix suction/ramp: unknown keyword '{}'; expected step or type",
+                 arg[iarg]);
+    }
+  }
+
+  vector_flag = 1;
+  size_vector = 4;
+  global_freq = 1;
+  extvector = 0;
+  restart_global = 1;
+
+  kstep = 0;
+  nsetup = 0;
+  ivar = -1;
+}
+
+FixSuctionRamp::~FixSuctionRamp()
+{
+  delete[] varname;
+}
+
+int FixSuctionRamp::setmask()
+{
+  return PRE_FORCE | MIN_PRE_FORCE;
+}
+
+/* ---------------------------------------------------------------------- */
+
+void FixSuctionRamp::init()
+{
+  pair = dynamic_cast<PairPeriUnsat *>(force->pair_match("peri/unsat", 1));
+  if (!pair) error->all(FLERR, "fix suction/ramp requires pair_style peri/unsat");
+  fix_bonds = pair->fix_bonds;
+  if (!fix_bonds) error->all(FLERR, "fix suction/ramp: pair_style peri/unsat is not initialised");
+
+  if (varname) {
+    ivar = input->variable->find(varname);
+    if (ivar < 0) error->all(FLERR, "fix suction/ramp: variable {} does not exist", varname);
+    if (!input->variable->equalstyle(ivar))
+      error->all(FLERR, "fix suction/ramp: variable {} must be equal-style", varname);
+  }
+
+  // type whose retention curve the thermo output reports: the lowest in the group
+  if (sr_type == 0) {
+    int tmin = atom->ntypes + 1;
+    for (int i = 0; i < atom->nlocal; i++)
+      if (atom->mask[i] & groupbit) tmin = MIN(tmin, atom->type[i]);
+    int all;
+    MPI_Allreduce(&tmin, &all, 1, MPI_INT, MPI_MIN, world);
+    sr_type = (all > atom->ntypes) ? 1 : all;
+  }
+}
+
+/* ---------------------------------------------------------------------- */
+
+void FixSuctionRamp::setup_pre_force(int)
+{
+  if (varname) {
+    const double v = input->variable->compute_equal(ivar);
+    const int k = static_cast<int>(std::lround(v));
+    if (std::fabs(v - k) > 1.0e-9 || k < 0 || k > nsteps)
+      error->all(FLERR, "fix suction/ramp: variable {} = {} must be an integer in 0..{}",
+                 varname, v, nsteps);
+    kstep = k;
+  } else {
+    if (nsetup > 0 && kstep < nsteps) kstep++;
+  }
+  nsetup++;
+
+  const double s = current_suction();
+  double *suction = fix_bonds->suction;
+  for (int i = 0; i < atom->nlocal; i++)
+    if (atom->mask[i] & groupbit) suction[i] = s;
+}
+
+double FixSuctionRamp::current_suction() const
+{
+  return s_start + (s_end - s_start) * static_cast<double>(kstep) / nsteps;
+}
+
+/* ---------------------------------------------------------------------- */
+
+double FixSuctionRamp::compute_vector(int n)
+{
+  const double s = current_suction();
+  if (n == 0) return kstep;
+  if (n == 1) return s;
+  const double sr = pair ? pair->saturation(sr_type, s) : 1.0;
+  if (n == 2) return sr;
+  return sr * s;
+}
+
+/* ---------------------------------------------------------------------- */
+
+void FixSuctionRamp::write_restart(FILE *fp)
+{
+  if (comm->me != 0) return;
+  double list[2] = {(double) kstep, (double) nsetup};
+  int size = 2 * sizeof(double);
+  fwrite(&size, sizeof(int), 1, fp);
+  fwrite(list, sizeof(double), 2, fp);
+}
+
+void FixSuctionRamp::restart(char *buf)
+{
+  auto *list = (double *) buf;
+  kstep = static_cast<int>(list[0]);
+  nsetup = static_cast<int>(list[1]);
+}

@@ -1,0 +1,44 @@
+/* -*- c++ -*- ----------------------------------------------------------
+   peri-unsat: fix suction/ramp
+   Sets the matric suction of its group to s_start + (s_end - s_start) k/N
+   at load step k = 0..N.  k advances by one at the start of every run or
+   minimize after the first, or follows an equal-style variable (keyword step).
+------------------------------------------------------------------------- */
+
+#ifndef PERI_UNSAT_FIX_SUCTION_RAMP_H
+#define PERI_UNSAT_FIX_SUCTION_RAMP_H
+
+#include "fix.h"
+
+namespace LAMMPS_NS {
+
+class FixSuctionRamp : public Fix {
+ public:
+  FixSuctionRamp(class LAMMPS *, int, char **);
+  ~FixSuctionRamp() override;
+  int setmask() override;
+  void init() override;
+  void setup_pre_force(int) override;
+  void pre_force(int) override {}
+  void min_pre_force(int) override {}
+  double compute_vector(int) override;
+  void write_restart(FILE *) override;
+  void restart(char *) override;
+
+  double current_suction() const;    // s at the current load step (Pa)
+
+ private:
+  double s_start, s_end;    // suction at k = 0 and k = N (Pa)
+  int nsteps;               // N, number of load steps
+  int kstep;                // current load step k
+  int nsetup;               // run/minimize commands seen so far
+  char *varname;            // equal-style variable giving k, or nullptr
+  int ivar;
+  int sr_type;              // atom type whose van Genuchten curve the thermo output uses
+  class PairPeriUnsat *pair;
+  class FixPeriUnsatBonds *fix_bonds;
+};
+
+}    // namespace LAMMPS_NS
+
+#endif

@@ -1,0 +1,643 @@
+/* ----------------------------------------------------------------------
+   peri-unsat: pair_style peri/unsat
+
+   Energy of point i (volume V_i, weighted volume m_i, dilatation theta_i):
+     W_i = K theta^2/2 + (15 G / 2 m) sum_j omega (e^d_ij)^2 nu V_j + sigma_i theta_i
+   with sigma_i = S_r(s_i) s_i >= 0 the suction stress, so suction lowers the
+   energy of contraction and the soil shrinks (the paper's eq. 7 has the
+   opposite sign).  E = sum_i V_i W_i and F = -dE/dy exactly, including atoms
+   with broken bonds (the weighted volume m_i stays at its reference value,
+   which adds the (2m - m_intact) term below; it vanishes when m_intact = m).
+
+   The scalar force state, tension positive:
+     t_ij = omega (r0 A_i + e B_i),
+     A_i = 3 (K theta + sigma)/m - 15 G theta (2m - m_intact)/(3 m^2),
+     B_i = 15 G / m,
+   and the force on i from bond ij is nu V_i V_j (t_ij + t_ji) (y_j - y_i)/r.
+------------------------------------------------------------------------- */
+
+#include "pair_peri_unsat.h"
+
+#include "atom.h"
+#include "comm.h"
+#include "domain.h"
+#include "error.h"
+#include "fix_peri_unsat_bonds.h"
+#include "force.h"
+#include "lattice.h"
+#include "memory.h"
+#include "modify.h"
+#include "neighbor.h"
+#include "peri_unsat_math.h"
+#include "update.h"
+
+#include <cmath>
+#include <cstring>
+
+using namespace LAMMPS_NS;
+using namespace PeriUnsat;
+
+static constexpr char FIX_BONDS_ID[] = "PERI_UNSAT_BONDS";
+
+/* ---------------------------------------------------------------------- */
+
+PairPeriUnsat::PairPeriUnsat(LAMMPS *lmp) : Pair(lmp)
+{
+  single_enable = 0;
+  restartinfo = 1;
+  one_coeff = 0;
+  manybody_flag = 1;
+  no_virial_fdotr_compute = 1;
+  centroidstressflag = CENTROID_NOTAVAIL;
+  comm_forward = 2;    // A_i and B_i of ghost partners
+
+  bulk = shear = vg_sa = vg_n = vg_s1 = vg_s2 = nullptr;
+  cut = nullptr;
+  influence_kind = INF_INVERSE;
+  lc_partial = 0.0;
+  lc_from_lattice = 0;
+  fix_bonds = nullptr;
+
+  nmax = 0;
+  theta = damage = coefA = coefB = mintact = vintact = nullptr;
+  cache_nlocal = -1;
+  cache_version = -1;
+  ncache = maxcache = maxstart = 0;
+  bstart = bj = nullptr;
+  br0 = bwv = be = brinv = nullptr;
+}
+
+/* ---------------------------------------------------------------------- */
+
+PairPeriUnsat::~PairPeriUnsat()
+{
+  if (copymode) return;
+  if (fix_bonds && modify->get_fix_by_id(FIX_BONDS_ID)) modify->delete_fix(FIX_BONDS_ID);
+
+  if (allocated) {
+    memory->destroy(setflag);
+    memory->destroy(cutsq);
+    memory->destroy(cut);
+    memory->destroy(bulk);
+    memory->destroy(shear);
+    memory->destroy(vg_sa);
+    memory->destroy(vg_n);
+    memory->destroy(vg_s1);
+    memory->destroy(vg_s2);
+  }
+  memory->destroy(theta);
+  memory->destroy(damage);
+  memory->destroy(coefA);
+  memory->destroy(coefB);
+  memory->destroy(mintact);
+  memory->destroy(vintact);
+  memory->destroy(bstart);
+  memory->destroy(bj);
+  memory->destroy(br0);
+  memory->destroy(bwv);
+  memory->destroy(be);
+  memory->destroy(brinv);
+}
+
+/* ---------------------------------------------------------------------- */
+
+double PairPeriUnsat::saturation(int itype, double s) const
+{
+  return van_genuchten(s, vg_sa[itype], vg_n[itype], vg_s1[itype], vg_s2[itype]);
+}
+
+/* ---------------------------------------------------------------------- */
+
+void PairPeriUnsat::grow_peratom()
+{
+  if (atom->nmax <= nmax) return;
+  nmax = atom->nmax;
+  memory->destroy(theta);
+  memory->destroy(damage);
+  memory->destroy(coefA);
+  memory->destroy(coefB);
+  memory->destroy(mintact);
+  memory->destroy(vintact);
+  memory->create(theta, nmax, "peri/unsat:theta");
+  memory->create(damage, nmax, "peri/unsat:damage");
+  memory->create(coefA, nmax, "peri/unsat:coefA");
+  memory->create(coefB, nmax, "peri/unsat:coefB");
+  memory->create(mintact, nmax, "peri/unsat:mintact");
+  memory->create(vintact, nmax, "peri/unsat:vintact");
+  cache_nlocal = -1;    // force a cache rebuild
+}
+
+/* ----------------------------------------------------------------------
+   flatten the intact bonds of local atoms into CSR arrays with resolved
+   partner indices; valid until the next reneighbor or bond breakage
+------------------------------------------------------------------------- */
+
+void PairPeriUnsat::build_cache()
+{
+  const int nlocal = atom->nlocal;
+  const int *type = atom->type;
+  const tagint *tag = atom->tag;
+  const double *vfrac = atom->vfrac;
+  const int *npartner = fix_bonds->npartner;
+  tagint **partner = fix_bonds->partner;
+  double **r0 = fix_bonds->r0;
+
+  if (nlocal + 1 > maxstart) {
+    maxstart = nlocal + 1;
+    memory->destroy(bstart);
+    memory->create(bstart, maxstart, "peri/unsat:bstart");
+  }
+  int n = 0;
+  for (int i = 0; i < nlocal; i++)
+    for (int k = 0; k < npartner[i]; k++)
+      if (partner[i][k] > 0) n++;
+  if (n > maxcache) {
+    maxcache = n + n / 8 + 16;
+    memory->destroy(bj);
+    memory->destroy(br0);
+    memory->destroy(bwv);
+    memory->destroy(be);
+    memory->destroy(brinv);
+    memory->create(bj, maxcache, "peri/unsat:bj");
+    memory->create(br0, maxcache, "peri/unsat:br0");
+    memory->create(bwv, maxcache, "peri/unsat:bwv");
+    memory->create(be, maxcache, "peri/unsat:be");
+    memory->create(brinv, maxcache, "peri/unsat:brinv");
+  }
+
+  n = 0;
+  for (int i = 0; i < nlocal; i++) {
+    bstart[i] = n;
+    const int itype = type[i];
+    double msum = 0.0, vsum = 0.0;
+    for (int k = 0; k < npartner[i]; k++) {
+      const tagint jtag = partner[i][k];
+      if (jtag <= 0) continue;
+      int j = atom->map(jtag);
+      if (j < 0)
+        error->one(FLERR,
+                   "pair_style peri/unsat: bond partner {} of atom {} is neither a local nor a "
+                   "ghost atom on this rank; enlarge the ghost region with comm_modify cutoff "
+                   "(now {} + skin)",
+                   jtag, tag[i], force->pair->cutforce);
+      j = domain->closest_image(i, j);
+      const double delta = cut[itype][type[j]];
+      const double r0b = r0[i][k];
+      const double wv = influence(influence_kind, r0b, delta) *
+          partial_volume(r0b, delta, lc_partial) * vfrac[j];
+      bj[n] = j;
+      br0[n] = r0b;
+      bwv[n] = wv;
+      msum += wv * r0b * r0b;
+      vsum += vfrac[j];
+      n++;
+    }
+    mintact[i] = msum;
+    vintact[i] = vsum;
+    const double vref = fix_bonds->vref[i];
+    damage[i] = (vref > 0.0) ? 1.0 - vsum / vref : 0.0;
+  }
+  bstart[nlocal] = n;
+  ncache = n;
+  cache_nlocal = nlocal;
+  cache_version = fix_bonds->bond_version;
+}
+
+/* ---------------------------------------------------------------------- */
+
+void PairPeriUnsat::compute(int eflag, int vflag)
+{
+  ev_init(eflag, vflag);
+
+  if (!fix_bonds || !fix_bonds->built)
+    error->all(FLERR, "pair_style peri/unsat: bond families were not built before the force call");
+
+  const int nlocal = atom->nlocal;
+  double **x = atom->x;
+  double **f = atom->f;
+  const int *type = atom->type;
+  const double *vfrac = atom->vfrac;
+  const double *wvolume = fix_bonds->wvolume;
+  const double *suction = fix_bonds->suction;
+
+  grow_peratom();
+  if (neighbor->ago == 0 || cache_nlocal != nlocal || cache_version != fix_bonds->bond_version)
+    build_cache();
+
+  // pass 1: extensions and dilatation theta_i = (3/m) sum omega r0 e nu V_j
+
+  for (int i = 0; i < nlocal; i++) {
+    const double xi = x[i][0], yi = x[i][1], zi = x[i][2];
+    double th = 0.0;
+    for (int b = bstart[i]; b < bstart[i + 1]; b++) {
+      const int j = bj[b];
+      const double dx = x[j][0] - xi, dy = x[j][1] - yi, dz = x[j][2] - zi;
+      const double r = std::sqrt(dx * dx + dy * dy + dz * dz);
+      const double e = r - br0[b];
+      be[b] = e;
+      brinv[b] = (r > 0.0) ? 1.0 / r : 0.0;
+      th += bwv[b] * br0[b] * e;
+    }
+    const int itype = type[i];
+    const double m = wvolume[i];
+    const double K = bulk[itype], G = shear[itype];
+    const double sig = saturation(itype, suction[i]) * suction[i];
+    const double thi = 3.0 * th / m;
+    theta[i] = thi;
+    coefA[i] = 3.0 * (K * thi + sig) / m - 5.0 * G * thi * (2.0 * m - mintact[i]) / (m * m);
+    coefB[i] = 15.0 * G / m;
+  }
+
+  comm->forward_comm(this);
+
+  // pass 2: bond forces, energy and virial
+
+  for (int i = 0; i < nlocal; i++) {
+    const double xi = x[i][0], yi = x[i][1], zi = x[i][2];
+    const double Ai = coefA[i], Bi = coefB[i], Vi = vfrac[i];
+    const double thi3 = theta[i] / 3.0;
+    double fx = 0.0, fy = 0.0, fz = 0.0, dev = 0.0;
+    double v0 = 0.0, v1 = 0.0, v2 = 0.0, v3 = 0.0, v4 = 0.0, v5 = 0.0;
+    for (int b = bstart[i]; b < bstart[i + 1]; b++) {
+      const int j = bj[b];
+      const double e = be[b];
+      const double s =
+          Vi * bwv[b] * (br0[b] * (Ai + coefA[j]) + e * (Bi + coefB[j])) * brinv[b];
+      const double dx = x[j][0] - xi, dy = x[j][1] - yi, dz = x[j][2] - zi;
+      fx += s * dx;
+      fy += s * dy;
+      fz += s * dz;
+      if (eflag) {
+        const double ed = e - thi3 * br0[b];
+        dev += bwv[b] * ed * ed;
+      }
+      if (vflag) {
+        v0 -= s * dx * dx;
+        v1 -= s * dy * dy;
+        v2 -= s * dz * dz;
+        v3 -= s * dx * dy;
+        v4 -= s * dx * dz;
+        v5 -= s * dy * dz;
+      }
+    }
+    f[i][0] += fx;
+    f[i][1] += fy;
+    f[i][2] += fz;
+
+    if (eflag) {
+      const int itype = type[i];
+      const double thi = theta[i];
+      const double sig = saturation(itype, suction[i]) * suction[i];
+      const double w = 0.5 * bulk[itype] * thi * thi +
+          7.5 * shear[itype] / wvolume[i] * dev + sig * thi;
+      if (eflag_global) eng_vdwl += Vi * w;
+      if (eflag_atom) eatom[i] += Vi * w;
+    }
+    if (vflag) {
+      // each bond is visited from both ends: half of r (x) F per visit
+      if (vflag_global) {
+        virial[0] += 0.5 * v0;
+        virial[1] += 0.5 * v1;
+        virial[2] += 0.5 * v2;
+        virial[3] += 0.5 * v3;
+        virial[4] += 0.5 * v4;
+        virial[5] += 0.5 * v5;
+      }
+      if (vflag_atom) {
+        vatom[i][0] += 0.5 * v0;
+        vatom[i][1] += 0.5 * v1;
+        vatom[i][2] += 0.5 * v2;
+        vatom[i][3] += 0.5 * v3;
+        vatom[i][4] += 0.5 * v4;
+        vatom[i][5] += 0.5 * v5;
+      }
+    }
+  }
+}
+
+/* ---------------------------------------------------------------------- */
+
+void PairPeriUnsat::allocate()
+{
+  allocated = 1;
+  const int n = atom->ntypes + 1;
+  memory->create(setflag, n, n, "pair:setflag");
+  memory->create(cutsq, n, n, "pair:cutsq");
+  memory->create(cut, n, n, "pair:cut");
+  memory->create(bulk, n, "pair:bulk");
+  memory->create(shear, n, "pair:shear");
+  memory->create(vg_sa, n, "pair:vg_sa");
+  memory->create(vg_n, n, "pair:vg_n");
+  memory->create(vg_s1, n, "pair:vg_s1");
+  memory->create(vg_s2, n, "pair:vg_s2");
+  for (int i = 0; i < n; i++) {
+    bulk[i] = shear[i] = 0.0;
+    vg_sa[i] = 20.0e3;
+    vg_n[i] = 2.0;
+    vg_s1[i] = 0.0;
+    vg_s2[i] = 1.0;
+    for (int j = 0; j < n; j++) {
+      setflag[i][j] = 0;
+      cut[i][j] = 0.0;
+      cutsq[i][j] = 0.0;
+    }
+  }
+}
+
+/* ----------------------------------------------------------------------
+   pair_style peri/unsat [influence inverse|unit|gaussian] [partial no|lattice|<spacing>]
+------------------------------------------------------------------------- */
+
+void PairPeriUnsat::settings(int narg, char **arg)
+{
+  influence_kind = INF_INVERSE;
+  lc_partial = 0.0;
+  lc_from_lattice = 0;
+  int iarg = 0;
+  while (iarg < narg) {
+    if (strcmp(arg[iarg], "influence") == 0) {
+      if (iarg + 2 > narg) utils::missing_cmd_args(FLERR, "pair_style peri/unsat influence", error);
+      if (strcmp(arg[iarg + 1], "inverse") == 0) influence_kind = INF_INVERSE;
+      else if (strcmp(arg[iarg + 1], "unit") == 0) influence_kind = INF_UNIT;
+      else if (strcmp(arg[iarg + 1], "gaussian") == 0) influence_kind = INF_GAUSSIAN;
+      else
+        error->all(FLERR,
+                   "pair_style peri/unsat: unknown influence function '{}'; use inverse, unit "
+                   "or gaussian",
+                   arg[iarg + 1]);
+      iarg += 2;
+    } else if (strcmp(arg[iarg], "partial") == 0) {
+      if (iarg + 2 > narg) utils::missing_cmd_args(FLERR, "pair_style peri/unsat partial", error);
+      if (strcmp(arg[iarg + 1], "no") == 0) {
+        lc_partial = 0.0;
+      } else if (strcmp(arg[iarg + 1], "lattice") == 0) {
+        lc_from_lattice = 1;
+      } else {
+        lc_partial = utils::numeric(FLERR, arg[iarg + 1], false, lmp);
+        if (lc_partial <= 0.0)
+          error->all(FLERR,
+                     "pair_style peri/unsat: partial-volume spacing {} must be positive (or use "
+                     "'partial no' / 'partial lattice')",
+                     lc_partial);
+      }
+      iarg += 2;
+    } else {
+      error->all(FLERR,
+                 "pair_style peri/unsat: unknown keyword '{}'; expected influence or partial",
+                 arg[iarg]);
+    }
+  }
+}
+
+/* ----------------------------------------------------------------------
+   pair_coeff I I K G delta [sa n S1 S2]   material of type I
+   pair_coeff I J delta                    horizon of I-J bonds (I != J), 0 = none
+------------------------------------------------------------------------- */
+
+void PairPeriUnsat::coeff(int narg, char **arg)
+{
+  if (narg < 3) utils::missing_cmd_args(FLERR, "pair_coeff peri/unsat", error);
+  if (!allocated) allocate();
+
+  int ilo, ihi, jlo, jhi;
+  utils::bounds(FLERR, arg[0], 1, atom->ntypes, ilo, ihi, error);
+  utils::bounds(FLERR, arg[1], 1, atom->ntypes, jlo, jhi, error);
+
+  const int nval = narg - 2;
+  if (nval != 1 && nval != 3 && nval != 7)
+    error->all(FLERR,
+               "pair_coeff peri/unsat: got {} values after the types; expected 'K G delta', "
+               "'K G delta sa n S1 S2' or, for two different types, 'delta'",
+               nval);
+
+  double K = 0.0, G = 0.0, delta, sa = 20.0e3, n = 2.0, s1 = 0.0, s2 = 1.0;
+  if (nval == 1) {
+    delta = utils::numeric(FLERR, arg[2], false, lmp);
+    if (delta < 0.0)
+      error->all(FLERR, "pair_coeff peri/unsat: cross-type horizon {} must be >= 0 (0 = no bonds)",
+                 delta);
+  } else {
+    K = utils::numeric(FLERR, arg[2], false, lmp);
+    G = utils::numeric(FLERR, arg[3], false, lmp);
+    delta = utils::numeric(FLERR, arg[4], false, lmp);
+    if (nval == 7) {
+      sa = utils::numeric(FLERR, arg[5], false, lmp);
+      n = utils::numeric(FLERR, arg[6], false, lmp);
+      s1 = utils::numeric(FLERR, arg[7], false, lmp);
+      s2 = utils::numeric(FLERR, arg[8], false, lmp);
+    }
+    if (!(K > 0.0))
+      error->all(FLERR, "pair_coeff peri/unsat: bulk modulus K = {} must be positive (Pa)", K);
+    if (!(G >= 0.0))
+      error->all(FLERR, "pair_coeff peri/unsat: shear modulus G = {} must be >= 0 (Pa)", G);
+    if (!(delta > 0.0))
+      error->all(FLERR, "pair_coeff peri/unsat: horizon delta = {} must be positive (m)", delta);
+    if (!(sa > 0.0))
+      error->all(FLERR, "pair_coeff peri/unsat: air-entry suction sa = {} must be positive (Pa)",
+                 sa);
+    if (!(n > 1.0))
+      error->all(FLERR, "pair_coeff peri/unsat: van Genuchten n = {} must be greater than 1", n);
+    if (!(s1 >= 0.0 && s1 <= 1.0) || !(s2 >= 0.0 && s2 <= 1.0))
+      error->all(FLERR,
+                 "pair_coeff peri/unsat: saturations S1 = {} and S2 = {} must lie in [0, 1]", s1,
+                 s2);
+    if (s2 < s1)
+      error->all(FLERR, "pair_coeff peri/unsat: S2 = {} must not be smaller than S1 = {}", s2, s1);
+  }
+
+  int count = 0;
+  for (int i = ilo; i <= ihi; i++) {
+    for (int j = MAX(jlo, i); j <= jhi; j++) {
+      if (i == j) {
+        if (nval == 1) {
+          if (ilo == ihi && jlo == jhi)
+            error->all(FLERR,
+                       "pair_coeff peri/unsat: type {} needs its material: pair_coeff {} {} K G "
+                       "delta [sa n S1 S2]",
+                       i, i, i);
+          continue;    // wildcard cross-horizon line: leave the materials alone
+        }
+        bulk[i] = K;
+        shear[i] = G;
+        vg_sa[i] = sa;
+        vg_n[i] = n;
+        vg_s1[i] = s1;
+        vg_s2[i] = s2;
+      }
+      cut[i][j] = delta;
+      setflag[i][j] = 1;
+      count++;
+    }
+  }
+  if (count == 0) error->all(FLERR, "pair_coeff peri/unsat: no type pair matched {} {}", arg[0], arg[1]);
+}
+
+/* ---------------------------------------------------------------------- */
+
+double PairPeriUnsat::init_one(int i, int j)
+{
+  for (int t : {i, j})
+    if (!setflag[t][t])
+      error->all(FLERR,
+                 "pair_style peri/unsat: material of type {} is not set; add pair_coeff {} {} K "
+                 "G delta [sa n S1 S2]",
+                 t, t, t);
+  // unset cross horizon: the smaller of the two horizons, so that the bond
+  // lies inside the horizon of both points
+  if (i != j && !setflag[i][j]) cut[i][j] = MIN(cut[i][i], cut[j][j]);
+  cut[j][i] = cut[i][j];
+  return cut[i][j];
+}
+
+/* ---------------------------------------------------------------------- */
+
+void PairPeriUnsat::init_style()
+{
+  if (!atom->peri_flag || !atom->vfrac_flag || !atom->x0)
+    error->all(FLERR,
+               "pair_style peri/unsat requires atom_style peri (volume vfrac and reference "
+               "position x0); the current atom style is {}",
+               atom->atom_style);
+  if (atom->map_style == Atom::MAP_NONE)
+    error->all(FLERR,
+               "pair_style peri/unsat requires an atom map; add 'atom_modify map array' before "
+               "the box is created");
+  if (domain->dimension != 3)
+    error->all(FLERR, "pair_style peri/unsat is a 3d model; use 'dimension 3'");
+
+  if (lc_from_lattice) {
+    const Lattice *lat = domain->lattice;
+    if (!lat || lat->style == Lattice::NONE)
+      error->all(FLERR, "pair_style peri/unsat: 'partial lattice' needs a lattice command");
+    if (lat->xlattice != lat->ylattice || lat->xlattice != lat->zlattice)
+      error->all(FLERR,
+                 "pair_style peri/unsat: 'partial lattice' needs equal lattice spacings, got {} "
+                 "{} {}",
+                 lat->xlattice, lat->ylattice, lat->zlattice);
+    lc_partial = lat->xlattice;
+  }
+
+  fix_bonds = dynamic_cast<FixPeriUnsatBonds *>(modify->get_fix_by_id(FIX_BONDS_ID));
+  if (!fix_bonds)
+    fix_bonds = dynamic_cast<FixPeriUnsatBonds *>(
+        modify->add_fix(fmt::format("{} all {}", FIX_BONDS_ID, FIX_BONDS_ID)));
+  if (!fix_bonds) error->all(FLERR, "pair_style peri/unsat: could not create its bond fix");
+  cache_nlocal = -1;
+}
+
+/* ---------------------------------------------------------------------- */
+
+void PairPeriUnsat::write_restart_settings(FILE *fp)
+{
+  fwrite(&influence_kind, sizeof(int), 1, fp);
+  fwrite(&lc_partial, sizeof(double), 1, fp);
+  fwrite(&lc_from_lattice, sizeof(int), 1, fp);
+}
+
+void PairPeriUnsat::read_restart_settings(FILE *fp)
+{
+  if (comm->me == 0) {
+    utils::sfread(FLERR, &influence_kind, sizeof(int), 1, fp, nullptr, error);
+    utils::sfread(FLERR, &lc_partial, sizeof(double), 1, fp, nullptr, error);
+    utils::sfread(FLERR, &lc_from_lattice, sizeof(int), 1, fp, nullptr, error);
+  }
+  MPI_Bcast(&influence_kind, 1, MPI_INT, 0, world);
+  MPI_Bcast(&lc_partial, 1, MPI_DOUBLE, 0, world);
+  MPI_Bcast(&lc_from_lattice, 1, MPI_INT, 0, world);
+}
+
+void PairPeriUnsat::write_restart(FILE *fp)
+{
+  write_restart_settings(fp);
+  for (int i = 1; i <= atom->ntypes; i++)
+    for (int j = i; j <= atom->ntypes; j++) {
+      fwrite(&setflag[i][j], sizeof(int), 1, fp);
+      if (!setflag[i][j]) continue;
+      fwrite(&cut[i][j], sizeof(double), 1, fp);
+      if (i == j) {
+        double v[6] = {bulk[i], shear[i], vg_sa[i], vg_n[i], vg_s1[i], vg_s2[i]};
+        fwrite(v, sizeof(double), 6, fp);
+      }
+    }
+}
+
+void PairPeriUnsat::read_restart(FILE *fp)
+{
+  read_restart_settings(fp);
+  allocate();
+  const int me = comm->me;
+  for (int i = 1; i <= atom->ntypes; i++)
+    for (int j = i; j <= atom->ntypes; j++) {
+      if (me == 0) utils::sfread(FLERR, &setflag[i][j], sizeof(int), 1, fp, nullptr, error);
+      MPI_Bcast(&setflag[i][j], 1, MPI_INT, 0, world);
+      if (!setflag[i][j]) continue;
+      if (me == 0) utils::sfread(FLERR, &cut[i][j], sizeof(double), 1, fp, nullptr, error);
+      MPI_Bcast(&cut[i][j], 1, MPI_DOUBLE, 0, world);
+      if (i == j) {
+        double v[6];
+        if (me == 0) utils::sfread(FLERR, v, sizeof(double), 6, fp, nullptr, error);
+        MPI_Bcast(v, 6, MPI_DOUBLE, 0, world);
+        bulk[i] = v[0];
+        shear[i] = v[1];
+        vg_sa[i] = v[2];
+        vg_n[i] = v[3];
+        vg_s1[i] = v[4];
+        vg_s2[i] = v[5];
+      }
+    }
+}
+
+/* ---------------------------------------------------------------------- */
+
+int PairPeriUnsat::pack_forward_comm(int n, int *list, double *buf, int /*pbc_flag*/,
+                                     int * /*pbc*/)
+{
+  int m = 0;
+  for (int k = 0; k < n; k++) {
+    const int j = list[k];
+    buf[m++] = coefA[j];
+    buf[m++] = coefB[j];
+  }
+  return m;
+}
+
+void PairPeriUnsat::unpack_forward_comm(int n, int first, double *buf)
+{
+  int m = 0;
+  const int last = first + n;
+  for (int i = first; i < last; i++) {
+    coefA[i] = buf[m++];
+    coefB[i] = buf[m++];
+  }
+}
+
+/* ---------------------------------------------------------------------- */
+
+void *PairPeriUnsat::extract(const char *str, int &dim)
+{
+  dim = 2;
+  if (strcmp(str, "delta") == 0) return (void *) cut;
+  dim = 1;
+  if (strcmp(str, "bulk") == 0) return (void *) bulk;
+  if (strcmp(str, "shear") == 0) return (void *) shear;
+  return nullptr;
+}
+
+void *PairPeriUnsat::extract_peratom(const char *str, int &ncol)
+{
+  ncol = 0;
+  if (strcmp(str, "theta") == 0) return (void *) theta;
+  if (strcmp(str, "damage") == 0) return (void *) damage;
+  return nullptr;
+}
+
+/* ---------------------------------------------------------------------- */
+
+double PairPeriUnsat::memory_usage()
+{
+  double bytes = Pair::memory_usage();
+  bytes += 6.0 * nmax * sizeof(double);
+  bytes += (double) maxcache * (sizeof(int) + 4 * sizeof(double));
+  bytes += (double) maxstart * sizeof(int);
+  return bytes;
+}

@@ -1,0 +1,82 @@
+/* -*- c++ -*- ----------------------------------------------------------
+   peri-unsat: pair_style peri/unsat
+   Linear peridynamic solid (LPS, Silling et al. 2007) whose isotropic force
+   term carries the suction stress S_r(s) s of unsaturated soil (Bishop's
+   effective stress with chi = S_r).  Forces are true forces in newtons and
+   are exactly -dE/dy of the energy E = sum_i V_i W_i (see doc/pair_peri_unsat.md).
+------------------------------------------------------------------------- */
+
+#ifndef PERI_UNSAT_PAIR_H
+#define PERI_UNSAT_PAIR_H
+
+#include "pair.h"
+
+namespace LAMMPS_NS {
+
+class PairPeriUnsat : public Pair {
+ public:
+  PairPeriUnsat(class LAMMPS *);
+  ~PairPeriUnsat() override;
+  void compute(int, int) override;
+  void settings(int, char **) override;
+  void coeff(int, char **) override;
+  void init_style() override;
+  double init_one(int, int) override;
+  void write_restart(FILE *) override;
+  void read_restart(FILE *) override;
+  void write_restart_settings(FILE *) override;
+  void read_restart_settings(FILE *) override;
+  int pack_forward_comm(int, int *, double *, int, int *) override;
+  void unpack_forward_comm(int, int, double *) override;
+  void *extract(const char *, int &) override;
+  void *extract_peratom(const char *, int &) override;
+  double memory_usage() override;
+
+  // per-type material (index by type; set by pair_coeff I I ...)
+  double *bulk;     // bulk modulus K (Pa)
+  double *shear;    // shear modulus G (Pa)
+  double *vg_sa;    // van Genuchten air-entry suction sa (Pa)
+  double *vg_n;     // van Genuchten n (> 1)
+  double *vg_s1;    // residual degree of saturation S1
+  double *vg_s2;    // maximum degree of saturation S2
+  double **cut;     // horizon delta of bonds between types I and J (m); 0 = no bonds
+
+  int influence_kind;    // PeriUnsat::Influence
+  double lc_partial;     // lattice spacing for the partial-volume rule (m); 0 = off
+  int lc_from_lattice;   // 1: take lc_partial from the current lattice at init
+
+  class FixPeriUnsatBonds *fix_bonds;
+
+  double saturation(int itype, double s) const;    // S_r of type itype at suction s
+
+  // per-atom results of the last compute() (local atoms)
+  double *theta;     // dilatation theta_i
+  double *damage;    // 1 - intact volume / reference volume
+
+ protected:
+  int nmax;            // allocated length of per-atom arrays
+  double *coefA;       // per-atom A_i: t_ij = omega (r0 A_i + e B_i), forward-communicated
+  double *coefB;       // per-atom B_i = 15 G_i / m_i
+  double *mintact;     // sum omega r0^2 nu V_j over intact bonds
+  double *vintact;     // sum V_j over intact bonds
+
+  // bond cache in CSR form over local atoms, rebuilt on reneighbor or breakage
+  int cache_nlocal;       // nlocal when the cache was built
+  bigint cache_version;   // fix_bonds->bond_version when built
+  int ncache, maxcache;   // bonds cached / allocated
+  int *bstart;            // first cached bond of local atom i (size nlocal+1)
+  int *bj;                // local or ghost index of the partner (closest image)
+  double *br0;            // reference length
+  double *bwv;            // omega * nu * V_j
+  double *be;             // extension e = r - r0 of the current state
+  double *brinv;          // 1/r of the current state (0 if r == 0)
+  int maxstart;
+
+  void allocate();
+  void grow_peratom();
+  void build_cache();
+};
+
+}    // namespace LAMMPS_NS
+
+#endif

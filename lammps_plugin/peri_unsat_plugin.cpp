@@ -1,0 +1,65 @@
+/* ----------------------------------------------------------------------
+   peri-unsat: registers all styles of the plugin with LAMMPS.
+   LAMMPS auto-loads this library (its name ends in "plugin.so") from the
+   directories in LAMMPS_PLUGIN_PATH.
+------------------------------------------------------------------------- */
+
+#include "plugin_api.h"
+
+#include "compute_peri_unsat_atom.h"
+#include "fix_peri_unsat_bonds.h"
+#include "fix_suction_ramp.h"
+#include "lammps.h"
+#include "pair_peri_unsat.h"
+
+using namespace LAMMPS_NS;
+
+static Pair *pair_peri_unsat_creator(LAMMPS *lmp)
+{
+  return new PairPeriUnsat(lmp);
+}
+
+template <class T> static Fix *fix_creator(LAMMPS *lmp, int argc, char **argv)
+{
+  return new T(lmp, argc, argv);
+}
+
+static Compute *compute_atom_creator(LAMMPS *lmp, int argc, char **argv)
+{
+  return new ComputePeriUnsatAtom(lmp, argc, argv);
+}
+
+extern "C" void lammpsplugin_init(void *lmp, void *handle, void *regfunc)
+{
+  auto reg = (lammpsplugin_regfunc) regfunc;
+  const char *version = ((LAMMPS *) lmp)->version;
+  const char *author = "peri-unsat developers";
+  lammpsplugin_t p;
+
+  p.version = version;
+  p.author = author;
+  p.handle = handle;
+
+  p.style = "pair";
+  p.name = "peri/unsat";
+  p.info = "LPS peridynamic solid with van Genuchten suction stress";
+  p.creator.v1 = (lammpsplugin_factory1 *) &pair_peri_unsat_creator;
+  (*reg)(&p, lmp);
+
+  p.style = "fix";
+  p.name = "PERI_UNSAT_BONDS";
+  p.info = "internal bond-family storage of pair_style peri/unsat";
+  p.creator.v2 = (lammpsplugin_factory2 *) &fix_creator<FixPeriUnsatBonds>;
+  (*reg)(&p, lmp);
+
+  p.name = "suction/ramp";
+  p.info = "matric suction ramp over quasi-static load steps";
+  p.creator.v2 = (lammpsplugin_factory2 *) &fix_creator<FixSuctionRamp>;
+  (*reg)(&p, lmp);
+
+  p.style = "compute";
+  p.name = "peri/unsat/atom";
+  p.info = "per-atom suction, saturation, dilatation and damage of peri/unsat";
+  p.creator.v2 = (lammpsplugin_factory2 *) &compute_atom_creator;
+  (*reg)(&p, lmp);
+}

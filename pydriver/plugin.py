@@ -1,0 +1,83 @@
+"""Locate the built plugin and start LAMMPS with it loaded.
+
+The `lammps.plugins` entry point (pyproject.toml) points at `plugin_dir`, so the
+wheel's `lmp` console script auto-loads `peri_unsatplugin.so`.  For the Python
+module, `open_lammps()` makes the wheel's MPICH library loadable and sets
+LAMMPS_PLUGIN_PATH before LAMMPS starts.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import shutil
+import sys
+from pathlib import Path
+
+PLUGIN_NAME = "peri_unsatplugin.so"
+_REPO = Path(__file__).resolve().parents[1]
+
+
+def plugin_dir() -> str:
+    """Directory holding peri_unsatplugin.so (env PERI_UNSAT_PLUGIN_DIR overrides)."""
+    env = os.environ.get("PERI_UNSAT_PLUGIN_DIR")
+    if env:
+        return env
+    return str(_REPO / "build" / "plugins")
+
+
+def plugin_path() -> Path:
+    path = Path(plugin_dir()) / PLUGIN_NAME
+    if not path.exists():
+        raise FileNotFoundError(f"{path} does not exist: build the plugin with `make build`")
+    return path
+
+
+def _mpich_libdir() -> Path | None:
+    for cand in (Path(sys.prefix) / "lib", Path(sys.base_prefix) / "lib"):
+        if (cand / "libmpi.so.12").exists():
+            return cand
+    return None
+
+
+def lammps_env(base: dict | None = None) -> dict:
+    """Environment for a LAMMPS subprocess: plugin path and the MPICH library path."""
+    env = dict(os.environ if base is None else base)
+    paths = [plugin_dir()] + [p for p in env.get("LAMMPS_PLUGIN_PATH", "").split(":") if p]
+    env["LAMMPS_PLUGIN_PATH"] = ":".join(dict.fromkeys(paths))
+    libdir = _mpich_libdir()
+    if libdir is not None:
+        ld = [str(libdir)] + [p for p in env.get("LD_LIBRARY_PATH", "").split(":") if p]
+        env["LD_LIBRARY_PATH"] = ":".join(dict.fromkeys(ld))
+    env.setdefault("OMP_NUM_THREADS", "1")
+    return env
+
+
+def lmp_command(nprocs: int = 1) -> list[str]:
+    """Command prefix that runs the venv's `lmp`, under the venv's mpirun if nprocs > 1."""
+    bindir = Path(sys.executable).parent
+    lmp = shutil.which("lmp", path=str(bindir)) or shutil.which("lmp")
+    if lmp is None:
+        raise FileNotFoundError("no `lmp` found: install lammps[mpi] into this environment")
+    if nprocs <= 1:
+        return [lmp]
+    mpirun = shutil.which("mpirun", path=str(bindir)) or "mpirun"
+    return [mpirun, "-np", str(nprocs), lmp]
+
+
+def open_lammps(args: list[str] | None = None):
+    """A `lammps.lammps` instance with the plugin loaded (screen output off by default)."""
+    libdir = _mpich_libdir()
+    if libdir is not None:
+        ctypes.CDLL(str(libdir / "libmpi.so.12"), mode=ctypes.RTLD_GLOBAL)
+    os.environ.update({k: v for k, v in lammps_env().items() if k == "LAMMPS_PLUGIN_PATH"})
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    from lammps import lammps
+
+    if args is None:
+        args = ["-log", "none", "-screen", "none", "-nocite"]
+    lmp = lammps(cmdargs=args)
+    if not lmp.has_style("pair", "peri/unsat"):
+        lmp.close()
+        raise RuntimeError(f"LAMMPS did not auto-load {PLUGIN_NAME} from {plugin_dir()}")
+    return lmp
