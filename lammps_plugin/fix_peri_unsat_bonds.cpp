@@ -42,6 +42,9 @@ FixPeriUnsatBonds::FixPeriUnsatBonds(LAMMPS *lmp, int narg, char **arg) :
   restart_global = 1;
   restart_peratom = 1;
   create_attribute = 1;
+  peratom_flag = 1;          // f_PERI_UNSAT_BONDS = per-atom suction (Pa), dumpable
+  size_peratom_cols = 0;
+  peratom_freq = 1;
 
   maxpartner = 1;
   built = 0;
@@ -233,6 +236,7 @@ void FixPeriUnsatBonds::grow_partner_width(int w)
   partner = np;
   r0 = nr;
   work = nw;
+  vector_atom = suction;
   maxpartner = w;
 }
 
@@ -248,6 +252,7 @@ void FixPeriUnsatBonds::grow_arrays(int n)
   memory->grow(r0, n, maxpartner, "peri/unsat:r0");
   memory->grow(work, n, maxpartner, "peri/unsat:work");
   nmax = n;
+  vector_atom = suction;
 }
 
 void FixPeriUnsatBonds::copy_arrays(int i, int j, int)

@@ -1,0 +1,121 @@
+"""Drive the real plugin inside LAMMPS: through the Python module (one rank)
+or through the venv's `lmp` (any number of ranks)."""
+
+from __future__ import annotations
+
+import subprocess
+from pathlib import Path
+
+import numpy as np
+
+from pydriver import lammps_env, lmp_command, open_lammps
+
+BONDS_FIX = "PERI_UNSAT_BONDS"
+
+
+def box_command(X, margin):
+    lo = X.min(0) - margin
+    hi = X.max(0) + margin
+    return "region box block {} {} {} {} {} {}".format(lo[0], hi[0], lo[1], hi[1], lo[2], hi[2])
+
+
+class PeriSystem:
+    """Points X (reference) with volumes V in a fresh LAMMPS instance."""
+
+    def __init__(self, X, V, pair_style="peri/unsat", coeffs=("* * 4.9e7 1.88e7 0.003",),
+                 types=None, ntypes=1, lattice=None, newton="on", margin=None):
+        X = np.asarray(X, float)
+        self.n = len(X)
+        self.lmp = open_lammps()
+        margin = margin if margin is not None else 0.5 * np.ptp(X, 0).max() + 1e-3
+        cmds = ["units si", "dimension 3", "boundary m m m", "atom_style peri",
+                "atom_modify map array", f"newton {newton}"]
+        if lattice:
+            cmds.append(f"lattice sc {lattice}")
+        cmds += [box_command(X, margin), f"create_box {ntypes} box"]
+        self.lmp.commands_list(cmds)
+        types = np.ones(self.n, int) if types is None else np.asarray(types, int)
+        ids = np.arange(1, self.n + 1)
+        self.lmp.create_atoms(self.n, ids.tolist(), types.tolist(), X.ravel().tolist())
+        self._order()
+        vfrac = self.lmp.numpy.extract_atom("vfrac")
+        vfrac[: self.n] = np.asarray(V, float)[self.idx]
+        self.lmp.commands_list([f"pair_style {pair_style}"] + [f"pair_coeff {c}" for c in coeffs]
+                               + ["thermo_style custom step pe press", "thermo_modify format float %.17g"])
+
+    def _order(self):
+        ids = self.lmp.numpy.extract_atom("id")[: self.n]
+        self.idx = ids - 1          # local slot k holds atom idx[k]
+
+    def command(self, *cmds):
+        self.lmp.commands_list(list(cmds))
+
+    def set_positions(self, Y):
+        self._order()
+        x = self.lmp.numpy.extract_atom("x")
+        x[: self.n] = np.asarray(Y, float)[self.idx]
+
+    def set_suction(self, s):
+        self._order()
+        suc = self.lmp.numpy.extract_fix(BONDS_FIX, 1, 1)   # LMP_STYLE_ATOM, LMP_TYPE_VECTOR
+        suc[: self.n] = np.broadcast_to(np.asarray(s, float), (self.n,))[self.idx]
+
+    def positions(self):
+        self._order()
+        out = np.empty((self.n, 3))
+        out[self.idx] = self.lmp.numpy.extract_atom("x")[: self.n]
+        return out
+
+    def evaluate(self):
+        """run 0; return (E, F) ordered by atom id."""
+        self.lmp.command("run 0")
+        self._order()
+        F = np.empty((self.n, 3))
+        F[self.idx] = self.lmp.numpy.extract_atom("f")[: self.n]
+        return self.lmp.get_thermo("pe"), F
+
+    def close(self):
+        self.lmp.close()
+
+
+def write_data(path: Path, X, V, types=None, ntypes=1, margin=1e-3, density=1800.0):
+    """LAMMPS data file for atom_style peri: id type volume density x y z."""
+    X = np.asarray(X, float)
+    types = np.ones(len(X), int) if types is None else np.asarray(types, int)
+    lo, hi = X.min(0) - margin, X.max(0) + margin
+    lines = ["peri-unsat test points", "", f"{len(X)} atoms", f"{ntypes} atom types", ""]
+    for k, ax in enumerate("xyz"):
+        lines.append(f"{lo[k]!r} {hi[k]!r} {ax}lo {ax}hi")
+    lines += ["", "Atoms # peri", ""]
+    for i, (p, v, t) in enumerate(zip(X, V, types), start=1):
+        lines.append(f"{i} {t} {v!r} {density} {p[0]!r} {p[1]!r} {p[2]!r}")
+    Path(path).write_text("\n".join(lines) + "\n")
+
+
+def run_lmp(input_text: str, cwd: Path, nprocs: int = 1, name="in.test", timeout=600):
+    """Run the venv's `lmp` on an input; returns CompletedProcess (stdout+stderr merged)."""
+    cwd = Path(cwd)
+    (cwd / name).write_text(input_text)
+    cmd = lmp_command(nprocs) + ["-in", name, "-nocite"]
+    return subprocess.run(cmd, cwd=cwd, env=lammps_env(), stdout=subprocess.PIPE,
+                          stderr=subprocess.STDOUT, text=True, timeout=timeout)
+
+
+def read_dump(path: Path):
+    """Read a LAMMPS text dump (last frame): dict column -> array sorted by id."""
+    lines = Path(path).read_text().splitlines()
+    start = max(i for i, ln in enumerate(lines) if ln.startswith("ITEM: ATOMS"))
+    cols = lines[start].split()[2:]
+    data = np.array([[float(v) for v in ln.split()] for ln in lines[start + 1:] if ln.strip()])
+    data = data[np.argsort(data[:, cols.index("id")])]
+    return {c: data[:, k] for k, c in enumerate(cols)}
+
+
+def irregular_cloud(n_side=7, spacing=1e-3, jitter=0.25, seed=0):
+    """Jittered cubic cloud with random volumes around spacing^3."""
+    rng = np.random.default_rng(seed)
+    g = np.arange(n_side) * spacing
+    X = np.array(np.meshgrid(g, g, g, indexing="ij")).reshape(3, -1).T
+    X = X + rng.uniform(-jitter, jitter, X.shape) * spacing
+    V = spacing**3 * rng.uniform(0.6, 1.4, len(X))
+    return X, V
