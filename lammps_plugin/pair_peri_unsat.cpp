@@ -33,6 +33,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <string>
 
 using namespace LAMMPS_NS;
 using namespace PeriUnsat;
@@ -410,7 +411,7 @@ void PairPeriUnsat::coeff(int narg, char **arg)
                "'K G delta sa n S1 S2' or, for two different types, 'delta'",
                nval);
 
-  double K = 0.0, G = 0.0, delta, sa = 20.0e3, n = 2.0, s1 = 0.0, s2 = 1.0;
+  double K = 0.0, G = 0.0, delta, sa = -1.0, n = 2.0, s1 = 0.0, s2 = 1.0;
   if (nval == 1) {
     delta = utils::numeric(FLERR, arg[2], false, lmp);
     if (delta < 0.0)
@@ -425,6 +426,18 @@ void PairPeriUnsat::coeff(int narg, char **arg)
       n = utils::numeric(FLERR, arg[6], false, lmp);
       s1 = utils::numeric(FLERR, arg[7], false, lmp);
       s2 = utils::numeric(FLERR, arg[8], false, lmp);
+    } else {
+      // paper default sa = 20 kPa, expressed in the pressure unit of the unit style
+      const std::string us = update->unit_style;
+      if (us == "si") sa = 20.0e3;
+      else if (us == "micro") sa = 20.0;    // pressure unit 1 kPa
+      else if (us == "nano") sa = 0.02;     // pressure unit 1 MPa
+      else if (us == "cgs") sa = 2.0e5;     // pressure unit 0.1 Pa
+      else
+        error->all(FLERR,
+                   "pair_coeff peri/unsat: no default air-entry suction under units {}; give "
+                   "all of K G delta sa n S1 S2",
+                   us);
     }
     if (!(K > 0.0))
       error->all(FLERR, "pair_coeff peri/unsat: bulk modulus K = {} must be positive (Pa)", K);

@@ -41,10 +41,9 @@ def _mpich_libdir() -> Path | None:
 
 
 def lammps_env(base: dict | None = None) -> dict:
-    """Environment for a LAMMPS subprocess: plugin path and the MPICH library path."""
+    """Environment for an `lmp` subprocess: the MPICH library path, one OpenMP thread."""
     env = dict(os.environ if base is None else base)
-    paths = [plugin_dir()] + [p for p in env.get("LAMMPS_PLUGIN_PATH", "").split(":") if p]
-    env["LAMMPS_PLUGIN_PATH"] = ":".join(dict.fromkeys(paths))
+    # the venv's `lmp` adds plugin_dir() itself, through the lammps.plugins entry point
     libdir = _mpich_libdir()
     if libdir is not None:
         ld = [str(libdir)] + [p for p in env.get("LD_LIBRARY_PATH", "").split(":") if p]
@@ -70,7 +69,8 @@ def open_lammps(args: list[str] | None = None):
     libdir = _mpich_libdir()
     if libdir is not None:
         ctypes.CDLL(str(libdir / "libmpi.so.12"), mode=ctypes.RTLD_GLOBAL)
-    os.environ.update({k: v for k, v in lammps_env().items() if k == "LAMMPS_PLUGIN_PATH"})
+    paths = [plugin_dir()] + [p for p in os.environ.get("LAMMPS_PLUGIN_PATH", "").split(":") if p]
+    os.environ["LAMMPS_PLUGIN_PATH"] = ":".join(dict.fromkeys(paths))
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     from lammps import lammps
 

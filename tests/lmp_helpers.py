@@ -16,19 +16,19 @@ BONDS_FIX = "PERI_UNSAT_BONDS"
 def box_command(X, margin):
     lo = X.min(0) - margin
     hi = X.max(0) + margin
-    return "region box block {} {} {} {} {} {}".format(lo[0], hi[0], lo[1], hi[1], lo[2], hi[2])
+    return "region box block {} {} {} {} {} {} units box".format(lo[0], hi[0], lo[1], hi[1], lo[2], hi[2])
 
 
 class PeriSystem:
     """Points X (reference) with volumes V in a fresh LAMMPS instance."""
 
     def __init__(self, X, V, pair_style="peri/unsat", coeffs=("* * 4.9e7 1.88e7 0.003",),
-                 types=None, ntypes=1, lattice=None, newton="on", margin=None):
+                 types=None, ntypes=1, lattice=None, newton="on", margin=None, units="si"):
         X = np.asarray(X, float)
         self.n = len(X)
         self.lmp = open_lammps()
         margin = margin if margin is not None else 0.5 * np.ptp(X, 0).max() + 1e-3
-        cmds = ["units si", "dimension 3", "boundary m m m", "atom_style peri",
+        cmds = [f"units {units}", "dimension 3", "boundary m m m", "atom_style peri",
                 "atom_modify map array", f"newton {newton}"]
         if lattice:
             cmds.append(f"lattice sc {lattice}")
@@ -41,7 +41,7 @@ class PeriSystem:
         vfrac = self.lmp.numpy.extract_atom("vfrac")
         vfrac[: self.n] = np.asarray(V, float)[self.idx]
         self.lmp.commands_list([f"pair_style {pair_style}"] + [f"pair_coeff {c}" for c in coeffs]
-                               + ["thermo_style custom step pe press", "thermo_modify format float %.17g"])
+                               + ["thermo_style custom step pe press fnorm", "thermo_modify format float %.17g"])
 
     def _order(self):
         ids = self.lmp.numpy.extract_atom("id")[: self.n]
@@ -85,10 +85,10 @@ def write_data(path: Path, X, V, types=None, ntypes=1, margin=1e-3, density=1800
     lo, hi = X.min(0) - margin, X.max(0) + margin
     lines = ["peri-unsat test points", "", f"{len(X)} atoms", f"{ntypes} atom types", ""]
     for k, ax in enumerate("xyz"):
-        lines.append(f"{lo[k]!r} {hi[k]!r} {ax}lo {ax}hi")
+        lines.append(f"{float(lo[k])!r} {float(hi[k])!r} {ax}lo {ax}hi")
     lines += ["", "Atoms # peri", ""]
     for i, (p, v, t) in enumerate(zip(X, V, types), start=1):
-        lines.append(f"{i} {t} {v!r} {density} {p[0]!r} {p[1]!r} {p[2]!r}")
+        lines.append(f"{i} {int(t)} {float(v)!r} {density} {float(p[0])!r} {float(p[1])!r} {float(p[2])!r}")
     Path(path).write_text("\n".join(lines) + "\n")
 
 
