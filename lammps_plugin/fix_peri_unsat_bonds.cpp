@@ -101,24 +101,25 @@ void FixPeriUnsatBonds::setup_pre_force(int)
   if (!built) build_families();
 
   // atoms created after the families were built have no bonds
-  int bad = 0;
-  tagint badtag = 0;
+  tagint orphan = first_atom_where([&](int i) { return wvolume[i] <= 0.0; });
+  if (orphan > 0)
+    error->all(FLERR,
+               "pair_style peri/unsat: atom {} has no bond family (it was created after the "
+               "families were built in the first run)",
+               orphan);
+}
+
+/* ----------------------------------------------------------------------
+   lowest tag of a local atom satisfying pred on any rank, 0 if none
+------------------------------------------------------------------------- */
+
+tagint FixPeriUnsatBonds::first_atom_where(const std::function<bool(int)> &pred)
+{
+  tagint mine = MAXTAGINT, all;
   for (int i = 0; i < atom->nlocal; i++)
-    if (wvolume[i] <= 0.0) {
-      bad = 1;
-      badtag = atom->tag[i];
-      break;
-    }
-  int anybad = 0;
-  MPI_Allreduce(&bad, &anybad, 1, MPI_INT, MPI_MAX, world);
-  if (anybad) {
-    if (bad)
-      error->one(FLERR,
-                 "pair_style peri/unsat: atom {} has no bond family (it was created after the "
-                 "families were built in the first run)",
-                 badtag);
-    MPI_Barrier(world);
-  }
+    if (pred(i)) mine = MIN(mine, atom->tag[i]);
+  MPI_Allreduce(&mine, &all, 1, MPI_LMP_TAGINT, MPI_MIN, world);
+  return (all == MAXTAGINT) ? 0 : all;
 }
 
 /* ---------------------------------------------------------------------- */
@@ -192,12 +193,13 @@ void FixPeriUnsatBonds::build_families()
     }
   }
 
-  for (int i = 0; i < nlocal; i++)
-    if (npartner[i] == 0)
-      error->one(FLERR,
-                 "pair_style peri/unsat: atom {} (type {}) has no neighbour inside its horizon "
-                 "{}; the horizon must exceed the point spacing",
-                 tag[i], type[i], cut[type[i]][type[i]]);
+  // every rank learns the lowest offending tag, so the error is a clean error->all
+  tagint lonely = first_atom_where([&](int i) { return npartner[i] == 0; });
+  if (lonely > 0)
+    error->all(FLERR,
+               "pair_style peri/unsat: atom {} has no neighbour inside its horizon; the "
+               "horizon (pair_coeff delta) must exceed the local point spacing",
+               lonely);
 
   built = 1;
   bond_version++;

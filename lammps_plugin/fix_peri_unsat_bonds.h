@@ -10,6 +10,8 @@
 
 #include "fix.h"
 
+#include <functional>
+
 namespace LAMMPS_NS {
 
 class FixPeriUnsatBonds : public Fix {
@@ -56,6 +58,7 @@ class FixPeriUnsatBonds : public Fix {
   class PairPeriUnsat *pair;
   int nmax;
   void grow_partner_width(int);
+  tagint first_atom_where(const std::function<bool(int)> &);
 };
 
 }    // namespace LAMMPS_NS

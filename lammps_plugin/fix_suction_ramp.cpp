@@ -36,7 +36,7 @@ FixSuctionRamp::FixSuctionRamp(LAMMPS *lmp, int narg, char **arg) :
   s_end = utils::numeric(FLERR, arg[4], false, lmp);
   nsteps = utils::inumeric(FLERR, arg[5], false, lmp);
   if (s_start < 0.0 || s_end < 0.0)
-    error->all(FLERR, "fix suction/ramp: suction values {} and {} must be >= 0 (Pa)", s_start,
+    error->all(FLERR, "fix suction/ramp: suction values {} and {} must be >= 0", s_start,
                s_end);
   if (nsteps < 1)
     error->all(FLERR, "fix suction/ramp: number of load steps N = {} must be at least 1", nsteps);
@@ -98,8 +98,9 @@ void FixSuctionRamp::init()
   if (varname) {
     ivar = input->variable->find(varname);
     if (ivar < 0) error->all(FLERR, "fix suction/ramp: variable {} does not exist", varname);
-    if (!input->variable->equalstyle(ivar))
-      error->all(FLERR, "fix suction/ramp: variable {} must be equal-style", varname);
+    if (input->variable->atomstyle(ivar) || input->variable->vectorstyle(ivar))
+      error->all(FLERR, "fix suction/ramp: variable {} must give one number (loop, index or "
+                 "equal style), not per-atom or vector values", varname);
   }
 
   // type whose retention curve the thermo output reports: the lowest in the group
@@ -118,7 +119,10 @@ void FixSuctionRamp::init()
 void FixSuctionRamp::setup_pre_force(int)
 {
   if (varname) {
-    const double v = input->variable->compute_equal(ivar);
+    // loop/index variables hold strings, equal-style ones are evaluated by retrieve()
+    const char *str = input->variable->retrieve(varname);
+    if (!str) error->all(FLERR, "fix suction/ramp: variable {} has no value", varname);
+    const double v = utils::numeric(FLERR, str, false, lmp);
     const int k = static_cast<int>(std::lround(v));
     if (std::fabs(v - k) > 1.0e-9 || k < 0 || k > nsteps)
       error->all(FLERR, "fix suction/ramp: variable {} = {} must be an integer in 0..{}",

@@ -60,7 +60,8 @@ PairPeriUnsat::PairPeriUnsat(LAMMPS *lmp) : Pair(lmp)
   fix_bonds = nullptr;
 
   nmax = 0;
-  theta = damage = coefA = coefB = mintact = vintact = nullptr;
+  theta = damage = coefA = coefB = mintact = vintact = devsum = nullptr;
+  maxdev = 0;
   cache_nlocal = -1;
   cache_version = -1;
   ncache = maxcache = maxstart = 0;
@@ -92,6 +93,7 @@ PairPeriUnsat::~PairPeriUnsat()
   memory->destroy(coefB);
   memory->destroy(mintact);
   memory->destroy(vintact);
+  memory->destroy(devsum);
   memory->destroy(bstart);
   memory->destroy(bj);
   memory->destroy(br0);
@@ -130,7 +132,10 @@ void PairPeriUnsat::grow_peratom()
 
 /* ----------------------------------------------------------------------
    flatten the intact bonds of local atoms into CSR arrays with resolved
-   partner indices; valid until the next reneighbor or bond breakage
+   partner indices; valid until the next reneighbor or bond breakage.
+   A bond between two local atoms is stored once, at its lower index, and
+   acts on both ends; a bond to a ghost is stored on the local side only
+   (the rank owning the ghost handles the other end).
 ------------------------------------------------------------------------- */
 
 void PairPeriUnsat::build_cache()
@@ -184,13 +189,13 @@ void PairPeriUnsat::build_cache()
       j = domain->closest_image(i, j);
       const double delta = cut[itype][type[j]];
       const double r0b = r0[i][k];
-      const double wv = influence(influence_kind, r0b, delta) *
-          partial_volume(r0b, delta, lc_partial) * vfrac[j];
+      const double wn = influence(influence_kind, r0b, delta) * partial_volume(r0b, delta, lc_partial);
+      msum += wn * vfrac[j] * r0b * r0b;
+      vsum += vfrac[j];
+      if (j < nlocal && j < i) continue;    // stored at the other end
       bj[n] = j;
       br0[n] = r0b;
-      bwv[n] = wv;
-      msum += wv * r0b * r0b;
-      vsum += vfrac[j];
+      bwv[n] = wn;
       n++;
     }
     mintact[i] = msum;
@@ -227,23 +232,32 @@ void PairPeriUnsat::compute(int eflag, int vflag)
 
   // pass 1: extensions and dilatation theta_i = (3/m) sum omega r0 e nu V_j
 
+  const double *xx = x[0];    // atom->x is one contiguous block
+  for (int i = 0; i < nlocal; i++) theta[i] = 0.0;
   for (int i = 0; i < nlocal; i++) {
-    const double xi = x[i][0], yi = x[i][1], zi = x[i][2];
+    const double xi = xx[3 * i], yi = xx[3 * i + 1], zi = xx[3 * i + 2];
+    const double Vi = vfrac[i];
     double th = 0.0;
     for (int b = bstart[i]; b < bstart[i + 1]; b++) {
       const int j = bj[b];
-      const double dx = x[j][0] - xi, dy = x[j][1] - yi, dz = x[j][2] - zi;
+      const double dx = xx[3 * j] - xi, dy = xx[3 * j + 1] - yi, dz = xx[3 * j + 2] - zi;
       const double r = std::sqrt(dx * dx + dy * dy + dz * dz);
       const double e = r - br0[b];
       be[b] = e;
       brinv[b] = (r > 0.0) ? 1.0 / r : 0.0;
-      th += bwv[b] * br0[b] * e;
+      const double c = bwv[b] * br0[b] * e;
+      th += c * vfrac[j];
+      if (j < nlocal) theta[j] += c * Vi;
     }
+    theta[i] += th;
+  }
+
+  for (int i = 0; i < nlocal; i++) {
     const int itype = type[i];
     const double m = wvolume[i];
     const double K = bulk[itype], G = shear[itype];
     const double sig = saturation(itype, suction[i]) * suction[i];
-    const double thi = 3.0 * th / m;
+    const double thi = 3.0 * theta[i] / m;
     theta[i] = thi;
     coefA[i] = 3.0 * (K * thi + sig) / m - 5.0 * G * thi * (2.0 * m - mintact[i]) / (m * m);
     coefB[i] = 15.0 * G / m;
@@ -251,69 +265,93 @@ void PairPeriUnsat::compute(int eflag, int vflag)
 
   comm->forward_comm(this);
 
-  // pass 2: bond forces, energy and virial
+  // pass 2: bond forces nu V_i V_j (t_ij + t_ji) along the bond, energy, virial
 
+  double *dev = nullptr;
+  if (eflag) {
+    dev = be_dev_scratch();
+    for (int i = 0; i < nlocal; i++) dev[i] = 0.0;
+  }
+  double v[6] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
+
+  double *ff = f[0];
   for (int i = 0; i < nlocal; i++) {
-    const double xi = x[i][0], yi = x[i][1], zi = x[i][2];
+    const double xi = xx[3 * i], yi = xx[3 * i + 1], zi = xx[3 * i + 2];
     const double Ai = coefA[i], Bi = coefB[i], Vi = vfrac[i];
     const double thi3 = theta[i] / 3.0;
-    double fx = 0.0, fy = 0.0, fz = 0.0, dev = 0.0;
-    double v0 = 0.0, v1 = 0.0, v2 = 0.0, v3 = 0.0, v4 = 0.0, v5 = 0.0;
+    double fx = 0.0, fy = 0.0, fz = 0.0, devi = 0.0;
     for (int b = bstart[i]; b < bstart[i + 1]; b++) {
       const int j = bj[b];
-      const double e = be[b];
-      const double s =
-          Vi * bwv[b] * (br0[b] * (Ai + coefA[j]) + e * (Bi + coefB[j])) * brinv[b];
-      const double dx = x[j][0] - xi, dy = x[j][1] - yi, dz = x[j][2] - zi;
-      fx += s * dx;
-      fy += s * dy;
-      fz += s * dz;
+      const double e = be[b], r0b = br0[b];
+      const double wVV = bwv[b] * Vi * vfrac[j];
+      const double s = wVV * (r0b * (Ai + coefA[j]) + e * (Bi + coefB[j])) * brinv[b];
+      const double dx = xx[3 * j] - xi, dy = xx[3 * j + 1] - yi, dz = xx[3 * j + 2] - zi;
+      const double sx = s * dx, sy = s * dy, sz = s * dz;
+      fx += sx;
+      fy += sy;
+      fz += sz;
+      const bool both = j < nlocal;
+      if (both) {
+        ff[3 * j] -= sx;
+        ff[3 * j + 1] -= sy;
+        ff[3 * j + 2] -= sz;
+      }
       if (eflag) {
-        const double ed = e - thi3 * br0[b];
-        dev += bwv[b] * ed * ed;
+        const double edi = e - thi3 * r0b;
+        devi += bwv[b] * vfrac[j] * edi * edi;
+        if (both) {
+          const double edj = e - theta[j] / 3.0 * r0b;
+          dev[j] += bwv[b] * Vi * edj * edj;
+        }
       }
       if (vflag) {
-        v0 -= s * dx * dx;
-        v1 -= s * dy * dy;
-        v2 -= s * dz * dz;
-        v3 -= s * dx * dy;
-        v4 -= s * dx * dz;
-        v5 -= s * dy * dz;
+        // r_ij (x) F_ij for a bond held here whole, half of it for a ghost bond
+        const double h = both ? 1.0 : 0.5;
+        const double vb[6] = {-h * sx * dx, -h * sy * dy, -h * sz * dz,
+                              -h * sx * dy, -h * sx * dz, -h * sy * dz};
+        for (int c = 0; c < 6; c++) v[c] += vb[c];
+        if (vflag_atom) {
+          const double share = both ? 0.5 : 1.0;
+          for (int c = 0; c < 6; c++) vatom[i][c] += share * vb[c];
+          if (both)
+            for (int c = 0; c < 6; c++) vatom[j][c] += 0.5 * vb[c];
+        }
       }
     }
-    f[i][0] += fx;
-    f[i][1] += fy;
-    f[i][2] += fz;
+    ff[3 * i] += fx;
+    ff[3 * i + 1] += fy;
+    ff[3 * i + 2] += fz;
+    if (eflag) dev[i] += devi;
+  }
 
-    if (eflag) {
+  if (vflag_global)
+    for (int c = 0; c < 6; c++) virial[c] += v[c];
+
+  if (eflag) {
+    for (int i = 0; i < nlocal; i++) {
       const int itype = type[i];
       const double thi = theta[i];
       const double sig = saturation(itype, suction[i]) * suction[i];
       const double w = 0.5 * bulk[itype] * thi * thi +
-          7.5 * shear[itype] / wvolume[i] * dev + sig * thi;
-      if (eflag_global) eng_vdwl += Vi * w;
-      if (eflag_atom) eatom[i] += Vi * w;
-    }
-    if (vflag) {
-      // each bond is visited from both ends: half of r (x) F per visit
-      if (vflag_global) {
-        virial[0] += 0.5 * v0;
-        virial[1] += 0.5 * v1;
-        virial[2] += 0.5 * v2;
-        virial[3] += 0.5 * v3;
-        virial[4] += 0.5 * v4;
-        virial[5] += 0.5 * v5;
-      }
-      if (vflag_atom) {
-        vatom[i][0] += 0.5 * v0;
-        vatom[i][1] += 0.5 * v1;
-        vatom[i][2] += 0.5 * v2;
-        vatom[i][3] += 0.5 * v3;
-        vatom[i][4] += 0.5 * v4;
-        vatom[i][5] += 0.5 * v5;
-      }
+          7.5 * shear[itype] / wvolume[i] * dev[i] + sig * thi;
+      if (eflag_global) eng_vdwl += vfrac[i] * w;
+      if (eflag_atom) eatom[i] += vfrac[i] * w;
     }
   }
+}
+
+/* ----------------------------------------------------------------------
+   per-atom scratch for the deviatoric sums (reuses vintact's allocation size)
+------------------------------------------------------------------------- */
+
+double *PairPeriUnsat::be_dev_scratch()
+{
+  if (nmax > maxdev) {
+    memory->destroy(devsum);
+    maxdev = nmax;
+    memory->create(devsum, maxdev, "peri/unsat:devsum");
+  }
+  return devsum;
 }
 
 /* ---------------------------------------------------------------------- */
@@ -440,14 +478,13 @@ void PairPeriUnsat::coeff(int narg, char **arg)
                    us);
     }
     if (!(K > 0.0))
-      error->all(FLERR, "pair_coeff peri/unsat: bulk modulus K = {} must be positive (Pa)", K);
+      error->all(FLERR, "pair_coeff peri/unsat: bulk modulus K = {} must be positive", K);
     if (!(G >= 0.0))
-      error->all(FLERR, "pair_coeff peri/unsat: shear modulus G = {} must be >= 0 (Pa)", G);
+      error->all(FLERR, "pair_coeff peri/unsat: shear modulus G = {} must be >= 0", G);
     if (!(delta > 0.0))
-      error->all(FLERR, "pair_coeff peri/unsat: horizon delta = {} must be positive (m)", delta);
+      error->all(FLERR, "pair_coeff peri/unsat: horizon delta = {} must be positive", delta);
     if (!(sa > 0.0))
-      error->all(FLERR, "pair_coeff peri/unsat: air-entry suction sa = {} must be positive (Pa)",
-                 sa);
+      error->all(FLERR, "pair_coeff peri/unsat: air-entry suction sa = {} must be positive", sa);
     if (!(n > 1.0))
       error->all(FLERR, "pair_coeff peri/unsat: van Genuchten n = {} must be greater than 1", n);
     if (!(s1 >= 0.0 && s1 <= 1.0) || !(s2 >= 0.0 && s2 <= 1.0))

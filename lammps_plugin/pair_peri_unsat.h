@@ -59,15 +59,18 @@ class PairPeriUnsat : public Pair {
   double *coefB;       // per-atom B_i = 15 G_i / m_i
   double *mintact;     // sum omega r0^2 nu V_j over intact bonds
   double *vintact;     // sum V_j over intact bonds
+  double *devsum;      // per-atom sum omega nu V_j (e^d)^2 (energy only)
+  int maxdev;
 
-  // bond cache in CSR form over local atoms, rebuilt on reneighbor or breakage
+  // bond cache in CSR form over local atoms, rebuilt on reneighbor or breakage;
+  // local-local bonds once (at the lower index), local-ghost bonds on the local side
   int cache_nlocal;       // nlocal when the cache was built
   bigint cache_version;   // fix_bonds->bond_version when built
   int ncache, maxcache;   // bonds cached / allocated
   int *bstart;            // first cached bond of local atom i (size nlocal+1)
   int *bj;                // local or ghost index of the partner (closest image)
   double *br0;            // reference length
-  double *bwv;            // omega * nu * V_j
+  double *bwv;            // omega * nu (symmetric in i, j)
   double *be;             // extension e = r - r0 of the current state
   double *brinv;          // 1/r of the current state (0 if r == 0)
   int maxstart;
@@ -75,6 +78,7 @@ class PairPeriUnsat : public Pair {
   void allocate();
   void grow_peratom();
   void build_cache();
+  double *be_dev_scratch();
 };
 
 }    // namespace LAMMPS_NS

@@ -1,0 +1,114 @@
+"""Force-evaluation throughput: pair_style peri/unsat against the built-in
+peri/lps on the same simple-cubic block (s = 0), one MPI rank, one command.
+
+    .venv/bin/python benchmarks/bench_force.py [--n 36 32 20] [--steps 100]
+
+Forces are compared at the force call of `run 0` on a displaced state (the
+built-in's forces drift over later steps of an unchanged state); timing is over
+`run N` with no integrator, i.e. N force evaluations at that state.
+
+Prints a table: seconds per step, ns per bond per step (bonds counted per
+family, i.e. each i-j pair twice, as peri/lps loops over them), bonds per
+second per core, the speed ratio, and the largest force difference
+|F/V - f_lps| / max|f_lps| on a displaced state (forces must agree).
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from pydriver import lammps_env, lmp_command  # noqa: E402
+
+INPUT = """units si
+boundary s s s
+atom_style peri
+atom_modify map array
+lattice sc {a}
+region box block 0 {nx} 0 {ny} 0 {nz}
+create_box 1 box
+create_atoms 1 region box
+set group all volume {vol}
+set group all density 2000
+{pair}
+neighbor {skin} bin
+thermo_style custom step pe
+thermo 1000
+run 0
+displace_atoms all random {jit} {jit} {jit} 77 units box
+run 0
+write_dump all custom forces.dump id fx fy fz modify format float %.17g
+run {steps}
+"""
+
+
+def run(style, n, steps, workdir):
+    a = 1.0e-3
+    delta = 3.015 * a
+    if style == "peri/unsat":
+        pair = f"pair_style peri/unsat partial lattice\npair_coeff * * 4.9e7 1.88e7 {delta}"
+    else:
+        pair = f"pair_style peri/lps\npair_coeff * * 4.9e7 1.88e7 {delta} 1.0 0.0"
+    text = INPUT.format(a=a, nx=n[0], ny=n[1], nz=n[2], vol=a**3, pair=pair, skin=0.1 * a,
+                        jit=1e-3 * a, steps=steps)
+    (workdir / "in.bench").write_text(text)
+    p = subprocess.run(lmp_command(1) + ["-in", "in.bench", "-nocite", "-log", "log.bench"],
+                       cwd=workdir, env=lammps_env(), capture_output=True, text=True)
+    if p.returncode != 0:
+        raise SystemExit(p.stdout[-3000:] + p.stderr[-2000:])
+    loops = re.findall(r"Loop time of (\S+) on \d+ procs for (\d+) steps with (\d+) atoms", p.stdout)
+    t, nsteps, natoms = float(loops[-1][0]), int(loops[-1][1]), int(loops[-1][2])
+    pair_t = float(re.findall(r"^Pair\s+\|\s+(\S+)", p.stdout, re.M)[-1])
+    F = {}
+    for line in (workdir / "forces.dump").read_text().splitlines()[9:]:
+        v = line.split()
+        F[int(v[0])] = [float(x) for x in v[1:4]]
+    return t, pair_t, nsteps, natoms, F
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, nargs=3, default=[36, 32, 20], help="lattice cells per axis")
+    ap.add_argument("--steps", type=int, default=100)
+    args = ap.parse_args()
+    import numpy as np
+
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        res = {s: run(s, args.n, args.steps, tmp) for s in ("peri/unsat", "peri/lps")}
+        # bonds per point from our plugin's log line
+        log = (tmp / "log.bench").read_text()
+    # count bonds: rerun of the family rule on the lattice (analytic for the interior is
+    # not exact at the surface), taken from the peri/unsat log of the first run
+    natoms = res["peri/unsat"][3]
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        run("peri/unsat", args.n, 1, tmp)
+        m = re.search(r"built bond families: (\d+) bonds", (tmp / "log.bench").read_text())
+    nbond_directed = 2 * int(m.group(1))
+    ids = sorted(res["peri/lps"][4])
+    vol = 1.0e-9
+    ours = np.array([res["peri/unsat"][4][i] for i in ids]) / vol
+    lps = np.array([res["peri/lps"][4][i] for i in ids])
+    fdiff = np.abs(ours - lps).max() / np.abs(lps).max()
+
+    print(f"simple-cubic block {args.n[0]}x{args.n[1]}x{args.n[2]} = {natoms} points, "
+          f"delta = 3.015 a, {nbond_directed / natoms:.1f} bonds/point, {args.steps} steps, 1 rank")
+    print(f"{'style':<12} {'s/step':>10} {'pair s/step':>12} {'ns/bond':>9} {'Mbond/s/core':>13}")
+    for style, (t, pt, ns, _, _) in res.items():
+        per = t / ns
+        print(f"{style:<12} {per:10.4f} {pt / ns:12.4f} {1e9 * per / nbond_directed:9.2f} "
+              f"{nbond_directed / per / 1e6:13.1f}")
+    ratio = (res["peri/lps"][0] / res["peri/lps"][2]) / (res["peri/unsat"][0] / res["peri/unsat"][2])
+    print(f"speed-up peri/unsat over peri/lps: {ratio:.2f}x (whole step; peri/lps also runs its "
+          f"short-range contact loop)")
+    print(f"max |F/V - f_lps| / max |f_lps| on the displaced state: {fdiff:.2e}")
+
+
+if __name__ == "__main__":
+    main()

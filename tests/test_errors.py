@@ -1,0 +1,77 @@
+"""Test 7: bad input stops LAMMPS with a clear error, a non-zero exit and no crash."""
+
+import numpy as np
+import pytest
+
+from lmp_helpers import irregular_cloud, run_lmp, write_data
+
+GOOD_COEFF = "pair_coeff * * 4.9e7 1.88e7 2.6e-3"
+
+
+def peri_input(coeff=GOOD_COEFF, style="peri", extra="", pair="pair_style peri/unsat"):
+    return f"""units si
+boundary m m m
+atom_style {style}
+atom_modify map array
+read_data points.data
+{pair}
+{coeff}
+{extra}
+run 0
+"""
+
+
+CASES = {
+    "atom_style": (peri_input(style="atomic").replace("read_data points.data",
+                   "region b block 0 1e-2 0 1e-2 0 1e-2\ncreate_box 1 b\n"
+                   "create_atoms 1 single 5e-3 5e-3 5e-3\nmass 1 1.0"),
+                   "requires atom_style peri"),
+    "missing_values": (peri_input("pair_coeff * * 4.9e7 1.88e7"), "expected 'K G delta'"),
+    "negative_K": (peri_input("pair_coeff * * -4.9e7 1.88e7 2.6e-3"),
+                   "bulk modulus K = -49000000 must be positive"),
+    "negative_G": (peri_input("pair_coeff * * 4.9e7 -1 2.6e-3"), "shear modulus G = -1"),
+    "negative_delta": (peri_input("pair_coeff * * 4.9e7 1.88e7 -2.6e-3"),
+                       "horizon delta = -0.0026 must be positive"),
+    "n_le_1": (peri_input("pair_coeff * * 4.9e7 1.88e7 2.6e-3 20e3 1.0 0 1"),
+               "van Genuchten n = 1 must be greater than 1"),
+    "S2_lt_S1": (peri_input("pair_coeff * * 4.9e7 1.88e7 2.6e-3 20e3 2 0.6 0.4"),
+                 "S2 = 0.4 must not be smaller than S1 = 0.6"),
+    "empty_horizon": (peri_input("pair_coeff * * 4.9e7 1.88e7 2.0e-4"),
+                      "has no neighbour inside its horizon"),
+    "ramp_N": (peri_input(extra="fix r all suction/ramp 0 1e5 0"),
+               "number of load steps N = 0 must be at least 1"),
+    "ramp_negative": (peri_input(extra="fix r all suction/ramp -5 1e5 10"),
+                      "suction values -5 and 100000 must be >= 0"),
+    "ramp_variable": (peri_input(extra="variable k equal 12\nfix r all suction/ramp 0 1e5 10 step v_k"),
+                      "must be an integer in 0..10"),
+    "ramp_no_pair": (peri_input(pair="pair_style zero 3e-3", coeff="pair_coeff * *",
+                                extra="fix r all suction/ramp 0 1e5 10"),
+                     "fix suction/ramp requires pair_style peri/unsat"),
+    "unknown_keyword": (peri_input().replace("pair_style peri/unsat", "pair_style peri/unsat bogus 1"),
+                        "unknown keyword 'bogus'"),
+    "no_map": (peri_input().replace("atom_modify map array\n", ""), "requires an atom map"),
+}
+
+
+@pytest.fixture(scope="module")
+def datadir(tmp_path_factory):
+    d = tmp_path_factory.mktemp("errors")
+    X, V = irregular_cloud(n_side=4, seed=1)
+    write_data(d / "points.data", X, V)
+    return d
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_bad_input_fails_cleanly(datadir, case):
+    text, message = CASES[case]
+    p = run_lmp(text, datadir, name=f"in.{case}")
+    assert p.returncode != 0, p.stdout[-2000:]
+    assert "ERROR" in p.stdout and message in p.stdout, p.stdout[-2000:]
+    for crash in ("Segmentation", "signal", "core dumped", "Abort"):
+        assert crash not in p.stdout
+
+
+def test_good_input_runs(datadir):
+    """Control: the same input with valid values runs."""
+    p = run_lmp(peri_input(extra="fix r all suction/ramp 0 1e5 10"), datadir, name="in.good")
+    assert p.returncode == 0, p.stdout[-2000:]

@@ -1,0 +1,96 @@
+"""fix suction/ramp: load-step counting, thermo outputs against the closed-form
+van Genuchten curve, per-atom suction in dumps; and the shipped smoke input."""
+
+import re
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lmp_helpers import irregular_cloud, read_dump, run_lmp, write_data
+from refmodel import van_genuchten
+
+REPO = Path(__file__).resolve().parents[1]
+
+HEAD = """units si
+boundary m m m
+atom_style peri
+atom_modify map array
+read_data points.data
+pair_style peri/unsat
+pair_coeff * * 4.9e7 1.88e7 2.6e-3 {vg}
+"""
+
+
+@pytest.fixture
+def cloud_dir(rundir):
+    X, V = irregular_cloud(n_side=4, seed=1)
+    write_data(rundir / "points.data", X, V)
+    return rundir
+
+
+def thermo_rows(text, ncol):
+    pat = r"^\s+0" + r"\s+(\S+)" * ncol + r"\s*$"
+    return [[float(v) for v in row] for row in re.findall(pat, text, re.M)]
+
+
+def test_default_counting_and_outputs(cloud_dir):
+    vg = "15e3 1.6 0.1 0.95"
+    text = (HEAD.format(vg=vg) +
+            "fix ramp all suction/ramp 10e3 250e3 4\n"
+            "thermo_style custom step f_ramp[1] f_ramp[2] f_ramp[3] f_ramp[4]\n"
+            "thermo_modify format float %.15g\n" + "run 0\n" * 6)
+    p = run_lmp(text, cloud_dir)
+    assert p.returncode == 0, p.stdout[-2000:]
+    rows = thermo_rows(p.stdout, 4)
+    ks = [r[0] for r in rows]
+    assert ks == [0, 1, 2, 3, 4, 4]                  # capped at N
+    for k, s, sr, sig in rows:
+        s_expect = 10e3 + (250e3 - 10e3) * k / 4
+        assert s == pytest.approx(s_expect, rel=1e-14)
+        sr_expect = van_genuchten(s_expect, 15e3, 1.6, 0.1, 0.95)
+        assert sr == pytest.approx(sr_expect, rel=1e-12)
+        assert sig == pytest.approx(sr_expect * s_expect, rel=1e-12)
+
+
+def test_variable_driven_loop_and_dump(cloud_dir):
+    text = (HEAD.format(vg="") +
+            "fix ramp all suction/ramp 0 250e3 250 step v_k\n"
+            "compute pa all peri/unsat/atom\n"
+            "thermo_style custom step f_ramp[1] f_ramp[2]\n"
+            "variable k loop 3\nlabel step\nrun 0\n"
+            "write_dump all custom s${k}.dump id f_PERI_UNSAT_BONDS c_pa[1] c_pa[2] c_pa[3]\n"
+            "next k\njump SELF step\n")
+    p = run_lmp(text, cloud_dir)
+    assert p.returncode == 0, p.stdout[-2000:]
+    assert [r[0] for r in thermo_rows(p.stdout, 2)] == [1, 2, 3]
+    d = read_dump(cloud_dir / "s3.dump")
+    assert np.allclose(d["f_PERI_UNSAT_BONDS"], 3e3)
+    assert np.allclose(d["c_pa[1]"], 3e3)
+    assert np.allclose(d["c_pa[2]"], van_genuchten(3e3))
+    assert np.allclose(d["c_pa[3]"], 3e3 * van_genuchten(3e3))
+
+
+def test_group_only(cloud_dir):
+    text = (HEAD.format(vg="") + "region half block INF 1.5e-3 INF INF INF INF units box\n"
+            "group half region half\nfix ramp half suction/ramp 50e3 50e3 1\n"
+            "compute pa all peri/unsat/atom\nrun 0\n"
+            "write_dump all custom g.dump id x c_pa[1]\n")
+    p = run_lmp(text, cloud_dir)
+    assert p.returncode == 0, p.stdout[-2000:]
+    d = read_dump(cloud_dir / "g.dump")
+    inside = d["x"] <= 1.5e-3
+    assert inside.any() and (~inside).any()
+    assert np.all(d["c_pa[1]"][inside] == 50e3) and np.all(d["c_pa[1]"][~inside] == 0.0)
+
+
+def test_smoke_input_autoloads_plugin(rundir):
+    """`lmp -in inputs/smoke.in` with no plugin command: the entry point loads it."""
+    src = REPO / "inputs" / "smoke.in"
+    assert "plugin" not in src.read_text()
+    shutil.copy(src, rundir / "smoke.in")
+    p = run_lmp(src.read_text(), rundir, name="smoke.in")
+    assert p.returncode == 0, p.stdout[-2000:]
+    assert "Loaded 1 plugins" in p.stdout
+    assert "Stopping criterion = force tolerance" in p.stdout
