@@ -131,3 +131,38 @@ def test_restart_continues_ramp(cloud_dir):
     assert p2.returncode == 0, p2.stdout[-3000:]
     rows = re.findall(r"^\s+0\s+(\S+)\s+(\S+)\s*$", p2.stdout, re.M)
     assert rows and float(rows[-1][0]) == 3 and float(rows[-1][1]) == pytest.approx(30e3)
+
+
+@pytest.mark.parametrize("eps,s", [(-2e-4, 0.0), (1e-4, 60e3)])
+def test_periodic_homogeneous_strain_pressure(rundir, eps, s):
+    """Periodic lattice under uniform strain eps: forces vanish by symmetry and the
+    virial pressure is the closed form P = -(3 K eps + S_r(s) s)/(1 + eps)^2."""
+    from refmodel import van_genuchten
+    a = 1e-3
+    text = f"""units si
+boundary p p p
+atom_style peri
+atom_modify map array
+lattice sc {a}
+region box block 0 8 0 8 0 8
+create_box 1 box
+create_atoms 1 region box
+set group all volume {a**3}
+pair_style peri/unsat
+pair_coeff * * {K} {G} {3.015 * a}
+fix ramp all suction/ramp {s} {s} 1
+thermo_style custom step press pxx pyy pzz pxy fnorm
+thermo_modify format float %.15g
+run 0
+change_box all x scale {1 + eps} y scale {1 + eps} z scale {1 + eps} remap
+run 0
+"""
+    p = run_lmp(text, rundir)
+    assert p.returncode == 0, p.stdout[-2000:]
+    rows = re.findall(r"^\s+0\s+(\S+)\s+(\S+)\s+(\S+)\s+(\S+)\s+(\S+)\s+(\S+)\s*$", p.stdout, re.M)
+    press, pxx, pyy, pzz, pxy, fnorm = map(float, rows[-1])
+    expect = -(3 * K * eps + van_genuchten(s) * s) / (1 + eps) ** 2
+    assert press == pytest.approx(expect, rel=1e-9)
+    assert pxx == pytest.approx(expect, rel=1e-9) and pzz == pytest.approx(expect, rel=1e-9)
+    assert abs(pxy) < 1e-9 * abs(expect)
+    assert fnorm < 1e-9 * abs(expect) * a**2

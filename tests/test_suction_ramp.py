@@ -93,4 +93,11 @@ def test_smoke_input_autoloads_plugin(rundir):
     p = run_lmp(src.read_text(), rundir, name="smoke.in")
     assert p.returncode == 0, p.stdout[-2000:]
     assert "Loaded 1 plugins" in p.stdout
-    assert "Stopping criterion = force tolerance" in p.stdout
+    assert p.stdout.count("Stopping criterion = force tolerance") == 5   # k = 1..5
+    # last thermo line of each load step: step k s S_r S_r*s strain expected press fnorm
+    rows = re.findall(r"^\s+\d+\s+(\d)\s+(\S+)\s+\S+\s+\S+\s+(\S+)\s+(\S+)\s+\S+\s+\S+\s*\n"
+                      r"Loop time", p.stdout, re.M)
+    assert [int(r[0]) for r in rows] == [0, 1, 2, 3, 4, 5]
+    for k, s, strain, expect in rows[1:]:
+        assert float(s) == pytest.approx(50.0 * int(k))
+        assert float(strain) == pytest.approx(float(expect), rel=1e-6)
