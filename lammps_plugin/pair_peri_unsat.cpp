@@ -87,12 +87,7 @@ PairPeriUnsat::~PairPeriUnsat()
     memory->destroy(vg_s1);
     memory->destroy(vg_s2);
   }
-  memory->destroy(theta);
-  memory->destroy(damage);
-  memory->destroy(coefA);
-  memory->destroy(coefB);
-  memory->destroy(mintact);
-  memory->destroy(vintact);
+  destroy_peratom();
   memory->destroy(devsum);
   memory->destroy(bstart);
   memory->destroy(bj);
@@ -111,16 +106,23 @@ double PairPeriUnsat::saturation(int itype, double s) const
 
 /* ---------------------------------------------------------------------- */
 
-void PairPeriUnsat::grow_peratom()
+void PairPeriUnsat::destroy_peratom()
 {
-  if (atom->nmax <= nmax) return;
-  nmax = atom->nmax;
   memory->destroy(theta);
   memory->destroy(damage);
   memory->destroy(coefA);
   memory->destroy(coefB);
   memory->destroy(mintact);
   memory->destroy(vintact);
+}
+
+/* ---------------------------------------------------------------------- */
+
+void PairPeriUnsat::grow_peratom()
+{
+  if (atom->nmax <= nmax) return;
+  nmax = atom->nmax;
+  destroy_peratom();
   memory->create(theta, nmax, "peri/unsat:theta");
   memory->create(damage, nmax, "peri/unsat:damage");
   memory->create(coefA, nmax, "peri/unsat:coefA");

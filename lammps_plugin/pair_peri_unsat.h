@@ -77,6 +77,7 @@ class PairPeriUnsat : public Pair {
 
   void allocate();
   void grow_peratom();
+  void destroy_peratom();
   void build_cache();
   double *be_dev_scratch();
 };

@@ -56,3 +56,24 @@ def test_partial_volume_changes_forces():
         res.append(sysm.evaluate()[1])
         sysm.close()
     assert np.abs(res[0] - res[1]).max() > 1e-3 * np.abs(res[0]).max()
+
+
+def test_first_force_call_has_bonds():
+    """Our families exist at the very first force call (built in setup_pre_force);
+    the built-in peri/lps builds them only after it (control: its first forces are 0)."""
+    a = 1.0e-3
+    delta = 3.015 * a
+    X = lattice_block(5, a)
+    V = np.full(len(X), a**3)
+    Y = X + np.random.default_rng(6).normal(0, 2e-3 * a, X.shape)
+    first = {}
+    for style, coeff in (("peri/unsat partial lattice", f"* * {K} {G} {delta}"),
+                         ("peri/lps", f"* * {K} {G} {delta} 1.0 0.0")):
+        sysm = PeriSystem(X, V, pair_style=style, lattice=a, coeffs=(coeff,))
+        sysm.set_positions(Y)            # deformed before the first run; x0 stays X
+        first[style] = (sysm.evaluate()[1], sysm.evaluate()[1])
+        sysm.close()
+    F1, F2 = first["peri/unsat partial lattice"]
+    assert np.abs(F1).max() > 0 and np.array_equal(F1, F2)
+    f1, _ = first["peri/lps"]
+    assert np.abs(f1).max() == 0     # (it also measures r0 on the deformed state)
