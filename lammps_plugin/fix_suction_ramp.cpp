@@ -47,7 +47,9 @@ FixSuctionRamp::FixSuctionRamp(LAMMPS *lmp, int narg, char **arg) :
     if (strcmp(arg[iarg], "step") == 0) {
       if (iarg + 2 > narg) utils::missing_cmd_args(FLERR, "fix suction/ramp step", error);
       if (strncmp(arg[iarg + 1], "v_", 2) != 0)
-        error->all(FLERR, "fix suction/ramp: step needs an equal-style variable v_name, got {}",
+        error->all(FLERR,
+                   "fix suction/ramp: step needs a variable v_name (loop, index or equal "
+                   "style), got {}",
                    arg[iarg + 1]);
       delete[] varname;
       varname = utils::strdup(arg[iarg + 1] + 2);

@@ -191,7 +191,8 @@ void PairPeriUnsat::build_cache()
       j = domain->closest_image(i, j);
       const double delta = cut[itype][type[j]];
       const double r0b = r0[i][k];
-      const double wn = influence(influence_kind, r0b, delta) * partial_volume(r0b, delta, lc_partial);
+      const double wn =
+          influence(influence_kind, r0b, delta) * partial_volume(r0b, delta, lc_partial);
       msum += wn * vfrac[j] * r0b * r0b;
       vsum += vfrac[j];
       if (j < nlocal && j < i) continue;    // stored at the other end
@@ -521,7 +522,8 @@ void PairPeriUnsat::coeff(int narg, char **arg)
       count++;
     }
   }
-  if (count == 0) error->all(FLERR, "pair_coeff peri/unsat: no type pair matched {} {}", arg[0], arg[1]);
+  if (count == 0)
+    error->all(FLERR, "pair_coeff peri/unsat: no type pair matched {} {}", arg[0], arg[1]);
 }
 
 /* ---------------------------------------------------------------------- */

@@ -13,6 +13,21 @@ from pydriver import lammps_env, lmp_command, open_lammps
 BONDS_FIX = "PERI_UNSAT_BONDS"
 
 
+PERI_HEAD = """units {units}
+boundary m m m
+atom_style peri
+atom_modify map array
+read_data {data}
+pair_style peri/unsat
+pair_coeff * * {coeff}
+"""
+
+
+def peri_head(coeff, units="si", data="points.data"):
+    """Input preamble: a peri point cloud from a data file with one peri/unsat material."""
+    return PERI_HEAD.format(units=units, data=data, coeff=coeff)
+
+
 def box_command(X, margin):
     lo = X.min(0) - margin
     hi = X.max(0) + margin

@@ -50,6 +50,20 @@ CASES = {
     "unknown_keyword": (peri_input().replace("pair_style peri/unsat", "pair_style peri/unsat bogus 1"),
                         "unknown keyword 'bogus'"),
     "no_map": (peri_input().replace("atom_modify map array\n", ""), "requires an atom map"),
+    "influence": (peri_input(pair="pair_style peri/unsat influence cubic"),
+                  "unknown influence function 'cubic'"),
+    "partial_negative": (peri_input(pair="pair_style peri/unsat partial -1e-3"),
+                         "partial-volume spacing -0.001 must be positive"),
+    "partial_no_lattice": (peri_input(pair="pair_style peri/unsat partial lattice"),
+                           "'partial lattice' needs a lattice command"),
+    "cross_negative": (peri_input(coeff=GOOD_COEFF + "\npair_coeff 1 1 -3e-3"),
+                       "cross-type horizon -0.003 must be >= 0"),
+    "ramp_type": (peri_input(extra="fix r all suction/ramp 0 1e5 10 type 7"),
+                  "type 7 must be between 1 and 1"),
+    "ramp_step_not_variable": (peri_input(extra="fix r all suction/ramp 0 1e5 10 step k"),
+                               "step needs a variable v_name (loop, index or equal style), got k"),
+    "ramp_missing_variable": (peri_input(extra="fix r all suction/ramp 0 1e5 10 step v_nope"),
+                              "variable nope does not exist"),
 }
 
 

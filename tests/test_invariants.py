@@ -6,7 +6,7 @@ import re
 import numpy as np
 import pytest
 
-from lmp_helpers import PeriSystem, irregular_cloud, read_dump, run_lmp, write_data
+from lmp_helpers import PeriSystem, irregular_cloud, peri_head, read_dump, run_lmp, write_data
 
 K, G, DELTA = 4.9e7, 1.88e7, 2.6e-3
 
@@ -27,14 +27,7 @@ def test_newton_on_off_identical():
     assert np.array_equal(out[0][1], out[1][1])
 
 
-HEAD = """units si
-boundary m m m
-atom_style peri
-atom_modify map array
-read_data points.data
-pair_style peri/unsat
-pair_coeff * * {K} {G} {DELTA}
-compute pa all peri/unsat/atom
+HEAD = peri_head("{K} {G} {DELTA}") + """compute pa all peri/unsat/atom
 thermo_style custom step pe press fnorm
 thermo_modify format float %.17g
 """

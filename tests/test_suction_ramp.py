@@ -8,19 +8,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lmp_helpers import irregular_cloud, read_dump, run_lmp, write_data
+from lmp_helpers import irregular_cloud, peri_head, read_dump, run_lmp, write_data
 from refmodel import van_genuchten
 
 REPO = Path(__file__).resolve().parents[1]
 
-HEAD = """units si
-boundary m m m
-atom_style peri
-atom_modify map array
-read_data points.data
-pair_style peri/unsat
-pair_coeff * * 4.9e7 1.88e7 2.6e-3 {vg}
-"""
+HEAD = peri_head("4.9e7 1.88e7 2.6e-3 {vg}")
 
 
 @pytest.fixture
