@@ -68,7 +68,9 @@ def run(style, n, steps, workdir):
     for line in (workdir / "forces.dump").read_text().splitlines()[9:]:
         v = line.split()
         F[int(v[0])] = [float(x) for x in v[1:4]]
-    return t, pair_t, nsteps, natoms, F
+    m = re.search(r"built bond families: (\d+) bonds", p.stdout)
+    nbonds = int(m.group(1)) if m else None      # only peri/unsat logs its family size
+    return t, pair_t, nsteps, natoms, F, nbonds
 
 
 def main():
@@ -79,18 +81,9 @@ def main():
     import numpy as np
 
     with tempfile.TemporaryDirectory() as tmp:
-        tmp = Path(tmp)
-        res = {s: run(s, args.n, args.steps, tmp) for s in ("peri/unsat", "peri/lps")}
-        # bonds per point from our plugin's log line
-        log = (tmp / "log.bench").read_text()
-    # count bonds: rerun of the family rule on the lattice (analytic for the interior is
-    # not exact at the surface), taken from the peri/unsat log of the first run
+        res = {s: run(s, args.n, args.steps, Path(tmp)) for s in ("peri/unsat", "peri/lps")}
     natoms = res["peri/unsat"][3]
-    with tempfile.TemporaryDirectory() as tmp:
-        tmp = Path(tmp)
-        run("peri/unsat", args.n, 1, tmp)
-        m = re.search(r"built bond families: (\d+) bonds", (tmp / "log.bench").read_text())
-    nbond_directed = 2 * int(m.group(1))
+    nbond_directed = 2 * res["peri/unsat"][5]    # each i-j pair in both families
     ids = sorted(res["peri/lps"][4])
     vol = 1.0e-9
     ours = np.array([res["peri/unsat"][4][i] for i in ids]) / vol
@@ -100,7 +93,7 @@ def main():
     print(f"simple-cubic block {args.n[0]}x{args.n[1]}x{args.n[2]} = {natoms} points, "
           f"delta = 3.015 a, {nbond_directed / natoms:.1f} bonds/point, {args.steps} steps, 1 rank")
     print(f"{'style':<12} {'s/step':>10} {'pair s/step':>12} {'ns/bond':>9} {'Mbond/s/core':>13}")
-    for style, (t, pt, ns, _, _) in res.items():
+    for style, (t, pt, ns, *_) in res.items():
         per = t / ns
         print(f"{style:<12} {per:10.4f} {pt / ns:12.4f} {1e9 * per / nbond_directed:9.2f} "
               f"{nbond_directed / per / 1e6:13.1f}")
