@@ -29,12 +29,13 @@ using namespace PeriUnsat;
 
 // per-atom scalars carried in exchange/restart buffers before the bonds
 static constexpr int NSCALAR = 4;    // npartner, wvolume, vref, suction
-static constexpr int NPERBOND = 3;   // partner tag, r0, work
+static constexpr int NPERBOND = 5;   // partner tag, r0, work, emech, tbond
 
 /* ---------------------------------------------------------------------- */
 
 FixPeriUnsatBonds::FixPeriUnsatBonds(LAMMPS *lmp, int narg, char **arg) :
     Fix(lmp, narg, arg), npartner(nullptr), partner(nullptr), r0(nullptr), work(nullptr),
+    emech(nullptr), tbond(nullptr),
     wvolume(nullptr), vref(nullptr), suction(nullptr), list(nullptr), pair(nullptr)
 {
   if (narg != 3) error->all(FLERR, "fix PERI_UNSAT_BONDS is internal to pair_style peri/unsat");
@@ -68,6 +69,8 @@ FixPeriUnsatBonds::~FixPeriUnsatBonds()
   memory->destroy(partner);
   memory->destroy(r0);
   memory->destroy(work);
+  memory->destroy(emech);
+  memory->destroy(tbond);
   memory->destroy(wvolume);
   memory->destroy(vref);
   memory->destroy(suction);
@@ -185,6 +188,8 @@ void FixPeriUnsatBonds::build_families()
       partner[i][k] = tag[j];
       r0[i][k] = rr;
       work[i][k] = 0.0;
+      emech[i][k] = 0.0;
+      tbond[i][k] = 0.0;
       const double delta = cut[type[i]][type[j]];
       const double wv = influence(pair->influence_kind, rr, delta) *
           partial_volume(rr, delta, pair->lc_partial) * vfrac[j];
@@ -222,22 +227,19 @@ void FixPeriUnsatBonds::grow_partner_width(int w)
   if (w <= maxpartner && partner) return;
   const int old = partner ? maxpartner : 0;
   tagint **np;
-  double **nr, **nw;
   memory->create(np, MAX(nmax, 1), w, "peri/unsat:partner");
-  memory->create(nr, MAX(nmax, 1), w, "peri/unsat:r0");
-  memory->create(nw, MAX(nmax, 1), w, "peri/unsat:work");
   for (int i = 0; i < nmax; i++)
-    for (int k = 0; k < old; k++) {
-      np[i][k] = partner[i][k];
-      nr[i][k] = r0[i][k];
-      nw[i][k] = work[i][k];
-    }
+    for (int k = 0; k < old; k++) np[i][k] = partner[i][k];
   memory->destroy(partner);
-  memory->destroy(r0);
-  memory->destroy(work);
   partner = np;
-  r0 = nr;
-  work = nw;
+  for (double ***arr : {&r0, &work, &emech, &tbond}) {
+    double **na;
+    memory->create(na, MAX(nmax, 1), w, "peri/unsat:bond_data");
+    for (int i = 0; i < nmax; i++)
+      for (int k = 0; k < old; k++) na[i][k] = (*arr)[i][k];
+    memory->destroy(*arr);
+    *arr = na;
+  }
   vector_atom = suction;
   maxpartner = w;
 }
@@ -253,6 +255,8 @@ void FixPeriUnsatBonds::grow_arrays(int n)
   memory->grow(partner, n, maxpartner, "peri/unsat:partner");
   memory->grow(r0, n, maxpartner, "peri/unsat:r0");
   memory->grow(work, n, maxpartner, "peri/unsat:work");
+  memory->grow(emech, n, maxpartner, "peri/unsat:emech");
+  memory->grow(tbond, n, maxpartner, "peri/unsat:tbond");
   nmax = n;
   vector_atom = suction;
 }
@@ -267,6 +271,8 @@ void FixPeriUnsatBonds::copy_arrays(int i, int j, int)
     partner[j][k] = partner[i][k];
     r0[j][k] = r0[i][k];
     work[j][k] = work[i][k];
+    emech[j][k] = emech[i][k];
+    tbond[j][k] = tbond[i][k];
   }
 }
 
@@ -291,6 +297,8 @@ int FixPeriUnsatBonds::pack_exchange(int i, double *buf)
     buf[m++] = ubuf(partner[i][k]).d;
     buf[m++] = r0[i][k];
     buf[m++] = work[i][k];
+    buf[m++] = emech[i][k];
+    buf[m++] = tbond[i][k];
   }
   return m;
 }
@@ -306,6 +314,8 @@ int FixPeriUnsatBonds::unpack_exchange(int nlocal, double *buf)
     partner[nlocal][k] = (tagint) ubuf(buf[m++]).i;
     r0[nlocal][k] = buf[m++];
     work[nlocal][k] = buf[m++];
+    emech[nlocal][k] = buf[m++];
+    tbond[nlocal][k] = buf[m++];
   }
   return m;
 }
@@ -362,5 +372,5 @@ int FixPeriUnsatBonds::maxsize_restart()
 double FixPeriUnsatBonds::memory_usage()
 {
   return (double) nmax * (sizeof(int) + 3 * sizeof(double)) +
-      (double) nmax * maxpartner * (sizeof(tagint) + 2 * sizeof(double));
+      (double) nmax * maxpartner * (sizeof(tagint) + 4 * sizeof(double));
 }

@@ -44,7 +44,9 @@ class FixPeriUnsatBonds : public Fix {
   int *npartner;        // number of bonds in the reference family
   tagint **partner;     // partner tags; a negative tag marks a broken bond
   double **r0;          // reference bond length |X_j - X_i| (m)
-  double **work;        // work done on the bond so far (J/m^6), used by fracture
+  double **work;        // work done on the bond up to the last accepted state (J/m^6)
+  double **emech;       // mechanical extension of the bond at the last accepted state (m)
+  double **tbond;       // bond force density t_ij + t_ji at the last accepted state (N/m^6)
   double *wvolume;      // weighted volume m_i = sum omega r0^2 nu V_j (m^5 for omega = 1/r0)
   double *vref;         // sum of V_j over the reference family (m^3), for damage
   double *suction;      // matric suction s_i >= 0 (Pa), set by fix suction/ramp or flow

@@ -75,6 +75,7 @@ FixSuctionRamp::FixSuctionRamp(LAMMPS *lmp, int narg, char **arg) :
 
   kstep = 0;
   nsetup = 0;
+  external = 0;
   ivar = -1;
 }
 
@@ -118,9 +119,27 @@ void FixSuctionRamp::init()
 
 /* ---------------------------------------------------------------------- */
 
+void FixSuctionRamp::set_step(int k)
+{
+  if (k < 0 || k > nsteps)
+    error->all(FLERR, "fix {} suction/ramp: load step {} is outside 0..{}", id, k, nsteps);
+  kstep = k;
+  external = 1;
+}
+
+void FixSuctionRamp::release()
+{
+  external = 0;
+  nsetup = MAX(nsetup, 1);    // the next run/minimize advances from the current k
+}
+
+/* ---------------------------------------------------------------------- */
+
 void FixSuctionRamp::setup_pre_force(int)
 {
-  if (varname) {
+  if (external) {
+    // k is held by peri/unsat/relax
+  } else if (varname) {
     // loop/index variables hold strings, equal-style ones are evaluated by retrieve()
     const char *str = input->variable->retrieve(varname);
     if (!str) error->all(FLERR, "fix suction/ramp: variable {} has no value", varname);

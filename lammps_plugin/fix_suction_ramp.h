@@ -27,11 +27,18 @@ class FixSuctionRamp : public Fix {
 
   double current_suction() const;    // s at the current load step (Pa)
 
+  // command peri/unsat/relax drives the load step directly while it runs
+  int step() const { return kstep; }
+  int last_step() const { return nsteps; }
+  void set_step(int k);    // hold k (0..N) for the following run/minimize commands
+  void release();          // back to counting run/minimize commands from k
+
  private:
   double s_start, s_end;    // suction at k = 0 and k = N (Pa)
   int nsteps;               // N, number of load steps
   int kstep;                // current load step k
   int nsetup;               // run/minimize commands seen so far
+  int external;             // 1 while peri/unsat/relax sets k
   char *varname;            // equal-style variable giving k, or nullptr
   int ivar;
   int sr_type;              // atom type whose van Genuchten curve the thermo output uses

@@ -27,6 +27,7 @@
 #include "lattice.h"
 #include "memory.h"
 #include "modify.h"
+#include "neigh_list.h"
 #include "neighbor.h"
 #include "peri_unsat_math.h"
 #include "update.h"
@@ -50,7 +51,7 @@ PairPeriUnsat::PairPeriUnsat(LAMMPS *lmp) : Pair(lmp)
   manybody_flag = 1;
   no_virial_fdotr_compute = 1;
   centroidstressflag = CENTROID_NOTAVAIL;
-  comm_forward = 2;    // A_i and B_i of ghost partners
+  comm_forward = 3;    // A_i, B_i and sigma_i/3K_i of ghost partners
 
   bulk = shear = vg_sa = vg_n = vg_s1 = vg_s2 = nullptr;
   cut = nullptr;
@@ -58,9 +59,12 @@ PairPeriUnsat::PairPeriUnsat(LAMMPS *lmp) : Pair(lmp)
   lc_partial = 0.0;
   lc_from_lattice = 0;
   fix_bonds = nullptr;
+  contact_on = 0;
+  c_sh = r_sh = 0.0;
+  neval = 0;
 
   nmax = 0;
-  theta = damage = coefA = coefB = mintact = vintact = devsum = nullptr;
+  theta = damage = coefA = coefB = coefP = mintact = vintact = devsum = nullptr;
   maxdev = 0;
   cache_nlocal = -1;
   cache_version = -1;
@@ -112,6 +116,7 @@ void PairPeriUnsat::destroy_peratom()
   memory->destroy(damage);
   memory->destroy(coefA);
   memory->destroy(coefB);
+  memory->destroy(coefP);
   memory->destroy(mintact);
   memory->destroy(vintact);
 }
@@ -127,6 +132,7 @@ void PairPeriUnsat::grow_peratom()
   memory->create(damage, nmax, "peri/unsat:damage");
   memory->create(coefA, nmax, "peri/unsat:coefA");
   memory->create(coefB, nmax, "peri/unsat:coefB");
+  memory->create(coefP, nmax, "peri/unsat:coefP");
   memory->create(mintact, nmax, "peri/unsat:mintact");
   memory->create(vintact, nmax, "peri/unsat:vintact");
   cache_nlocal = -1;    // force a cache rebuild
@@ -214,16 +220,12 @@ void PairPeriUnsat::build_cache()
 
 /* ---------------------------------------------------------------------- */
 
-void PairPeriUnsat::compute(int eflag, int vflag)
+void PairPeriUnsat::compute_state()
 {
-  ev_init(eflag, vflag);
-
   if (!fix_bonds || !fix_bonds->built)
     error->all(FLERR, "pair_style peri/unsat: bond families were not built before the force call");
 
   const int nlocal = atom->nlocal;
-  double **x = atom->x;
-  double **f = atom->f;
   const int *type = atom->type;
   const double *vfrac = atom->vfrac;
   const double *wvolume = fix_bonds->wvolume;
@@ -235,7 +237,7 @@ void PairPeriUnsat::compute(int eflag, int vflag)
 
   // pass 1: extensions and dilatation theta_i = (3/m) sum omega r0 e nu V_j
 
-  const double *xx = x[0];    // atom->x is one contiguous block
+  const double *xx = atom->x[0];    // atom->x is one contiguous block
   for (int i = 0; i < nlocal; i++) theta[i] = 0.0;
   for (int i = 0; i < nlocal; i++) {
     const double xi = xx[3 * i], yi = xx[3 * i + 1], zi = xx[3 * i + 2];
@@ -264,9 +266,27 @@ void PairPeriUnsat::compute(int eflag, int vflag)
     theta[i] = thi;
     coefA[i] = 3.0 * (K * thi + sig) / m - 5.0 * G * thi * (2.0 * m - mintact[i]) / (m * m);
     coefB[i] = 15.0 * G / m;
+    coefP[i] = sig / (3.0 * K);
   }
 
   comm->forward_comm(this);
+}
+
+/* ---------------------------------------------------------------------- */
+
+void PairPeriUnsat::compute(int eflag, int vflag)
+{
+  ev_init(eflag, vflag);
+  neval++;
+  compute_state();
+
+  const int nlocal = atom->nlocal;
+  double **f = atom->f;
+  const int *type = atom->type;
+  const double *vfrac = atom->vfrac;
+  const double *wvolume = fix_bonds->wvolume;
+  const double *suction = fix_bonds->suction;
+  const double *xx = atom->x[0];
 
   // pass 2: bond forces nu V_i V_j (t_ij + t_ji) along the bond, energy, virial
 
@@ -341,6 +361,67 @@ void PairPeriUnsat::compute(int eflag, int vflag)
       if (eflag_atom) eatom[i] += vfrac[i] * w;
     }
   }
+
+  if (contact_on) compute_contact();
+}
+
+/* ----------------------------------------------------------------------
+   short-range repulsion between points that share no intact bond (paper
+   eq. 21 with Silling-Askari's reference-safe distance):
+     |f| = c_sh V_i V_j (1 - r/d),  d = min(0.9 |X_j - X_i|, 2 r_sh),  r < d
+   so it vanishes in the reference configuration.  Energy c_sh V_i V_j d (1 - r/d)^2 / 2.
+------------------------------------------------------------------------- */
+
+void PairPeriUnsat::compute_contact()
+{
+  double **x = atom->x;
+  double **x0 = atom->x0;
+  double **f = atom->f;
+  const double *vfrac = atom->vfrac;
+  const tagint *tag = atom->tag;
+  const int nlocal = atom->nlocal;
+  const int newton_pair = force->newton_pair;
+  const int *npartner = fix_bonds->npartner;
+  tagint **partner = fix_bonds->partner;
+  const int periodic = domain->xperiodic || domain->yperiodic || domain->zperiodic;
+  const double dmax = 2.0 * r_sh, dmaxsq = dmax * dmax;
+
+  const int inum = list->inum;
+  const int *ilist = list->ilist;
+  const int *numneigh = list->numneigh;
+  int **firstneigh = list->firstneigh;
+
+  for (int ii = 0; ii < inum; ii++) {
+    const int i = ilist[ii];
+    const int *jlist = firstneigh[i];
+    for (int jj = 0; jj < numneigh[i]; jj++) {
+      const int j = jlist[jj] & NEIGHMASK;
+      const double delx = x[i][0] - x[j][0], dely = x[i][1] - x[j][1], delz = x[i][2] - x[j][2];
+      const double rsq = delx * delx + dely * dely + delz * delz;
+      if (rsq >= dmaxsq) continue;
+      double d0[3] = {x0[i][0] - x0[j][0], x0[i][1] - x0[j][1], x0[i][2] - x0[j][2]};
+      if (periodic) domain->minimum_image(FLERR, d0);
+      const double d = MIN(0.9 * std::sqrt(d0[0] * d0[0] + d0[1] * d0[1] + d0[2] * d0[2]), dmax);
+      if (rsq >= d * d) continue;
+      bool bonded = false;
+      for (int k = 0; k < npartner[i] && !bonded; k++) bonded = (partner[i][k] == tag[j]);
+      if (bonded) continue;
+      const double r = std::sqrt(rsq);
+      const double gap = 1.0 - r / d;
+      const double cvv = c_sh * vfrac[i] * vfrac[j];
+      const double fpair = (r > 0.0) ? cvv * gap / r : 0.0;
+      f[i][0] += delx * fpair;
+      f[i][1] += dely * fpair;
+      f[i][2] += delz * fpair;
+      if (newton_pair || j < nlocal) {
+        f[j][0] -= delx * fpair;
+        f[j][1] -= dely * fpair;
+        f[j][2] -= delz * fpair;
+      }
+      const double evdwl = eflag_either ? 0.5 * cvv * d * gap * gap : 0.0;
+      if (evflag) ev_tally(i, j, nlocal, newton_pair, evdwl, 0.0, fpair, delx, dely, delz);
+    }
+  }
 }
 
 /* ----------------------------------------------------------------------
@@ -388,6 +469,7 @@ void PairPeriUnsat::allocate()
 
 /* ----------------------------------------------------------------------
    pair_style peri/unsat [influence inverse|unit|gaussian] [partial no|lattice|<spacing>]
+                         [contact c_sh r_sh | contact no]
 ------------------------------------------------------------------------- */
 
 void PairPeriUnsat::settings(int narg, char **arg)
@@ -395,6 +477,8 @@ void PairPeriUnsat::settings(int narg, char **arg)
   influence_kind = INF_INVERSE;
   lc_partial = 0.0;
   lc_from_lattice = 0;
+  contact_on = 0;
+  c_sh = r_sh = 0.0;
   int iarg = 0;
   while (iarg < narg) {
     if (strcmp(arg[iarg], "influence") == 0) {
@@ -423,9 +507,27 @@ void PairPeriUnsat::settings(int narg, char **arg)
                      lc_partial);
       }
       iarg += 2;
+    } else if (strcmp(arg[iarg], "contact") == 0) {
+      if (iarg + 2 <= narg && strcmp(arg[iarg + 1], "no") == 0) {
+        contact_on = 0;
+        iarg += 2;
+        continue;
+      }
+      if (iarg + 3 > narg) utils::missing_cmd_args(FLERR, "pair_style peri/unsat contact", error);
+      c_sh = utils::numeric(FLERR, arg[iarg + 1], false, lmp);
+      r_sh = utils::numeric(FLERR, arg[iarg + 2], false, lmp);
+      if (!(c_sh > 0.0))
+        error->all(FLERR, "pair_style peri/unsat: contact constant c_sh = {} must be positive",
+                   c_sh);
+      if (!(r_sh > 0.0))
+        error->all(FLERR, "pair_style peri/unsat: contact radius r_sh = {} must be positive",
+                   r_sh);
+      contact_on = 1;
+      iarg += 3;
     } else {
       error->all(FLERR,
-                 "pair_style peri/unsat: unknown keyword '{}'; expected influence or partial",
+                 "pair_style peri/unsat: unknown keyword '{}'; expected influence, partial or "
+                 "contact",
                  arg[iarg]);
     }
   }
@@ -540,6 +642,7 @@ double PairPeriUnsat::init_one(int i, int j)
   // lies inside the horizon of both points
   if (i != j && !setflag[i][j]) cut[i][j] = MIN(cut[i][i], cut[j][j]);
   cut[j][i] = cut[i][j];
+  if (contact_on) return MAX(cut[i][j], 2.0 * r_sh);
   return cut[i][j];
 }
 
@@ -577,6 +680,9 @@ void PairPeriUnsat::init_style()
         modify->add_fix(fmt::format("{} all {}", FIX_BONDS_ID, FIX_BONDS_ID)));
   if (!fix_bonds) error->all(FLERR, "pair_style peri/unsat: could not create its bond fix");
   cache_nlocal = -1;
+
+  // contact needs the pairs that are not (or no longer) bonded: a half list
+  if (contact_on) neighbor->add_request(this);
 }
 
 /* ---------------------------------------------------------------------- */
@@ -586,6 +692,9 @@ void PairPeriUnsat::write_restart_settings(FILE *fp)
   fwrite(&influence_kind, sizeof(int), 1, fp);
   fwrite(&lc_partial, sizeof(double), 1, fp);
   fwrite(&lc_from_lattice, sizeof(int), 1, fp);
+  fwrite(&contact_on, sizeof(int), 1, fp);
+  fwrite(&c_sh, sizeof(double), 1, fp);
+  fwrite(&r_sh, sizeof(double), 1, fp);
 }
 
 void PairPeriUnsat::read_restart_settings(FILE *fp)
@@ -594,10 +703,16 @@ void PairPeriUnsat::read_restart_settings(FILE *fp)
     utils::sfread(FLERR, &influence_kind, sizeof(int), 1, fp, nullptr, error);
     utils::sfread(FLERR, &lc_partial, sizeof(double), 1, fp, nullptr, error);
     utils::sfread(FLERR, &lc_from_lattice, sizeof(int), 1, fp, nullptr, error);
+    utils::sfread(FLERR, &contact_on, sizeof(int), 1, fp, nullptr, error);
+    utils::sfread(FLERR, &c_sh, sizeof(double), 1, fp, nullptr, error);
+    utils::sfread(FLERR, &r_sh, sizeof(double), 1, fp, nullptr, error);
   }
   MPI_Bcast(&influence_kind, 1, MPI_INT, 0, world);
   MPI_Bcast(&lc_partial, 1, MPI_DOUBLE, 0, world);
   MPI_Bcast(&lc_from_lattice, 1, MPI_INT, 0, world);
+  MPI_Bcast(&contact_on, 1, MPI_INT, 0, world);
+  MPI_Bcast(&c_sh, 1, MPI_DOUBLE, 0, world);
+  MPI_Bcast(&r_sh, 1, MPI_DOUBLE, 0, world);
 }
 
 void PairPeriUnsat::write_restart(FILE *fp)
@@ -651,6 +766,7 @@ int PairPeriUnsat::pack_forward_comm(int n, int *list, double *buf, int /*pbc_fl
     const int j = list[k];
     buf[m++] = coefA[j];
     buf[m++] = coefB[j];
+    buf[m++] = coefP[j];
   }
   return m;
 }
@@ -662,6 +778,7 @@ void PairPeriUnsat::unpack_forward_comm(int n, int first, double *buf)
   for (int i = first; i < last; i++) {
     coefA[i] = buf[m++];
     coefB[i] = buf[m++];
+    coefP[i] = buf[m++];
   }
 }
 
@@ -690,7 +807,7 @@ void *PairPeriUnsat::extract_peratom(const char *str, int &ncol)
 double PairPeriUnsat::memory_usage()
 {
   double bytes = Pair::memory_usage();
-  bytes += 6.0 * nmax * sizeof(double);
+  bytes += 7.0 * nmax * sizeof(double);
   bytes += (double) maxcache * (sizeof(int) + 4 * sizeof(double));
   bytes += (double) maxstart * sizeof(int);
   return bytes;

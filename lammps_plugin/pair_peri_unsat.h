@@ -45,7 +45,20 @@ class PairPeriUnsat : public Pair {
   double lc_partial;     // lattice spacing for the partial-volume rule (m); 0 = off
   int lc_from_lattice;   // 1: take lc_partial from the current lattice at init
 
+  int contact_on;         // 1: short-range contact between unbonded points
+  double c_sh, r_sh;      // contact constant (force/volume^2) and radius (length)
+
   class FixPeriUnsatBonds *fix_bonds;
+  bigint neval;           // number of force evaluations so far (compute() calls)
+
+  // recompute extensions, dilatations and the per-atom coefficients A, B, P of
+  // the current positions (ghost positions must be current); no forces
+  void compute_state();
+  // per-atom coefficients of the last compute_state(), local and ghost atoms
+  const double *coef_A() const { return coefA; }
+  const double *coef_B() const { return coefB; }
+  const double *coef_P() const { return coefP; }
+  const double *intact_volume() const { return vintact; }    // local atoms
 
   double saturation(int itype, double s) const;    // S_r of type itype at suction s
 
@@ -57,6 +70,7 @@ class PairPeriUnsat : public Pair {
   int nmax;            // allocated length of per-atom arrays
   double *coefA;       // per-atom A_i: t_ij = omega (r0 A_i + e B_i), forward-communicated
   double *coefB;       // per-atom B_i = 15 G_i / m_i
+  double *coefP;       // per-atom sigma_i / (3 K_i): bond shift of free shrinkage
   double *mintact;     // sum omega r0^2 nu V_j over intact bonds
   double *vintact;     // sum V_j over intact bonds
   double *devsum;      // per-atom sum omega nu V_j (e^d)^2 (energy only)
@@ -76,6 +90,7 @@ class PairPeriUnsat : public Pair {
   int maxstart;
 
   void allocate();
+  void compute_contact();
   void grow_peratom();
   void destroy_peratom();
   void build_cache();

@@ -8,9 +8,11 @@
 
 #include "compute_peri_unsat_atom.h"
 #include "fix_peri_unsat_bonds.h"
+#include "fix_peri_unsat_fracture.h"
 #include "fix_suction_ramp.h"
 #include "lammps.h"
 #include "pair_peri_unsat.h"
+#include "relax_peri_unsat.h"
 
 using namespace LAMMPS_NS;
 
@@ -22,6 +24,11 @@ static Pair *pair_peri_unsat_creator(LAMMPS *lmp)
 template <class T> static Fix *fix_creator(LAMMPS *lmp, int argc, char **argv)
 {
   return new T(lmp, argc, argv);
+}
+
+static Command *relax_creator(LAMMPS *lmp)
+{
+  return new RelaxPeriUnsat(lmp);
 }
 
 static Compute *compute_atom_creator(LAMMPS *lmp, int argc, char **argv)
@@ -55,6 +62,17 @@ extern "C" void lammpsplugin_init(void *lmp, void *handle, void *regfunc)
   p.name = "suction/ramp";
   p.info = "matric suction ramp over quasi-static load steps";
   p.creator.v2 = (lammpsplugin_factory2 *) &fix_creator<FixSuctionRamp>;
+  (*reg)(&p, lmp);
+
+  p.name = "peri/unsat/fracture";
+  p.info = "energy and critical-stretch bond breaking at converged states";
+  p.creator.v2 = (lammpsplugin_factory2 *) &fix_creator<FixPeriUnsatFracture>;
+  (*reg)(&p, lmp);
+
+  p.style = "command";
+  p.name = "peri/unsat/relax";
+  p.info = "quasi-static load stepping with staggered break-relax passes";
+  p.creator.v1 = (lammpsplugin_factory1 *) &relax_creator;
   (*reg)(&p, lmp);
 
   p.style = "compute";

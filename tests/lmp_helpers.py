@@ -134,3 +134,31 @@ def irregular_cloud(n_side=7, spacing=1e-3, jitter=0.25, seed=0):
     X = X + rng.uniform(-jitter, jitter, X.shape) * spacing
     V = spacing**3 * rng.uniform(0.6, 1.4, len(X))
     return X, V
+
+
+RELAX_COLUMNS = ("step", "suction", "sigma", "passes", "broken", "total", "fnorm", "iters", "fevals")
+
+
+def relax_table(text):
+    """Rows of the per-load-step lines printed by peri/unsat/relax."""
+    rows, inside = [], False
+    for ln in text.splitlines():
+        words = ln.split()
+        if words[:3] == ["step", "suction", "Sr*s"]:
+            inside = True
+            continue
+        if inside:
+            try:
+                vals = [float(w) for w in words[:9]]
+            except ValueError:
+                inside = False
+                continue
+            if len(vals) < 9:
+                inside = False
+                continue
+            row = dict(zip(RELAX_COLUMNS, vals))
+            for k in ("step", "passes", "broken", "total", "iters", "fevals"):
+                row[k] = int(row[k])
+            row["converged"] = "not converged" not in ln
+            rows.append(row)
+    return rows

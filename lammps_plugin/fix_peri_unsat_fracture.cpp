@@ -1,0 +1,338 @@
+/* ----------------------------------------------------------------------
+   peri-unsat: fix peri/unsat/fracture
+
+   fix ID group peri/unsat/fracture pair I J [energy G0] [stretch s_c] [pair ...]
+
+   The bond force density of bond ij is T = t_ij + t_ji = omega (r0 (A_i + A_j)
+   + e (B_i + B_j)) (see pair_peri_unsat.cpp).  Its mechanical extension is
+     e_m = e + r0 (P_i + P_j)/2,  P_i = S_r(s_i) s_i / (3 K_i),
+   the extension measured from the stress-free shrunk length: a freely
+   shrinking body has e_m = 0 and T = 0, a fully restrained one e_m > 0.
+   The bond work is w = integral T de_m, accumulated by the trapezoid rule
+   between accepted states.  A bond in tension (e_m > 0) breaks when
+   w >= w_c = 4 G0 / (pi delta^4) or e_m / r0 > s_c.  Every quantity is
+   symmetric in i and j, so both ranks holding a bond decide alike.
+
+   Global vector: [1] broken bonds in total, [2] broken at the last pass,
+   [3] points without intact bonds, [4] max criterion ratio of intact bonds.
+------------------------------------------------------------------------- */
+
+#include "fix_peri_unsat_fracture.h"
+
+#include "atom.h"
+#include "comm.h"
+#include "domain.h"
+#include "error.h"
+#include "fix_peri_unsat_bonds.h"
+#include "force.h"
+#include "memory.h"
+#include "pair_peri_unsat.h"
+#include "peri_unsat_math.h"
+
+#include <cmath>
+#include <cstring>
+
+using namespace LAMMPS_NS;
+using namespace FixConst;
+
+static constexpr double MY_PI = 3.14159265358979323846;
+
+/* ---------------------------------------------------------------------- */
+
+FixPeriUnsatFracture::FixPeriUnsatFracture(LAMMPS *lmp, int narg, char **arg) :
+    Fix(lmp, narg, arg), g0(nullptr), scrit(nullptr), wcrit(nullptr), ratio(nullptr),
+    nratio_rows(0), nratio_cols(0), pair(nullptr), fix_bonds(nullptr)
+{
+  if (!force->pair_match("peri/unsat", 1))
+    error->all(FLERR,
+               "fix peri/unsat/fracture requires pair_style peri/unsat (defined before the fix); "
+               "the current pair style is {}",
+               force->pair_style ? force->pair_style : "none");
+  if (narg < 6) utils::missing_cmd_args(FLERR, "fix peri/unsat/fracture", error);
+
+  const int n = atom->ntypes + 1;
+  memory->create(g0, n, n, "peri/unsat/fracture:g0");
+  memory->create(scrit, n, n, "peri/unsat/fracture:scrit");
+  memory->create(wcrit, n, n, "peri/unsat/fracture:wcrit");
+  for (int i = 0; i < n; i++)
+    for (int j = 0; j < n; j++) g0[i][j] = scrit[i][j] = wcrit[i][j] = 0.0;
+
+  band = 0.01;
+  int iarg = 3;
+  while (iarg < narg) {
+    if (strcmp(arg[iarg], "sequential") == 0) {
+      if (iarg + 2 > narg) utils::missing_cmd_args(FLERR, "fix peri/unsat/fracture sequential", error);
+      band = utils::numeric(FLERR, arg[iarg + 1], false, lmp);
+      if (!(band > 0.0 && band <= 1.0))
+        error->all(FLERR,
+                   "fix peri/unsat/fracture: sequential band {} must be in (0, 1] (1 = break "
+                   "every bond past its criterion at once)",
+                   arg[iarg + 1]);
+      iarg += 2;
+      continue;
+    }
+    if (strcmp(arg[iarg], "pair") != 0)
+      error->all(FLERR, "fix peri/unsat/fracture: expected 'pair I J ...', got '{}'", arg[iarg]);
+    if (iarg + 3 > narg) utils::missing_cmd_args(FLERR, "fix peri/unsat/fracture pair", error);
+    int ilo, ihi, jlo, jhi;
+    utils::bounds(FLERR, arg[iarg + 1], 1, atom->ntypes, ilo, ihi, error);
+    utils::bounds(FLERR, arg[iarg + 2], 1, atom->ntypes, jlo, jhi, error);
+    iarg += 3;
+    double gval = 0.0, sval = 0.0;
+    int nkey = 0;
+    while (iarg < narg && strcmp(arg[iarg], "pair") != 0 && strcmp(arg[iarg], "sequential") != 0) {
+      if (iarg + 2 > narg) utils::missing_cmd_args(FLERR, "fix peri/unsat/fracture", error);
+      const bool off = strcmp(arg[iarg + 1], "off") == 0;
+      if (strcmp(arg[iarg], "energy") == 0) {
+        gval = off ? 0.0 : utils::numeric(FLERR, arg[iarg + 1], false, lmp);
+        if (!off && !(gval > 0.0))
+          error->all(FLERR,
+                     "fix peri/unsat/fracture: fracture energy G0 = {} must be positive (or "
+                     "'off')",
+                     arg[iarg + 1]);
+      } else if (strcmp(arg[iarg], "stretch") == 0) {
+        sval = off ? 0.0 : utils::numeric(FLERR, arg[iarg + 1], false, lmp);
+        if (!off && !(sval > 0.0))
+          error->all(FLERR,
+                     "fix peri/unsat/fracture: critical stretch s_c = {} must be positive (or "
+                     "'off')",
+                     arg[iarg + 1]);
+      } else {
+        error->all(FLERR,
+                   "fix peri/unsat/fracture: unknown keyword '{}' after pair {} {}; expected "
+                   "energy or stretch",
+                   arg[iarg], arg[iarg - 2 - 2 * nkey], arg[iarg - 1 - 2 * nkey]);
+      }
+      nkey++;
+      iarg += 2;
+    }
+    if (nkey == 0)
+      error->all(FLERR,
+                 "fix peri/unsat/fracture: pair {} {} needs 'energy G0' and/or 'stretch s_c' "
+                 "(use 'energy off stretch off' for unbreakable bonds)",
+                 arg[iarg - 2], arg[iarg - 1]);
+    for (int i = ilo; i <= ihi; i++)
+      for (int j = jlo; j <= jhi; j++) {
+        g0[i][j] = g0[j][i] = gval;
+        scrit[i][j] = scrit[j][i] = sval;
+      }
+  }
+
+  vector_flag = 1;
+  size_vector = 4;
+  global_freq = 1;
+  extvector = 0;
+
+  nbroken_total = nbroken_last = nisolated = 0;
+  max_ratio = 0.0;
+}
+
+FixPeriUnsatFracture::~FixPeriUnsatFracture()
+{
+  memory->destroy(g0);
+  memory->destroy(scrit);
+  memory->destroy(wcrit);
+  memory->destroy(ratio);
+}
+
+int FixPeriUnsatFracture::setmask()
+{
+  return POST_FORCE | MIN_POST_FORCE;
+}
+
+/* ---------------------------------------------------------------------- */
+
+void FixPeriUnsatFracture::init()
+{
+  pair = dynamic_cast<PairPeriUnsat *>(force->pair_match("peri/unsat", 1));
+  if (!pair)
+    error->all(FLERR,
+               "fix peri/unsat/fracture requires pair_style peri/unsat; the current pair style "
+               "is {}",
+               force->pair_style ? force->pair_style : "none");
+  fix_bonds = pair->fix_bonds;
+  if (!fix_bonds) error->all(FLERR, "fix peri/unsat/fracture: pair_style peri/unsat is not set up");
+
+  for (int i = 1; i <= atom->ntypes; i++)
+    for (int j = 1; j <= atom->ntypes; j++) {
+      const double delta = pair->cut[i][j];
+      wcrit[i][j] = (g0[i][j] > 0.0 && delta > 0.0)
+          ? 4.0 * g0[i][j] / (MY_PI * delta * delta * delta * delta)
+          : 0.0;
+    }
+  if (fix_bonds->built) nbroken_total = count_broken();
+}
+
+/* ----------------------------------------------------------------------
+   broken bonds in the system, each counted once (at the lower tag)
+------------------------------------------------------------------------- */
+
+bigint FixPeriUnsatFracture::count_broken()
+{
+  const tagint *tag = atom->tag;
+  bigint n = 0, all;
+  for (int i = 0; i < atom->nlocal; i++)
+    for (int k = 0; k < fix_bonds->npartner[i]; k++) {
+      const tagint p = fix_bonds->partner[i][k];
+      if (p < 0 && tag[i] < -p) n++;
+    }
+  MPI_Allreduce(&n, &all, 1, MPI_LMP_BIGINT, MPI_SUM, world);
+  return all;
+}
+
+/* ----------------------------------------------------------------------
+   points without intact bonds have no stiffness: hold them where they are
+   (zero force, hence a zero search direction in every minimize)
+------------------------------------------------------------------------- */
+
+void FixPeriUnsatFracture::hold_isolated()
+{
+  const double *vint = pair->intact_volume();
+  if (!vint) return;
+  double **f = atom->f;
+  const int *mask = atom->mask;
+  for (int i = 0; i < atom->nlocal; i++)
+    if ((mask[i] & groupbit) && vint[i] <= 0.0) f[i][0] = f[i][1] = f[i][2] = 0.0;
+}
+
+void FixPeriUnsatFracture::setup(int vflag)
+{
+  post_force(vflag);
+}
+
+void FixPeriUnsatFracture::min_setup(int vflag)
+{
+  post_force(vflag);
+}
+
+void FixPeriUnsatFracture::post_force(int)
+{
+  hold_isolated();
+}
+
+void FixPeriUnsatFracture::min_post_force(int)
+{
+  hold_isolated();
+}
+
+/* ---------------------------------------------------------------------- */
+
+bigint FixPeriUnsatFracture::evaluate(int do_break, int all_at_once)
+{
+  if (!pair || !fix_bonds || !fix_bonds->built)
+    error->all(FLERR, "fix {} peri/unsat/fracture: bonds are evaluated before any run", id);
+
+  // ghost positions of the accepted state, then its force-state coefficients
+  comm->forward_comm();
+  pair->compute_state();
+
+  const double *A = pair->coef_A();
+  const double *B = pair->coef_B();
+  const double *P = pair->coef_P();
+  double **x = atom->x;
+  const int *type = atom->type;
+  const int *mask = atom->mask;
+  const int nlocal = atom->nlocal;
+  const tagint *tag = atom->tag;
+  int *npartner = fix_bonds->npartner;
+  tagint **partner = fix_bonds->partner;
+  double **r0 = fix_bonds->r0;
+  double **work = fix_bonds->work;
+  double **emech = fix_bonds->emech;
+  double **tbond = fix_bonds->tbond;
+  double **cut = pair->cut;
+
+  // pass 1: work of every breakable bond at this state and its criterion
+  // ratio max(w/w_c, s/s_c) (0 for bonds in compression or unbreakable)
+  if (atom->nmax > nratio_rows || fix_bonds->maxpartner > nratio_cols) {
+    memory->destroy(ratio);
+    nratio_rows = atom->nmax;
+    nratio_cols = fix_bonds->maxpartner;
+    memory->create(ratio, nratio_rows, nratio_cols, "peri/unsat/fracture:ratio");
+  }
+  double rmax = 0.0;
+  for (int i = 0; i < nlocal; i++) {
+    for (int k = 0; k < npartner[i]; k++) ratio[i][k] = 0.0;
+    if (!(mask[i] & groupbit)) continue;
+    const int itype = type[i];
+    for (int k = 0; k < npartner[i]; k++) {
+      const tagint jtag = partner[i][k];
+      if (jtag <= 0) continue;
+      int j = atom->map(jtag);
+      if (j < 0)
+        error->one(FLERR, "fix {} peri/unsat/fracture: bond partner {} of atom {} not found", id,
+                   jtag, tag[i]);
+      j = domain->closest_image(i, j);
+      if (!(mask[j] & groupbit)) continue;
+      const int jtype = type[j];
+      const double wc = wcrit[itype][jtype], sc = scrit[itype][jtype];
+      if (wc <= 0.0 && sc <= 0.0) continue;    // unbreakable
+
+      const double dx = x[j][0] - x[i][0], dy = x[j][1] - x[i][1], dz = x[j][2] - x[i][2];
+      const double r = std::sqrt(dx * dx + dy * dy + dz * dz);
+      const double rr = r0[i][k];
+      const double e = r - rr;
+      const double om = PeriUnsat::influence(pair->influence_kind, rr, cut[itype][jtype]);
+      const double T = om * (rr * (A[i] + A[j]) + e * (B[i] + B[j]));
+      const double em = e + rr * 0.5 * (P[i] + P[j]);
+      const double w = work[i][k] + 0.5 * (T + tbond[i][k]) * (em - emech[i][k]);
+      work[i][k] = w;
+      emech[i][k] = em;
+      tbond[i][k] = T;
+      if (em <= 0.0) continue;    // only bonds in tension break
+      const double rw = (wc > 0.0) ? w / wc : 0.0;
+      const double rs = (sc > 0.0) ? em / (rr * sc) : 0.0;
+      ratio[i][k] = MAX(rw, rs);
+      rmax = MAX(rmax, ratio[i][k]);
+    }
+  }
+  double rmax_all;
+  MPI_Allreduce(&rmax, &rmax_all, 1, MPI_DOUBLE, MPI_MAX, world);
+
+  // pass 2: break the bonds past their criterion; with 'sequential b' only
+  // those within a fraction b of the most critical one (the rest are
+  // re-evaluated after the next relaxation)
+  const double cutoff = all_at_once ? 1.0 : MAX(1.0, (1.0 - band) * rmax_all);
+  bigint nb = 0;
+  double rkeep = 0.0;
+  for (int i = 0; i < nlocal; i++)
+    for (int k = 0; k < npartner[i]; k++) {
+      if (ratio[i][k] <= 0.0) continue;
+      const bool over = ratio[i][k] >= cutoff;
+      if (do_break && over) {
+        const tagint jtag = partner[i][k];
+        partner[i][k] = -jtag;
+        if (tag[i] < jtag) nb++;
+      } else {
+        rkeep = MAX(rkeep, ratio[i][k]);
+      }
+    }
+  double ratio_max;
+  MPI_Allreduce(&rkeep, &ratio_max, 1, MPI_DOUBLE, MPI_MAX, world);
+  max_ratio = ratio_max;
+
+  bigint nball;
+  MPI_Allreduce(&nb, &nball, 1, MPI_LMP_BIGINT, MPI_SUM, world);
+  if (nball > 0) fix_bonds->bond_version++;
+  nbroken_last = nball;
+  nbroken_total += nball;
+
+  // isolated points of the new bond set (the pair refreshes its cache lazily)
+  if (nball > 0) pair->compute_state();
+  const double *vint = pair->intact_volume();
+  bigint niso = 0;
+  for (int i = 0; i < nlocal; i++)
+    if ((mask[i] & groupbit) && vint[i] <= 0.0) niso++;
+  MPI_Allreduce(&niso, &nisolated, 1, MPI_LMP_BIGINT, MPI_SUM, world);
+  return nball;
+}
+
+/* ---------------------------------------------------------------------- */
+
+double FixPeriUnsatFracture::compute_vector(int n)
+{
+  if (n == 0) return (double) nbroken_total;
+  if (n == 1) return (double) nbroken_last;
+  if (n == 2) return (double) nisolated;
+  return max_ratio;
+}

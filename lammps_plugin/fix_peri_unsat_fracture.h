@@ -1,0 +1,58 @@
+/* -*- c++ -*- ----------------------------------------------------------
+   peri-unsat: fix peri/unsat/fracture
+   Bond breaking for pair_style peri/unsat by the energy criterion (bond work
+   w >= w_c = 4 G0 / (pi delta^4)) and/or the critical stretch criterion
+   (mechanical stretch > s_c), per pair of atom types.  Bonds are evaluated
+   and broken only when evaluate() is called at an accepted (converged)
+   state, by command peri/unsat/relax; never inside a force evaluation.
+   Points left without any intact bond are held in place (zero force).
+------------------------------------------------------------------------- */
+
+#ifndef PERI_UNSAT_FIX_FRACTURE_H
+#define PERI_UNSAT_FIX_FRACTURE_H
+
+#include "fix.h"
+
+namespace LAMMPS_NS {
+
+class FixPeriUnsatFracture : public Fix {
+ public:
+  FixPeriUnsatFracture(class LAMMPS *, int, char **);
+  ~FixPeriUnsatFracture() override;
+  int setmask() override;
+  void init() override;
+  void setup(int) override;
+  void min_setup(int) override;
+  void post_force(int) override;
+  void min_post_force(int) override;
+  double compute_vector(int) override;
+
+  // accumulate the bond work of the current (accepted) state and, if
+  // do_break, break the bonds past their criterion: all of them if
+  // all_at_once, else those within the sequential band of the most critical
+  // one.  Returns the number of bonds broken (global, each counted once).
+  // Collective.
+  bigint evaluate(int do_break, int all_at_once);
+
+  bigint nbroken_total;    // broken bonds in the system (each counted once)
+  bigint nbroken_last;     // broken by the last evaluate()
+
+ private:
+  double **g0;      // fracture energy of I-J bonds (J/m^2); 0 = no energy criterion
+  double **scrit;   // critical mechanical stretch of I-J bonds; 0 = no stretch criterion
+  double **wcrit;   // 4 G0 / (pi delta_IJ^4), set in init()
+  double band;      // break bonds with ratio >= max(1, (1 - band) * max ratio); 1 = all
+  double **ratio;   // scratch: criterion ratio of each bond at this evaluation
+  int nratio_rows, nratio_cols;
+  bigint nisolated;       // points without an intact bond (held in place)
+  double max_ratio;       // max over intact tension bonds of max(w/w_c, s/s_c)
+  class PairPeriUnsat *pair;
+  class FixPeriUnsatBonds *fix_bonds;
+
+  void hold_isolated();
+  bigint count_broken();
+};
+
+}    // namespace LAMMPS_NS
+
+#endif

@@ -1,0 +1,46 @@
+/* -*- c++ -*- ----------------------------------------------------------
+   peri-unsat: command peri/unsat/relax
+   Quasi-static load stepping: advance every fix suction/ramp by one load
+   step, relax with LAMMPS' minimize, evaluate fix peri/unsat/fracture at the
+   converged state, break, relax again, until a converged state breaks no
+   bond (staggered) or once per load step (single).  One line per load step.
+------------------------------------------------------------------------- */
+
+#ifndef PERI_UNSAT_RELAX_H
+#define PERI_UNSAT_RELAX_H
+
+#include "command.h"
+
+#include <string>
+#include <vector>
+
+namespace LAMMPS_NS {
+
+class RelaxPeriUnsat : public Command {
+ public:
+  RelaxPeriUnsat(class LAMMPS *lmp) : Command(lmp) {}
+  void command(int, char **) override;
+
+ private:
+  int staggered = 1;
+  int max_passes = 1000;
+  double ftol_rel = 1.0e-6;
+  int maxiter = 20000;
+  int maxeval = 50000;
+  double dmax = -1.0;    // < 0: 1% of the mean point spacing
+  int verbose = 0;
+  int every = 0;
+  std::vector<std::string> every_cmds;
+
+  struct MinStats {
+    bigint iters = 0, evals = 0;
+    double fnorm = 0.0;
+    int unconverged = 0;
+  };
+  void minimize(double ftol_abs, MinStats &);
+  double force_norm_max();
+};
+
+}    // namespace LAMMPS_NS
+
+#endif
