@@ -9,11 +9,12 @@
                                       max_i |F_i| < f * Vbar^(2/3) * max(S_r s, 1e-6 K)
      maxiter M, maxeval M             per minimize (20000, 50000)
      dmax    d                        min_modify dmax (default 1% of Vbar^(1/3))
+     line    forcezero|quadratic|backtrack   min_modify line (forcezero)
      every   M "cmd" ["cmd" ...]      run commands after every M-th load step
      verbose yes | no                 show the output of every minimize (no)
 
    The solver is LAMMPS' minimize with the user's min_style (cg by default)
-   and line search; this command sets only etol = 0, ftol, dmax and norm max.
+   this command sets etol = 0, ftol, dmax, norm max and the line search.
 ------------------------------------------------------------------------- */
 
 #include "relax_peri_unsat.h"
@@ -82,6 +83,13 @@ void RelaxPeriUnsat::command(int narg, char **arg)
     } else if (key == "dmax") {
       dmax = utils::numeric(FLERR, val, false, lmp);
       if (!(dmax > 0.0)) error->all(FLERR, "peri/unsat/relax: dmax {} must be positive", dmax);
+    } else if (key == "line") {
+      if (strcmp(val, "quadratic") != 0 && strcmp(val, "backtrack") != 0 &&
+          strcmp(val, "forcezero") != 0)
+        error->all(FLERR,
+                   "peri/unsat/relax: line search '{}' must be forcezero, quadratic or backtrack",
+                   val);
+      line = val;
     } else if (key == "verbose") {
       verbose = utils::logical(FLERR, val, false, lmp);
     } else if (key == "every") {
@@ -91,7 +99,8 @@ void RelaxPeriUnsat::command(int narg, char **arg)
       while (iarg < narg) {
         const std::string word = arg[iarg];
         if (word == "mode" || word == "passes" || word == "ftol" || word == "maxiter" ||
-            word == "maxeval" || word == "dmax" || word == "verbose" || word == "every")
+            word == "maxeval" || word == "dmax" || word == "verbose" || word == "every" ||
+            word == "line")
           break;
         every_cmds.push_back(word);
         iarg++;
@@ -102,7 +111,7 @@ void RelaxPeriUnsat::command(int narg, char **arg)
     } else {
       error->all(FLERR,
                  "peri/unsat/relax: unknown keyword '{}'; expected mode, passes, ftol, maxiter, "
-                 "maxeval, dmax, every or verbose",
+                 "maxeval, dmax, line, every or verbose",
                  key);
     }
     iarg += 2;
@@ -135,15 +144,15 @@ void RelaxPeriUnsat::command(int narg, char **arg)
                "that large can jump over a crack",
                dmax, spacing);
 
-  input->one(fmt::format("min_modify dmax {:.17g} norm max", dmax));
+  input->one(fmt::format("min_modify dmax {:.17g} norm max line {}", dmax, line));
 
   if (comm->me == 0) {
     utils::logmesg(lmp,
                    "peri/unsat/relax: {} load steps, mode {}, at most {} passes per step, "
-                   "ftol {:g} x {:.4g} x load, dmax {:.4g} ({:.3g} of the spacing), {} ramp(s), "
-                   "{} fracture fix(es)\n",
+                   "ftol {:g} x {:.4g} x load, dmax {:.4g} ({:.3g} of the spacing), line {}, "
+                   "{} ramp(s), {} fracture fix(es)\n",
                    nsteps, staggered ? "staggered" : "single", staggered ? max_passes : 1,
-                   ftol_rel, std::pow(vbar, 2.0 / 3.0), dmax, dmax / spacing, ramps.size(),
+                   ftol_rel, std::pow(vbar, 2.0 / 3.0), dmax, dmax / spacing, line, ramps.size(),
                    fractures.size());
     utils::logmesg(lmp,
                    "{:>8} {:>12} {:>12} {:>6} {:>7} {:>9} {:>10} {:>8} {:>8}\n", "step",

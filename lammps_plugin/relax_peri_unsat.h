@@ -29,6 +29,7 @@ class RelaxPeriUnsat : public Command {
   int maxeval = 50000;
   double dmax = -1.0;    // < 0: 1% of the mean point spacing
   int verbose = 0;
+  std::string line = "forcezero";
   int every = 0;
   std::vector<std::string> every_cmds;
 

@@ -1,0 +1,383 @@
+"""Scene files: TOML, SI units, validated on load.
+
+A scene declares an experiment: geometry, material, container, loading
+protocol, solver settings and outputs.  Numbers are SI (m, Pa, J/m^2, N/m^6);
+a string with a unit ("295 mm", "50 MPa", "4 J/m^2") is converted to SI and
+checked for the dimension of its field.  Every error names the field and the
+rule it breaks (`SceneError`).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import os
+import re
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+KINDS = ("bar", "disc")
+
+# unit symbols -> (dimension, factor to SI)
+UNITS = {
+    "m": ("length", 1.0), "cm": ("length", 1e-2), "mm": ("length", 1e-3), "um": ("length", 1e-6),
+    "Pa": ("pressure", 1.0), "kPa": ("pressure", 1e3), "MPa": ("pressure", 1e6),
+    "GPa": ("pressure", 1e9),
+    "J/m^2": ("energy/area", 1.0), "N/m": ("energy/area", 1.0), "mJ/m^2": ("energy/area", 1e-3),
+    "N/m^6": ("force/volume^2", 1.0),
+    "kg/m^3": ("density", 1.0),
+    "Pa*m^0.5": ("toughness", 1.0), "kPa*m^0.5": ("toughness", 1e3),
+}
+
+
+class SceneError(ValueError):
+    """A scene field breaks a rule; the message names the field and the rule."""
+
+
+# field spec: (kind, dimension or choices, default, rule)
+#   kind: "float" (SI number, dimension for unit strings), "int", "str", "bool",
+#         "choice", "list3int", "intlist"
+#   default: value, or REQUIRED
+REQUIRED = object()
+
+SCHEMA: dict[str, dict[str, tuple]] = {
+    "scene": {
+        "name": ("str", None, REQUIRED, "a name"),
+        "kind": ("choice", KINDS, REQUIRED, "bar or disc"),
+        "seed": ("int", None, 1, ">= 0"),
+        "description": ("str", None, "", ""),
+    },
+    "geometry": {
+        # bar
+        "length": ("float", "length", 0.295, "> 0"),
+        "width": ("float", "length", 0.012, "> 0"),
+        "thickness": ("float", "length", 0.003, "> 0"),
+        "grid": ("list3int", None, [196, 7, 2], "three positive integers nx ny nz"),
+        # disc
+        "diameter": ("float", "length", 0.118, "> 0"),
+        "points": ("int", None, 23000, ">= 100"),
+        "radius_min": ("float", "length", 0.0005, "> 0"),
+        "radius_max": ("float", "length", 0.001, ">= radius_min"),
+    },
+    "material": {
+        "youngs_modulus": ("float", "pressure", 50e6, "> 0"),
+        "poisson_ratio": ("float", None, 0.33, "in (-1, 0.5)"),
+        "horizon": ("float", "length", 0.003, "> the largest point spacing"),
+        "density": ("float", "density", 1800.0, "> 0"),
+        "vg_sa": ("float", "pressure", 20e3, "> 0"),
+        "vg_n": ("float", None, 2.0, "> 1"),
+        "vg_s1": ("float", None, 0.0, "in [0, 1]"),
+        "vg_s2": ("float", None, 1.0, "in [vg_s1, 1]"),
+        "influence": ("choice", ("inverse", "unit", "gaussian"), "inverse", ""),
+    },
+    "fracture": {
+        "energy": ("float", "energy/area", 0.98, ">= 0 (0 = off)"),
+        "critical_stretch": ("float", None, 3.8e-4, ">= 0 (0 = off)"),
+        "adhesion_energy": ("float", "energy/area", 0.0, ">= 0 (0 = off)"),
+        "adhesion_stretch": ("float", None, 0.0, ">= 0 (0 = off)"),
+        "wall_energy": ("float", "energy/area", 0.0, ">= 0 (0 = off)"),
+        "wall_stretch": ("float", None, 1.9e-4, ">= 0 (0 = off)"),
+        "sequential": ("float", None, 0.01, "in (0, 1]"),
+    },
+    "container": {
+        "bed": ("bool", None, True, ""),
+        "notches": ("int", None, 5, ">= 0"),
+        "notch_width": ("float", "length", 0.003, "> 0"),
+        "walls": ("bool", None, True, ""),
+        "spacing": ("float", "length", 0.0, ">= 0 (0 = the soil spacing)"),
+    },
+    "contact": {
+        "enabled": ("bool", None, True, ""),
+        "c_sh": ("float", "force/volume^2", 2.5e19, "> 0"),
+        "r_sh": ("float", "length", 0.00075, "> 0"),
+    },
+    "loading": {
+        "suction_start": ("float", "pressure", 0.0, ">= 0"),
+        "suction_end": ("float", "pressure", 250e3, ">= suction_start"),
+        "steps": ("int", None, 250, ">= 1"),
+    },
+    "solver": {
+        "mode": ("choice", ("staggered", "single"), "staggered", ""),
+        "ftol": ("float", None, 1e-6, "> 0"),
+        "dmax_fraction": ("float", None, 0.01, "in (0, 0.5]"),
+        "passes": ("int", None, 1000, ">= 1"),
+        "min_style": ("choice", ("cg", "sd", "fire"), "cg", ""),
+        "nprocs": ("int", None, 1, ">= 1"),
+    },
+    "output": {
+        "dump_every": ("int", None, 10, ">= 1"),
+        "map_steps": ("intlist", None, [], "load steps in 1..steps"),
+        "amplification": ("float", None, 15.0, "> 0"),
+    },
+}
+
+# fields that only make sense for one kind
+KIND_FIELDS = {
+    "bar": {"geometry": {"length", "width", "thickness", "grid"},
+            "container": {"bed", "notches", "notch_width", "walls", "spacing"}},
+    "disc": {"geometry": {"diameter", "thickness", "points", "radius_min", "radius_max"},
+             "container": {"bed", "walls", "spacing"}},
+}
+
+DISC_DEFAULTS = {
+    "geometry": {"thickness": 0.004},
+    "material": {"youngs_modulus": 30e6, "poisson_ratio": 0.3, "horizon": 0.003},
+    "loading": {"suction_end": 4e6, "steps": 200},
+    "output": {"amplification": 5.0},
+}
+
+BYTES_PER_BOND = 64      # partner tag, r0, work, e_m, T and the pair's cache
+
+
+def _parse_quantity(field: str, value: Any, dimension: str | None) -> float:
+    if isinstance(value, bool):
+        raise SceneError(f"{field}: expected a number, got {value!r}")
+    if isinstance(value, (int, float)):
+        return float(value)
+    if isinstance(value, str):
+        m = re.fullmatch(r"\s*([-+0-9.eE]+)\s*([A-Za-z/^*.0-9]+)?\s*", value)
+        if not m:
+            raise SceneError(f"{field}: cannot read {value!r} as a number with a unit")
+        try:
+            num = float(m.group(1))
+        except ValueError:
+            raise SceneError(f"{field}: cannot read {value!r} as a number with a unit") from None
+        unit = m.group(2)
+        if unit is None:
+            return num
+        if unit not in UNITS:
+            raise SceneError(f"{field}: unknown unit {unit!r} (known: {', '.join(UNITS)})")
+        dim, factor = UNITS[unit]
+        if dimension is None:
+            raise SceneError(f"{field}: is dimensionless, got a value with unit {unit!r}")
+        if dim != dimension:
+            raise SceneError(f"{field}: needs a {dimension}, got {value!r} (a {dim})")
+        return num * factor
+    raise SceneError(f"{field}: expected a number, got {type(value).__name__} {value!r}")
+
+
+def _check_type(field: str, spec: tuple, value: Any):
+    kind, extra, _default, rule = spec
+    if kind == "float":
+        v = _parse_quantity(field, value, extra)
+        if not math.isfinite(v):
+            raise SceneError(f"{field}: must be finite, got {value!r}")
+        return v
+    if kind == "int":
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise SceneError(f"{field}: expected an integer, got {value!r}")
+        return value
+    if kind == "str":
+        if not isinstance(value, str):
+            raise SceneError(f"{field}: expected a string, got {value!r}")
+        return value
+    if kind == "bool":
+        if not isinstance(value, bool):
+            raise SceneError(f"{field}: expected true or false, got {value!r}")
+        return value
+    if kind == "choice":
+        if value not in extra:
+            raise SceneError(f"{field}: must be one of {', '.join(extra)}, got {value!r}")
+        return value
+    if kind == "list3int":
+        if (not isinstance(value, list) or len(value) != 3
+                or not all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in value)):
+            raise SceneError(f"{field}: must be {rule}, got {value!r}")
+        return list(value)
+    if kind == "intlist":
+        if not isinstance(value, list) or not all(isinstance(v, int) and not isinstance(v, bool)
+                                                  for v in value):
+            raise SceneError(f"{field}: must be a list of integers, got {value!r}")
+        return list(value)
+    raise AssertionError(kind)
+
+
+def _available_memory() -> int:
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+
+
+@dataclass
+class Scene:
+    """A validated scene: `data[section][field]` in SI units."""
+
+    data: dict
+    source: str = "<dict>"
+
+    def __getitem__(self, section):
+        return self.data[section]
+
+    @property
+    def name(self):
+        return self.data["scene"]["name"]
+
+    @property
+    def kind(self):
+        return self.data["scene"]["kind"]
+
+    def with_params(self, params: dict) -> "Scene":
+        """A copy with dotted parameters replaced, e.g. {"material.horizon": 0.0022}."""
+        raw = copy.deepcopy(self.data)
+        for key, value in params.items():
+            section, _, field = key.partition(".")
+            if not field:
+                raise SceneError(f"{key}: parameters are named section.field")
+            raw.setdefault(section, {})[field] = value
+        return validate(raw, source=f"{self.source} with {params}")
+
+    # derived quantities --------------------------------------------------
+
+    def bulk_shear(self):
+        E, nu = self["material"]["youngs_modulus"], self["material"]["poisson_ratio"]
+        return E / (3 * (1 - 2 * nu)), E / (2 * (1 + nu))
+
+    def spacing(self) -> float:
+        """Largest point spacing of the soil discretisation (m)."""
+        g = self["geometry"]
+        if self.kind == "bar":
+            nx, ny, nz = g["grid"]
+            return max(g["length"] / nx, g["width"] / ny, g["thickness"] / nz)
+        return 2 * g["radius_max"]
+
+    def n_soil(self) -> int:
+        g = self["geometry"]
+        return int(math.prod(g["grid"])) if self.kind == "bar" else g["points"]
+
+    def estimated_bonds_per_point(self) -> float:
+        g = self["geometry"]
+        vol = (g["length"] * g["width"] * g["thickness"] if self.kind == "bar"
+               else math.pi * g["diameter"] ** 2 / 4 * g["thickness"])
+        return 4.0 / 3.0 * math.pi * self["material"]["horizon"] ** 3 / (vol / self.n_soil())
+
+
+def validate(raw: dict, source: str = "<dict>") -> Scene:
+    """Check a raw scene dict (as read from TOML); return a Scene with defaults filled."""
+    if not isinstance(raw, dict):
+        raise SceneError(f"{source}: a scene is a table of sections")
+    for section in raw:
+        if section not in SCHEMA:
+            raise SceneError(f"[{section}]: unknown section (known: {', '.join(SCHEMA)})")
+        if not isinstance(raw[section], dict):
+            raise SceneError(f"[{section}]: must be a table")
+    head = raw.get("scene", {})
+    kind = head.get("kind")
+    if kind not in KINDS:
+        raise SceneError(f"scene.kind: must be one of {', '.join(KINDS)}, got {kind!r}")
+
+    data: dict[str, dict] = {}
+    for section, fields in SCHEMA.items():
+        given = raw.get(section, {})
+        for key in given:
+            if key not in fields:
+                raise SceneError(f"{section}.{key}: unknown field (known: {', '.join(fields)})")
+            allowed = KIND_FIELDS.get(kind, {}).get(section)
+            if allowed is not None and key not in allowed:
+                raise SceneError(f"{section}.{key}: does not apply to a {kind} scene")
+        out = {}
+        for key, spec in fields.items():
+            if key in given:
+                out[key] = _check_type(f"{section}.{key}", spec, given[key])
+            elif spec[2] is REQUIRED:
+                raise SceneError(f"{section}.{key}: required ({spec[3]})")
+            else:
+                default = DISC_DEFAULTS.get(section, {}).get(key, spec[2]) if kind == "disc" \
+                    else spec[2]
+                out[key] = copy.deepcopy(default)
+        data[section] = out
+
+    scene = Scene(data, source)
+    _check_rules(scene)
+    return scene
+
+
+def _positive(scene, fields):
+    for f in fields:
+        s, k = f.split(".")
+        if not scene[s][k] > 0:
+            raise SceneError(f"{f}: must be > 0, got {scene[s][k]!r}")
+
+
+def _nonnegative(scene, fields):
+    for f in fields:
+        s, k = f.split(".")
+        if not scene[s][k] >= 0:
+            raise SceneError(f"{f}: must be >= 0, got {scene[s][k]!r}")
+
+
+def _check_rules(scene: Scene):
+    g, m, fr = scene["geometry"], scene["material"], scene["fracture"]
+    if scene.kind == "bar":
+        _positive(scene, ["geometry.length", "geometry.width", "geometry.thickness",
+                          "container.notch_width"])
+    else:
+        _positive(scene, ["geometry.diameter", "geometry.thickness", "geometry.radius_min",
+                          "geometry.radius_max"])
+        if g["radius_max"] < g["radius_min"]:
+            raise SceneError(f"geometry.radius_max: must be >= radius_min ({g['radius_min']}), "
+                             f"got {g['radius_max']}")
+        if g["points"] < 100:
+            raise SceneError(f"geometry.points: must be >= 100, got {g['points']}")
+    _positive(scene, ["material.youngs_modulus", "material.horizon", "material.density",
+                      "material.vg_sa", "contact.c_sh", "contact.r_sh", "solver.ftol"])
+    if not -1.0 < m["poisson_ratio"] < 0.5:
+        raise SceneError(f"material.poisson_ratio: must be in (-1, 0.5), got {m['poisson_ratio']}")
+    if not m["vg_n"] > 1:
+        raise SceneError(f"material.vg_n: must be > 1, got {m['vg_n']}")
+    if not 0 <= m["vg_s1"] <= 1:
+        raise SceneError(f"material.vg_s1: must be in [0, 1], got {m['vg_s1']}")
+    if not m["vg_s1"] <= m["vg_s2"] <= 1:
+        raise SceneError(f"material.vg_s2: must be in [vg_s1, 1], got {m['vg_s2']}")
+    _nonnegative(scene, ["fracture.energy", "fracture.critical_stretch", "fracture.adhesion_energy",
+                         "fracture.adhesion_stretch", "fracture.wall_energy",
+                         "fracture.wall_stretch", "loading.suction_start", "container.notches",
+                         "container.spacing", "scene.seed"])
+    if not 0 < fr["sequential"] <= 1:
+        raise SceneError(f"fracture.sequential: must be in (0, 1], got {fr['sequential']}")
+    lo = scene["loading"]
+    if lo["suction_end"] < lo["suction_start"]:
+        raise SceneError(f"loading.suction_end: must be >= suction_start ({lo['suction_start']}), "
+                         f"got {lo['suction_end']}")
+    if lo["steps"] < 1:
+        raise SceneError(f"loading.steps: must be >= 1, got {lo['steps']}")
+    sv = scene["solver"]
+    if not 0 < sv["dmax_fraction"] <= 0.5:
+        raise SceneError(f"solver.dmax_fraction: must be in (0, 0.5], got {sv['dmax_fraction']}")
+    for f in ("passes", "nprocs"):
+        if sv[f] < 1:
+            raise SceneError(f"solver.{f}: must be >= 1, got {sv[f]}")
+    out = scene["output"]
+    if out["dump_every"] < 1:
+        raise SceneError(f"output.dump_every: must be >= 1, got {out['dump_every']}")
+    bad = [k for k in out["map_steps"] if not 1 <= k <= lo["steps"]]
+    if bad:
+        raise SceneError(f"output.map_steps: must be load steps in 1..{lo['steps']}, got {bad}")
+    _positive(scene, ["output.amplification"])
+
+    spacing = scene.spacing()
+    if m["horizon"] <= spacing:
+        raise SceneError(f"material.horizon: must exceed the largest point spacing {spacing:.4g} m, "
+                         f"got {m['horizon']:.4g} m")
+    # memory: bond storage of soil and container (about twice the soil)
+    need = 3 * scene.n_soil() * scene.estimated_bonds_per_point() * BYTES_PER_BOND
+    avail = _available_memory()
+    if need > 0.8 * avail:
+        raise SceneError(f"geometry: {scene.n_soil()} points with about "
+                         f"{scene.estimated_bonds_per_point():.0f} bonds each need ~{need / 2**30:.1f}"
+                         f" GiB, more than 80 % of the {avail / 2**30:.1f} GiB available")
+
+
+def load(path: str | os.PathLike) -> Scene:
+    """Read and validate a scene file."""
+    path = Path(path)
+    try:
+        raw = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise SceneError(f"{path}: not valid TOML: {exc}") from None
+    return validate(raw, source=str(path))
