@@ -186,10 +186,11 @@ def disc(scene) -> Geometry:
     rmin = (0.61 * vol / g["points"]) ** (1 / 3)
     rmin = min(max(rmin, 2 * g["radius_min"]), 2 * g["radius_max"])
     P = poisson_disc([-R, -R, 0.0], [R, R, T], rmin, inside, rng)
-    voxel = rmin / 5
+    voxel = T / math.ceil(T / (rmin / 5))        # whole voxels through the thickness
     Vs = voronoi_volumes(P, inside, [-R, -R, 0.0], [R, R, T], voxel)
     keep = Vs > 0
     P, Vs = P[keep], Vs[keep]
+    raw_ratio = float(Vs.sum() / vol)
     Vs *= vol / Vs.sum()          # voxelisation error (< 1 %, tested) spread evenly
 
     h = c["spacing"] or rmin
@@ -223,6 +224,7 @@ def disc(scene) -> Geometry:
     X, V, types = _within_horizon(X, V, types, delta)
     eq_r = (3 * Vs / (4 * math.pi)) ** (1 / 3)
     info = {"rmin": rmin, "container_spacing": h, "soil_volume": vol,
+            "voronoi_volume_ratio": raw_ratio,
             "voxel": voxel, "cell_radius_median": float(np.median(eq_r)),
             "cell_radius_range": [float(eq_r.min()), float(eq_r.max())]}
     return Geometry(X, V, types, _box(X, delta), info)

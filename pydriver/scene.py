@@ -281,7 +281,10 @@ def validate(raw: dict, source: str = "<dict>") -> Scene:
             if allowed is not None and key not in allowed:
                 raise SceneError(f"{section}.{key}: does not apply to a {kind} scene")
         out = {}
+        allowed = KIND_FIELDS.get(kind, {}).get(section)
         for key, spec in fields.items():
+            if allowed is not None and key not in allowed:
+                continue
             if key in given:
                 out[key] = _check_type(f"{section}.{key}", spec, given[key])
             elif spec[2] is REQUIRED:
@@ -300,14 +303,14 @@ def validate(raw: dict, source: str = "<dict>") -> Scene:
 def _positive(scene, fields):
     for f in fields:
         s, k = f.split(".")
-        if not scene[s][k] > 0:
+        if k in scene[s] and not scene[s][k] > 0:
             raise SceneError(f"{f}: must be > 0, got {scene[s][k]!r}")
 
 
 def _nonnegative(scene, fields):
     for f in fields:
         s, k = f.split(".")
-        if not scene[s][k] >= 0:
+        if k in scene[s] and not scene[s][k] >= 0:
             raise SceneError(f"{f}: must be >= 0, got {scene[s][k]!r}")
 
 

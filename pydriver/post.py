@@ -1,0 +1,376 @@
+"""Post-processing: dumps in, crack metrics, damage maps and VTK out.
+
+Dumps are read with our own text reader (full double precision, positions as
+written; MDAnalysis' LAMMPSDUMP reader would shift them by the box and store
+float32).  Definitions of every metric are in doc/postprocessing.md.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+D_CRACK = 0.25          # a point is cracked when its damage reaches this value
+
+
+# --- dumps ---------------------------------------------------------------------
+
+def read_dump(path):
+    """Last frame of a LAMMPS text dump: dict column -> array sorted by id."""
+    lines = Path(path).read_text().splitlines()
+    start = max(i for i, ln in enumerate(lines) if ln.startswith("ITEM: ATOMS"))
+    cols = lines[start].split()[2:]
+    data = np.loadtxt(lines[start + 1:], ndmin=2)
+    data = data[np.argsort(data[:, cols.index("id")])]
+    return {c: data[:, k] for k, c in enumerate(cols)}
+
+
+def dump_files(rundir, name):
+    """{load step: path} of the soil dumps of a run."""
+    out = {}
+    for p in Path(rundir, "dumps").glob(f"{name}.*.dump"):
+        m = re.fullmatch(rf"{re.escape(name)}\.(\d+)\.dump", p.name)
+        if m:
+            out[int(m.group(1))] = p
+    return dict(sorted(out.items()))
+
+
+def frame(path):
+    d = read_dump(path)
+    return {"id": d["id"].astype(int), "x": np.c_[d["x"], d["y"], d["z"]],
+            "damage": d["c_pa[5]"], "suction": d.get("c_pa[1]")}
+
+
+# --- bar metrics -----------------------------------------------------------------
+
+def bar_cracks(X, damage, dx, length, horizon, d_crack=D_CRACK):
+    """Cracks of a bar from per-point damage on the reference grid.
+
+    Columns of points (same x cell) with a cracked point (damage >= d_crack)
+    form crack zones when contiguous.  A zone is a through (primary) crack when
+    one of its columns is cracked over its whole cross-section, else a partial
+    (secondary) crack.  Zones within one horizon of the bar ends are the soil
+    detaching from the end walls, counted apart.  Position: damage-weighted x.
+    """
+    col = np.floor(X[:, 0] / dx + 1e-9).astype(int)
+    ncol = int(round(length / dx))
+    cracked = damage >= d_crack
+    any_c = np.array([cracked[col == c].any() for c in range(ncol)])
+    all_c = np.array([cracked[col == c].all() if np.any(col == c) else False
+                      for c in range(ncol)])
+    zones = []
+    c = 0
+    while c < ncol:
+        if any_c[c]:
+            e = c
+            while e + 1 < ncol and any_c[e + 1]:
+                e += 1
+            sel = (col >= c) & (col <= e)
+            w = damage[sel]
+            xpos = float(np.sum(X[sel, 0] * w) / np.sum(w))
+            zones.append({"x": xpos, "through": bool(all_c[c:e + 1].any()),
+                          "end": xpos < horizon or xpos > length - horizon})
+            c = e + 1
+        else:
+            c += 1
+    return {
+        "primary": [z["x"] for z in zones if z["through"] and not z["end"]],
+        "secondary": [z["x"] for z in zones if not z["through"] and not z["end"]],
+        "end_zones": sum(z["end"] for z in zones),
+    }
+
+
+# --- disc (image) metrics ---------------------------------------------------------
+
+def rasterise(XY, values, radius, extent, pixel, reduce=np.max):
+    """Image of per-point values: each pixel takes the max over the points
+    within `radius` (in the plane) of its centre; NaN where there is none."""
+    (x0, x1), (y0, y1) = extent
+    xs = np.arange(x0 + pixel / 2, x1, pixel)
+    ys = np.arange(y0 + pixel / 2, y1, pixel)
+    gx, gy = np.meshgrid(xs, ys)
+    tree = cKDTree(XY)
+    hits = tree.query_ball_point(np.c_[gx.ravel(), gy.ravel()], radius)
+    img = np.array([reduce(values[h]) if h else np.nan for h in hits]).reshape(gx.shape)
+    return img
+
+
+def _neighbours8(skel):
+    k = np.zeros_like(skel, dtype=int)
+    p = np.pad(skel.astype(int), 1)
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            if dy or dx:
+                k += p[1 + dy:p.shape[0] - 1 + dy, 1 + dx:p.shape[1] - 1 + dx]
+    return k
+
+
+def image_metrics(crack, domain, pixel, ring=None, min_cell_area=None):
+    """Crack-network metrics of a binary crack image (as CIAS computes them).
+
+    crack, domain: boolean images (crack pixels, body pixels); pixel: edge (m).
+    - crack intensity factor CIF = crack area / body area
+    - cells: connected intact regions (4-connected) larger than min_cell_area
+    - junctions: skeleton nodes with >= 3 branches; the angles between
+      neighbouring branches around each junction, measured where the branches
+      cross a ring of `ring` pixels around it
+    """
+    from skimage.measure import label
+    from skimage.morphology import skeletonize
+
+    crack = crack & domain
+    cif = float(crack.sum() / max(domain.sum(), 1))
+    intact = domain & ~crack
+    lab = label(intact, connectivity=1)
+    areas = np.bincount(lab.ravel())[1:] * pixel * pixel
+    min_cell_area = min_cell_area if min_cell_area is not None else 25 * pixel * pixel
+    cells = areas[areas >= min_cell_area]
+
+    skel = skeletonize(crack)
+    nb = _neighbours8(skel) * skel
+    jmask = skel & (nb >= 3)
+    jlab = label(jmask, connectivity=2)
+    ring = ring or 6
+    angles, junctions = [], 0
+    H, W = skel.shape
+    yy, xx = np.nonzero(skel)
+    for j in range(1, jlab.max() + 1):
+        cy, cx = np.argwhere(jlab == j).mean(0)
+        d = np.hypot(yy - cy, xx - cx)
+        on = np.abs(d - ring) < 0.75
+        if on.sum() < 3:
+            continue
+        # group ring pixels into branches (angularly contiguous)
+        phi = np.sort(np.arctan2(yy[on] - cy, xx[on] - cx))
+        gaps = np.diff(np.r_[phi, phi[0] + 2 * np.pi])
+        cuts = np.flatnonzero(gaps > 1.5 / ring)
+        if len(cuts) < 3:
+            continue
+        groups = np.split(np.r_[phi, phi + 2 * np.pi], np.r_[cuts + 1, cuts + 1 + len(phi)])
+        dirs = []
+        for k in range(len(cuts)):
+            g = groups[k + 1]
+            dirs.append(np.arctan2(np.mean(np.sin(g)), np.mean(np.cos(g))))
+        dirs = np.sort(np.mod(dirs, 2 * np.pi))
+        a = np.degrees(np.diff(np.r_[dirs, dirs[0] + 2 * np.pi]))
+        junctions += 1
+        angles.extend(a.tolist())
+    return {"cif": cif, "cells": int(len(cells)),
+            "mean_cell_area": float(cells.mean()) if len(cells) else 0.0,
+            "junctions": junctions, "junction_angles": angles}
+
+
+# --- maps --------------------------------------------------------------------------
+
+def _plt():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def deformed(X, Y, amp):
+    return X + amp * (Y - X)
+
+
+def _marker(ax, P, a, volumes_mm=None):
+    """Marker area (pt^2) so that points about touch: spacing from the point density."""
+    fig = ax.figure
+    width_pt = ax.get_position().width * fig.get_figwidth() * 72
+    span = max(np.ptp(P[:, a]), 1e-9)
+    n_along = max(len(np.unique(np.round(P[:, a] / (span / 4000)))), 1)
+    spacing = span / max(n_along ** (1.0 if volumes_mm is None else 1.0), 1)
+    return max((0.9 * spacing * width_pt / span) ** 2, 0.5)
+
+
+def _disc_marker(ax, P):
+    """Marker area for a disc top view: the mean in-plane spacing of the points."""
+    fig = ax.figure
+    width_pt = ax.get_position().width * fig.get_figwidth() * 72
+    span = max(np.ptp(P[:, 0]), 1e-9)
+    area = np.ptp(P[:, 0]) * np.ptp(P[:, 1]) * np.pi / 4
+    nlayer = max(len(P) / max(len(np.unique(np.round(P[:, 2], 1))), 1), 1)
+    spacing = math.sqrt(area / max(nlayer, 1))
+    return max((spacing * width_pt / span) ** 2, 0.3)
+
+
+def damage_map(path, X, Y, damage, kind, amp, title="", field="damage", dpi=100):
+    """PNG of points coloured by damage (or displacement magnitude) on the
+    deformed configuration amplified by amp; bar: side and top views, disc: top."""
+    plt = _plt()
+    P = deformed(X, Y, amp) * 1e3                                 # mm
+    val = damage if field == "damage" else np.linalg.norm(Y - X, axis=1) * 1e6   # um
+    vmax = 1.0 if field == "damage" else max(float(val.max()), 1e-12)
+    cmap = "turbo" if field == "damage" else "viridis"
+    label = "damage" if field == "damage" else "|u| (um)"
+    if kind == "bar":
+        fig, axes = plt.subplots(2, 1, figsize=(16, 3.2), dpi=dpi, constrained_layout=True)
+        for ax, (a, b, name) in zip(axes, ((0, 2, "side (x-z)"), (0, 1, "top (x-y)"))):
+            sc = ax.scatter(P[:, a], P[:, b], c=val, s=_marker(ax, P, a), cmap=cmap, vmin=0,
+                            vmax=vmax, linewidths=0)
+            ax.set_aspect("equal")
+            ax.set_ylabel(f"{name}\n(mm)")
+        axes[-1].set_xlabel("x (mm)")
+        fig.colorbar(sc, ax=axes, label=label, shrink=0.8)
+    else:
+        fig, ax = plt.subplots(figsize=(7, 6), dpi=dpi, constrained_layout=True)
+        order = np.argsort(P[:, 2])
+        sc = ax.scatter(P[order, 0], P[order, 1], c=val[order], s=_disc_marker(ax, P), cmap=cmap,
+                        vmin=0, vmax=vmax, linewidths=0)
+        ax.set_aspect("equal")
+        ax.set_xlabel("x (mm)")
+        ax.set_ylabel("y (mm)")
+        fig.colorbar(sc, ax=ax, label=label)
+    fig.suptitle(f"{title}  (deformation x{amp:g})")
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def strip(path, frames, X, kind, amp, titles, dpi=100):
+    """One figure, one row (bar: side view) or panel (disc) per chosen load step."""
+    plt = _plt()
+    n = len(frames)
+    if kind == "bar":
+        fig, axes = plt.subplots(n, 1, figsize=(16, 0.9 * n + 0.8), dpi=dpi, squeeze=False,
+                                 constrained_layout=True)
+        axes = axes[:, 0]
+    else:
+        cols = min(n, 3)
+        rows = math.ceil(n / cols)
+        fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 4 * rows), dpi=dpi,
+                                 squeeze=False, constrained_layout=True)
+        axes = axes.ravel()
+        for ax in axes[n:]:
+            ax.axis("off")
+    for ax, (Y, dmg), t in zip(axes, frames, titles):
+        P = deformed(X, Y, amp) * 1e3
+        if kind == "bar":
+            sc = ax.scatter(P[:, 0], P[:, 2], c=dmg, s=_marker(ax, P, 0), cmap="turbo", vmin=0,
+                            vmax=1, linewidths=0)
+        else:
+            order = np.argsort(P[:, 2])
+            sc = ax.scatter(P[order, 0], P[order, 1], c=dmg[order], s=_disc_marker(ax, P),
+                            cmap="turbo", vmin=0, vmax=1, linewidths=0)
+        ax.set_aspect("equal")
+        ax.set_title(t, fontsize=9, loc="left")
+        ax.set_xticks([])
+        ax.set_yticks([])
+    fig.colorbar(sc, ax=list(axes[:n]), label="damage", shrink=0.6)
+    fig.savefig(path)
+    plt.close(fig)
+
+
+# --- VTK -------------------------------------------------------------------------
+
+def write_vtk(path, Y, X, damage, suction=None):
+    """Legacy VTK polydata (ParaView, OVITO, VisIt): points, damage, displacement."""
+    n = len(Y)
+    lines = ["# vtk DataFile Version 3.0", "peri-unsat points", "ASCII", "DATASET POLYDATA",
+             f"POINTS {n} double"]
+    lines += [f"{p[0]:.9g} {p[1]:.9g} {p[2]:.9g}" for p in Y]
+    lines += [f"VERTICES {n} {2 * n}"] + [f"1 {i}" for i in range(n)]
+    lines += [f"POINT_DATA {n}", "SCALARS damage double 1", "LOOKUP_TABLE default"]
+    lines += [f"{v:.9g}" for v in damage]
+    lines += ["VECTORS displacement double"]
+    lines += [f"{u[0]:.9g} {u[1]:.9g} {u[2]:.9g}" for u in (Y - X)]
+    if suction is not None:
+        lines += ["SCALARS suction double 1", "LOOKUP_TABLE default"]
+        lines += [f"{v:.9g}" for v in suction]
+    Path(path).write_text("\n".join(lines) + "\n")
+
+
+# --- the whole post-processing of a run ----------------------------------------------
+
+def summarise(scene, rundir, steps):
+    """Metrics per dumped load step (metrics.csv), maps and a strip (PNG), VTK of
+    the last step; returns the summary that goes into result.json."""
+    rundir = Path(rundir)
+    files = dump_files(rundir, scene.name)
+    if 0 not in files:
+        return {}
+    ref = frame(files[0])
+    X = ref["x"] / 1e6                                       # um -> m (reference)
+    kind, amp = scene.kind, scene["output"]["amplification"]
+    sig = {r["step"]: (r["suction"] * 1e3, r["sigma"] * 1e3) for r in steps}
+    rows = []
+    frames = {}
+    for k, path in files.items():
+        if k == 0:
+            continue
+        fr = frame(path)
+        assert np.array_equal(fr["id"], ref["id"])
+        Y = fr["x"] / 1e6
+        frames[k] = (Y, fr["damage"])
+        row = {"step": k, "suction_Pa": sig.get(k, (np.nan,))[0],
+               "bonds_broken": next((r["total"] for r in steps if r["step"] == k), None),
+               "mean_damage": float(fr["damage"].mean()), "max_damage": float(fr["damage"].max())}
+        row.update(crack_metrics(scene, X, fr["damage"]))
+        rows.append(row)
+    if rows:
+        keys = list(rows[0])
+        with open(rundir / "metrics.csv", "w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=keys)
+            w.writeheader()
+            for r in rows:
+                w.writerow({k: (";".join(f"{v:.4g}" for v in r[k]) if isinstance(r[k], list)
+                                else r[k]) for k in keys})
+
+    maps = rundir / "maps"
+    maps.mkdir(exist_ok=True)
+    chosen = scene["output"]["map_steps"] or list(frames)[-6:]
+    chosen = [k for k in chosen if k in frames]
+    for k in chosen:
+        Y, dmg = frames[k]
+        s = sig.get(k, (np.nan,))[0]
+        damage_map(maps / f"damage_{k:04d}.png", X, Y, dmg, kind, amp,
+                   f"{scene.name}: load step {k}, suction {s / 1e3:.4g} kPa")
+    if frames:
+        last = max(frames)
+        Y, dmg = frames[last]
+        damage_map(maps / f"displacement_{last:04d}.png", X, Y, dmg, kind, amp,
+                   f"{scene.name}: displacement at load step {last}", field="displacement")
+        strip(maps / "damage_strip.png", [frames[k] for k in chosen], X, kind, amp,
+              [f"step {k}, s = {sig.get(k, (np.nan,))[0] / 1e3:.4g} kPa" for k in chosen])
+        write_vtk(rundir / f"{scene.name}.{last:04d}.vtk", Y, X, dmg)
+
+    first = next((r for r in steps if r["total"] > 0), None)
+    summary = {"suction_first_break_Pa": first["suction"] * 1e3 if first else None}
+    crack_rows = [r for r in rows if r.get("cracks", 0) > 0]
+    summary["suction_first_crack_Pa"] = crack_rows[0]["suction_Pa"] if crack_rows else None
+    if rows:
+        last = rows[-1]
+        for k in ("primary", "secondary", "cracks", "cif", "cells", "junctions",
+                  "mean_cell_area"):
+            if k in last:
+                summary[f"final_{k}"] = last[k] if not isinstance(last[k], list) else len(last[k])
+    return summary
+
+
+def crack_metrics(scene, X, damage):
+    if scene.kind == "bar":
+        g = scene["geometry"]
+        dx = g["length"] / g["grid"][0]
+        c = bar_cracks(X, damage, dx, g["length"], scene["material"]["horizon"])
+        return {"primary": len(c["primary"]), "secondary": len(c["secondary"]),
+                "cracks": len(c["primary"]) + len(c["secondary"]),
+                "primary_x_mm": [x * 1e3 for x in c["primary"]],
+                "secondary_x_mm": [x * 1e3 for x in c["secondary"]], "end_zones": c["end_zones"]}
+    R = scene["geometry"]["diameter"] / 2
+    pixel = 0.25e-3
+    img = rasterise(X[:, :2], damage, 0.8e-3, ((-R, R), (-R, R)), pixel)
+    ys, xs = np.mgrid[0:img.shape[0], 0:img.shape[1]]
+    cx = -R + (xs + 0.5) * pixel
+    cy = -R + (ys + 0.5) * pixel
+    domain = (cx**2 + cy**2 < R * R) & np.isfinite(img)
+    crack = np.nan_to_num(img) >= D_CRACK
+    m = image_metrics(crack, domain, pixel, ring=8, min_cell_area=4e-6)
+    angles = m.pop("junction_angles")
+    m["junction_angle_mean"] = float(np.mean(angles)) if angles else None
+    m["junction_angles_deg"] = [round(a, 1) for a in angles]
+    m["cracks"] = int(m["cif"] > 0)
+    return m

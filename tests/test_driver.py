@@ -1,0 +1,266 @@
+"""Issue 4: scenes, geometry, input writer, runs, sweeps and post-processing."""
+
+import json
+import os
+import signal
+import struct
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pydriver import geometry, inputs, post, runner, sweep
+from pydriver.scene import SceneError, load, validate
+
+DATA = Path(__file__).parent / "data"
+REPO = Path(__file__).resolve().parent.parent
+
+
+def bar(**sections):
+    raw = {"scene": {"name": "b", "kind": "bar"}}
+    for k, v in sections.items():
+        raw[k] = v
+    return raw
+
+
+# --- validation: one test per rule ----------------------------------------------
+
+BAD = {
+    "unknown_section": ({**bar(), "materials": {}}, "[materials]: unknown section"),
+    "unknown_field": (bar(material={"youngs": 1}), "material.youngs: unknown field"),
+    "missing_name": ({"scene": {"kind": "bar"}}, "scene.name: required"),
+    "bad_kind": ({"scene": {"name": "x", "kind": "slab"}}, "scene.kind: must be one of bar, disc"),
+    "wrong_type": (bar(loading={"steps": "many"}), "loading.steps: expected an integer"),
+    "wrong_unit": (bar(geometry={"length": "3 kPa"}), "geometry.length: needs a length, got '3 kPa'"),
+    "unknown_unit": (bar(geometry={"length": "3 furlong"}), "geometry.length: unknown unit 'furlong'"),
+    "unit_on_dimensionless": (bar(material={"poisson_ratio": "0.3 mm"}),
+                              "material.poisson_ratio: is dimensionless"),
+    "negative_thickness": (bar(geometry={"thickness": -0.003}), "geometry.thickness: must be > 0"),
+    "horizon_below_spacing": (bar(material={"horizon": "1 mm"}),
+                              "material.horizon: must exceed the largest point spacing"),
+    "too_many_points": (bar(geometry={"grid": [20000, 2000, 200]}), "GiB"),
+    "poisson": (bar(material={"poisson_ratio": 0.5}), "material.poisson_ratio: must be in (-1, 0.5)"),
+    "vg_n": (bar(material={"vg_n": 1.0}), "material.vg_n: must be > 1"),
+    "vg_s2": (bar(material={"vg_s1": 0.5, "vg_s2": 0.4}), "material.vg_s2: must be in [vg_s1, 1]"),
+    "suction_order": (bar(loading={"suction_start": 5e3, "suction_end": 1e3}),
+                      "loading.suction_end: must be >= suction_start"),
+    "steps": (bar(loading={"steps": 0}), "loading.steps: must be >= 1"),
+    "map_steps": (bar(output={"map_steps": [0, 300]}), "output.map_steps: must be load steps in 1..250"),
+    "negative_energy": (bar(fracture={"energy": -1.0}), "fracture.energy: must be >= 0"),
+    "sequential": (bar(fracture={"sequential": 0.0}), "fracture.sequential: must be in (0, 1]"),
+    "grid": (bar(geometry={"grid": [10, 0, 2]}), "geometry.grid: must be three positive integers"),
+    "disc_field_in_bar": (bar(geometry={"diameter": 0.1}),
+                          "geometry.diameter: does not apply to a bar scene"),
+    "radius_order": ({"scene": {"name": "d", "kind": "disc"},
+                      "geometry": {"radius_min": 0.001, "radius_max": 0.0005}},
+                     "geometry.radius_max: must be >= radius_min"),
+    "dmax": (bar(solver={"dmax_fraction": 0.9}), "solver.dmax_fraction: must be in (0, 0.5]"),
+    "bool": (bar(contact={"enabled": "yes"}), "contact.enabled: expected true or false"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_scene_rule(case):
+    raw, message = BAD[case]
+    with pytest.raises(SceneError) as exc:
+        validate(raw)
+    assert message in str(exc.value)
+
+
+def test_units_convert_to_si():
+    s = validate(bar(geometry={"length": "295 mm"}, material={"youngs_modulus": "50 MPa"},
+                     fracture={"energy": "4 mJ/m^2"}))
+    assert s["geometry"]["length"] == pytest.approx(0.295)
+    assert s["material"]["youngs_modulus"] == 50e6
+    assert s["fracture"]["energy"] == pytest.approx(4e-3)
+
+
+def test_shipped_scenes_are_valid():
+    for name in ("bar", "disc"):
+        s = load(REPO / "inputs" / f"{name}.toml")
+        assert s.kind == name
+
+
+# --- geometry -----------------------------------------------------------------------
+
+def test_bar_geometry_counts_volumes_notches_walls():
+    s = load(REPO / "inputs" / "bar.toml")
+    g = geometry.build(s)
+    nx, ny, nz = s["geometry"]["grid"]
+    assert g.soil.sum() == nx * ny * nz == 2744
+    L, W, T = (s["geometry"][k] for k in ("length", "width", "thickness"))
+    assert g.V[g.soil].sum() == pytest.approx(L * W * T, rel=1e-12)
+    delta = s["material"]["horizon"]
+    # notches: anchor points under the soil, in strips of the notch width at equal spacing
+    anchors = g.X[g.types == geometry.ANCHOR]
+    n = s["container"]["notches"]
+    centres = np.array(g.info["notch_centres"])
+    assert np.allclose(np.diff(centres), L / n)
+    near = np.abs(anchors[:, 0][:, None] - centres[None, :]).min(1)
+    assert np.all(near <= 0.5 * s["container"]["notch_width"] + 1e-12)
+    assert np.all(anchors[:, 2] < 0)
+    assert len(np.unique(np.abs(anchors[:, 0][:, None] - centres[None, :]).argmin(1))) == n
+    # walls at both ends, beyond the soil
+    walls = g.X[g.types == geometry.WALL]
+    assert (walls[:, 0] < 0).any() and (walls[:, 0] > L).any()
+    # container only within one horizon of the soil
+    from scipy.spatial import cKDTree
+    d, _ = cKDTree(g.X[g.soil]).query(g.X[~g.soil])
+    assert d.max() < delta
+
+
+def test_disc_geometry_volumes_and_container():
+    s = validate({"scene": {"name": "d", "kind": "disc", "seed": 5},
+                  "geometry": {"diameter": "30 mm", "points": 2500, "radius_min": "0.4 mm"}})
+    g = geometry.build(s)
+    R, T = 0.015, s["geometry"]["thickness"]
+    soil = g.X[g.soil]
+    assert abs(g.soil.sum() - 2500) < 0.15 * 2500
+    assert np.all(np.hypot(soil[:, 0], soil[:, 1]) < R) and np.all((soil[:, 2] >= 0) & (soil[:, 2] < T))
+    assert abs(g.info["voronoi_volume_ratio"] - 1) < 0.01       # Voronoi volumes fill the disc
+    assert g.V[g.soil].sum() == pytest.approx(np.pi * R * R * T, rel=1e-12)
+    ring = g.X[g.types == geometry.WALL]
+    r = np.hypot(ring[:, 0], ring[:, 1])
+    assert np.all((r > R) & (r < R + s["material"]["horizon"]))
+    base = g.X[g.types == geometry.ANCHOR]
+    assert np.all(base[:, 2] < 0)
+    # same seed, same points; other seed, other points
+    g2 = geometry.build(s)
+    assert np.array_equal(g.X, g2.X)
+    g3 = geometry.build(s.with_params({"scene.seed": 6}))
+    assert not np.array_equal(g.X[g.soil][:10], g3.X[g3.soil][:10])
+
+
+# --- a whole run ------------------------------------------------------------------------
+
+def png_size(path):
+    head = Path(path).read_bytes()[:24]
+    assert head[:8] == b"\x89PNG\r\n\x1a\n" and head[12:16] == b"IHDR"
+    return struct.unpack(">II", head[16:24])
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    d = tmp_path_factory.mktemp("tiny")
+    scene = load(DATA / "tiny_bar.toml")
+    res = runner.run(scene, d / "run", progress=False)
+    return scene, d / "run", res
+
+
+def test_run_writes_results_maps_and_vtk(tiny_run):
+    scene, rundir, res = tiny_run
+    assert res["load_steps"] == 10 and res["unconverged_steps"] == 0
+    assert res["force_evaluations"] > 0 and res["wall_time_s"] > 0
+    assert json.loads((rundir / "result.json").read_text())["scene"] == "tiny"
+    assert (rundir / "metrics.csv").read_text().count("\n") == 1 + 5     # steps 2,4,...,10
+    for name in ("damage_0004.png", "damage_0010.png", "displacement_0010.png"):
+        assert png_size(rundir / "maps" / name) == (1600, 320)
+    w, h = png_size(rundir / "maps" / "damage_strip.png")
+    assert w == 1600 and h > 100
+    vtk = (rundir / "tiny.0010.vtk").read_text().splitlines()
+    assert vtk[0].startswith("# vtk DataFile") and vtk[4] == f"POINTS {res['points']} double"
+    assert "SCALARS damage double 1" in vtk and "VECTORS displacement double" in vtk
+
+
+def test_written_input_runs_with_plain_lmp(tiny_run, tmp_path):
+    """The generated .in runs by itself (no driver), from its directory or the parent."""
+    scene, rundir, _ = tiny_run
+    sub = tmp_path / "inputs"
+    inputs.write(scene.with_params({"loading.steps": 2, "output.map_steps": []}), sub,
+                 alt_dir="inputs")
+    from lmp_helpers import relax_table
+    from pydriver import lammps_env, lmp_command
+    p = subprocess.run(lmp_command(1) + ["-in", "inputs/tiny.in", "-nocite"], cwd=tmp_path,
+                       env=lammps_env(), capture_output=True, text=True)
+    assert p.returncode == 0, p.stdout[-2000:]
+    assert [r["step"] for r in relax_table(p.stdout)] == [1, 2]
+
+
+# --- sweeps ------------------------------------------------------------------------------
+
+def test_sweep_killed_and_resumed(tmp_path):
+    out = tmp_path / "sw"
+    args = [sys.executable, "-m", "pydriver", "sweep", str(DATA / "tiny_sweep.toml"), "-o", str(out),
+            "-j", "1", "-p", "loading.steps=3,4", "-p", "fracture.critical_stretch=1e-4,2e-4"]
+    proc = subprocess.Popen(args, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list(out.glob("*/result.json"))) < 1:
+        time.sleep(0.2)
+    os.killpg(proc.pid, signal.SIGKILL)           # kill the sweep and its lmp
+    proc.wait()
+    finished = {p.parent.name: p.stat().st_mtime_ns for p in out.glob("*/result.json")}
+    assert 1 <= len(finished) < 4
+    # a half-written run: directory and dumps but no result.json
+    half = [d for d in out.iterdir() if d.is_dir() and d.name not in finished]
+    rows = sweep.run_sweep(str(DATA / "tiny_sweep.toml"),
+                           {"loading.steps": [3, 4], "fracture.critical_stretch": [1e-4, 2e-4]},
+                           out, jobs=2, progress=False)
+    assert len(rows) == 4
+    for name, mtime in finished.items():           # not redone
+        assert (out / name / "result.json").stat().st_mtime_ns == mtime
+    for d in half:
+        assert (d / "result.json").exists()
+    table = (out / "results.csv").read_text().splitlines()
+    assert len(table) == 5 and "fracture.critical_stretch" in table[0] and "wall_time_s" in table[0]
+    ids = {r["run"] for r in rows}
+    assert "fracture.critical_stretch=0.0001,loading.steps=3" in ids
+
+
+# --- crack metrics on synthetic images and damage fields ----------------------------
+
+def test_square_crack_grid_metrics():
+    n, step, w = 200, 40, 2
+    crack = np.zeros((n, n), bool)
+    for c in range(20, n, step):
+        crack[:, c:c + w] = True
+        crack[c:c + w, :] = True
+    domain = np.ones_like(crack)
+    m = post.image_metrics(crack, domain, pixel=1.0, ring=8)
+    assert m["cif"] == pytest.approx(crack.mean())
+    assert m["cells"] == 36                       # 6 x 6 intact cells
+    assert m["mean_cell_area"] == pytest.approx((~crack).sum() / 36)
+    assert m["junctions"] == 25
+    assert np.allclose(m["junction_angles"], 90.0, atol=6.0)
+
+
+def test_hexagonal_crack_grid_metrics():
+    from skimage.draw import line
+    n, a = 400, 30.0
+    crack = np.zeros((n, n), bool)
+    # honeycomb: vertices of hexagons with edge a; draw every edge
+    verts = []
+    for i in range(-2, 12):
+        for j in range(-2, 12):
+            cx = i * 1.5 * a
+            cy = j * np.sqrt(3) * a + (i % 2) * np.sqrt(3) / 2 * a
+            pts = [(cx + a * np.cos(t), cy + a * np.sin(t)) for t in np.arange(6) * np.pi / 3]
+            for k in range(6):
+                (x0, y0), (x1, y1) = pts[k], pts[(k + 1) % 6]
+                rr, cc = line(int(round(y0)), int(round(x0)), int(round(y1)), int(round(x1)))
+                ok = (rr >= 0) & (rr < n) & (cc >= 0) & (cc < n)
+                crack[rr[ok], cc[ok]] = True
+    from scipy.ndimage import binary_dilation
+    crack = binary_dilation(crack)
+    m = post.image_metrics(crack, np.ones_like(crack), pixel=1.0, ring=8)
+    assert m["junctions"] > 50
+    assert np.median(m["junction_angles"]) == pytest.approx(120.0, abs=6.0)
+    assert np.mean(np.abs(np.array(m["junction_angles"]) - 120.0) < 15) > 0.9
+
+
+def test_bar_crack_classification():
+    dx, L, delta = 1e-3, 40e-3, 3e-3
+    xs = (np.arange(40) + 0.5) * dx
+    X = np.array([(x, y, z) for x in xs for y in (0.5e-3, 1.5e-3) for z in (0.5e-3, 1.5e-3)])
+    d = np.zeros(len(X))
+    col = np.floor(X[:, 0] / dx).astype(int)
+    d[(col == 10) | (col == 11)] = 0.45            # through crack between columns 10 and 11
+    d[(col == 25) & (X[:, 2] > 1e-3)] = 0.3        # top half only: partial crack
+    d[col == 0] = 0.4                              # detachment at the end wall
+    c = post.bar_cracks(X, d, dx, L, delta)
+    assert c["primary"] == [pytest.approx(11e-3)]
+    assert c["secondary"] == [pytest.approx(25.5e-3)]
+    assert c["end_zones"] == 1
