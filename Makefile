@@ -1,12 +1,12 @@
 # peri-unsat: one entry point for set-up, build, main job and tests.
-#   make run    build everything in a fresh clone and run the main job
+#   make run    build everything in a fresh clone and run the main job (the bar scene)
 #   make test   build everything and run the whole test suite
 VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 JOBS   ?= 2
 
-.PHONY: all venv build run test bench clean
+.PHONY: all venv build run smoke test bench clean
 
 all: build
 
@@ -24,6 +24,9 @@ build: venv
 	cmake --build build -j $(JOBS)
 
 run: build
+	$(PY) -m pydriver run inputs/bar.toml -o runs/bar
+
+smoke: build
 	cd inputs && ../$(VENV)/bin/lmp -in smoke.in -log ../build/smoke.log
 
 test: build

@@ -214,6 +214,10 @@ void RelaxPeriUnsat::command(int narg, char **arg)
       utils::logmesg(lmp, "{:>8} {:>12.6g} {:>12.6g} {:>6} {:>7} {:>9} {:>10.3e} {:>8} {:>8}{}\n",
                      kshow, s_show, sr_show, passes, broken, total, st.fnorm, st.iters, st.evals,
                      st.unconverged ? "  (not converged)" : "");
+    if (comm->me == 0) {    // progress is visible at once, also through a pipe
+      if (screen) fflush(screen);
+      if (logfile) fflush(logfile);
+    }
 
     sum_iters += st.iters;
     sum_evals += st.evals;
