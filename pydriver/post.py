@@ -189,13 +189,16 @@ def _marker(ax, P, a, volumes_mm=None):
 
 
 def _disc_marker(ax, P):
-    """Marker area for a disc top view: the mean in-plane spacing of the points."""
+    """Marker area for a disc top view: the in-plane spacing of one layer of
+    points (3D spacing (V/N)^(1/3), layers = thickness / spacing)."""
     fig = ax.figure
     width_pt = ax.get_position().width * fig.get_figwidth() * 72
     span = max(np.ptp(P[:, 0]), 1e-9)
     area = np.ptp(P[:, 0]) * np.ptp(P[:, 1]) * np.pi / 4
-    nlayer = max(len(P) / max(len(np.unique(np.round(P[:, 2], 1))), 1), 1)
-    spacing = math.sqrt(area / max(nlayer, 1))
+    thick = max(np.ptp(P[:, 2]), 1e-9)
+    s3 = (area * thick / len(P)) ** (1 / 3)
+    layers = max(thick / s3, 1.0)
+    spacing = math.sqrt(area * layers / len(P))
     return max((spacing * width_pt / span) ** 2, 0.3)
 
 

@@ -264,3 +264,21 @@ def test_bar_crack_classification():
     assert c["primary"] == [pytest.approx(11e-3)]
     assert c["secondary"] == [pytest.approx(25.5e-3)]
     assert c["end_zones"] == 1
+
+
+def test_committed_bar_input_is_generated_from_its_scene(tmp_path):
+    """inputs/bar.in and bar.data are what `python -m pydriver write inputs/bar.toml` gives."""
+    scene = load(REPO / "inputs" / "bar.toml")
+    inputs.write(scene, tmp_path, alt_dir="inputs")
+    for name in ("bar.in", "bar.data"):
+        assert (tmp_path / name).read_text() == (REPO / "inputs" / name).read_text(), name
+
+
+def test_committed_disc_input_matches_its_scene():
+    text = (REPO / "inputs" / "disc.in").read_text()
+    rec = json.loads((REPO / "inputs" / "disc.json").read_text())
+    scene = load(REPO / "inputs" / "disc.toml")
+    assert rec["scene"] == json.loads(json.dumps(scene.data))
+    assert f"suction/ramp 0 4000 200" in text
+    n = int((REPO / "inputs" / "disc.data").read_text().splitlines()[2].split()[0])
+    assert n == sum(rec["counts"].values()) and abs(rec["counts"]["soil"] - 23000) < 0.05 * 23000
