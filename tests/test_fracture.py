@@ -103,7 +103,7 @@ create_box 1 box
 create_atoms 1 single 0 0 0 units box
 create_atoms 1 single {R0} 0 0 units box
 set group all volume {V}
-set group all density 1.8e-12
+set group all density 1.8
 {pair_lines}
 group left id 1
 group right id 2
@@ -222,6 +222,22 @@ write_dump all custom out.dump id c_pa[5] modify format float %.17g
 
 # --- restrained bar on a bed: cracks only through restraint --------------------
 
+def soil_and_container(name):
+    """Type 1 soil (1 mm cells, E = 50 MPa, nu = 0.33) and a fixed type 2
+    container group `name` bonded to it; with contact."""
+    return f"""group soil type 1
+group {name} type 2
+set group all volume 1.0e9
+set group all density 1.8
+pair_style peri/unsat contact 2.5e-8 750.0
+pair_coeff 1 1 {K} {G} 3015.0 20.0 2.0 0.0 1.0
+pair_coeff 2 2 {K} {G} 3015.0
+pair_coeff 1 2 3015.0
+neighbor 300.0 bin
+fix {name}fix {name} setforce 0.0 0.0 0.0
+"""
+
+
 def bar_input(nx=16, ny=3, nz=2, bed=True, nsteps=20, smax=100.0, g0=2.0, mode="staggered",
               extra_before="", extra_after="", relax_steps=None, dump="out.dump"):
     """Soil block nx*ny*nz at 1 mm spacing; optional fixed bed (two layers,
@@ -237,17 +253,7 @@ atom_modify map array
 lattice sc 1000.0
 region box block -0.5 {nx + 0.5} -0.5 {ny + 0.5} -3.5 {nz + 1.5}
 create_box 2 box
-{soil}{bedtxt}group soil type 1
-group bed type 2
-set group all volume 1.0e9
-set group all density 1.8e-12
-pair_style peri/unsat contact 2.5e-8 750.0
-pair_coeff 1 1 {K} {G} 3015.0 20.0 2.0 0.0 1.0
-pair_coeff 2 2 {K} {G} 3015.0
-pair_coeff 1 2 3015.0
-neighbor 300.0 bin
-fix bedfix bed setforce 0.0 0.0 0.0
-{extra_before}fix dry soil suction/ramp 0.0 {smax} {nsteps}
+{soil}{bedtxt}{soil_and_container("bed")}{extra_before}fix dry soil suction/ramp 0.0 {smax} {nsteps}
 fix crack all peri/unsat/fracture pair 1 1 energy {g0} pair 1 2 energy off stretch off
 compute pa all peri/unsat/atom
 peri/unsat/relax {relax_steps} mode {mode}
@@ -299,17 +305,7 @@ region wl block -2.2 -0.5 0 2.5 0 2.5
 region wr block 15.5 17.2 0 2.5 0 2.5
 create_atoms 2 region wl
 create_atoms 2 region wr
-group soil type 1
-group wall type 2
-set group all volume 1.0e9
-set group all density 1.8e-12
-pair_style peri/unsat contact 2.5e-8 750.0
-pair_coeff 1 1 {K} {G} 3015.0 20.0 2.0 0.0 1.0
-pair_coeff 2 2 {K} {G} 3015.0
-pair_coeff 1 2 3015.0
-neighbor 300.0 bin
-fix wallfix wall setforce 0.0 0.0 0.0
-fix dry soil suction/ramp 0.0 {smax} {nsteps}
+{soil_and_container("wall")}fix dry soil suction/ramp 0.0 {smax} {nsteps}
 fix crack all peri/unsat/fracture pair 1 1 energy {g0} pair 1 2 energy off stretch off {fracture_extra}
 compute pa all peri/unsat/atom
 peri/unsat/relax {relax_steps}
