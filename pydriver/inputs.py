@@ -133,6 +133,8 @@ run             0 post no                          # families, load step 0, refe
 {dump.replace('$(f_dry[1]:%04.0f)', '0000')}
 peri/unsat/relax {lo['steps']} mode {sv['mode']} ftol {_fmt(sv['ftol'])} passes {sv['passes']} dmax {_fmt(sv['dmax_fraction'] * spacing)} every {out['dump_every']} "{dump}"
 """
+    if lo["steps"] % out["dump_every"]:
+        text += dump.replace("$(f_dry[1]:%04.0f)", f"{lo['steps']:04d}") + "\n"
     return text
 
 

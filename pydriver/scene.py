@@ -361,6 +361,10 @@ def _check_rules(scene: Scene):
     bad = [k for k in out["map_steps"] if not 1 <= k <= lo["steps"]]
     if bad:
         raise SceneError(f"output.map_steps: must be load steps in 1..{lo['steps']}, got {bad}")
+    bad = [k for k in out["map_steps"] if k % out["dump_every"] and k != lo["steps"]]
+    if bad:
+        raise SceneError(f"output.map_steps: must be dumped steps (multiples of dump_every = "
+                         f"{out['dump_every']}, or the last step), got {bad}")
     _positive(scene, ["output.amplification"])
 
     spacing = scene.spacing()

@@ -49,6 +49,8 @@ BAD = {
                       "loading.suction_end: must be >= suction_start"),
     "steps": (bar(loading={"steps": 0}), "loading.steps: must be >= 1"),
     "map_steps": (bar(output={"map_steps": [0, 300]}), "output.map_steps: must be load steps in 1..250"),
+    "map_not_dumped": (bar(output={"map_steps": [15], "dump_every": 10}),
+                       "output.map_steps: must be dumped steps"),
     "negative_energy": (bar(fracture={"energy": -1.0}), "fracture.energy: must be >= 0"),
     "sequential": (bar(fracture={"sequential": 0.0}), "fracture.sequential: must be in (0, 1]"),
     "grid": (bar(geometry={"grid": [10, 0, 2]}), "geometry.grid: must be three positive integers"),
