@@ -15,7 +15,7 @@ import itertools
 import json
 import os
 import re
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 
 from . import runner
@@ -84,18 +84,29 @@ def run_sweep(scene: Scene | str, params: dict[str, list] | list[dict], outdir,
         bar = tqdm(total=len(points), initial=done, desc=f"sweep {scene.name}", unit="run")
     failures = []
     if todo:
+        steps_of = {point_id(p): scene.with_params(p)["loading"]["steps"] for p in todo}
+        watch = _StepBars(outdir, steps_of) if progress else None
         with ProcessPoolExecutor(max_workers=jobs) as pool:
             futs = {pool.submit(_one, scene.data, scene.source, p, outdir / point_id(p), nprocs): p
                     for p in todo}
-            for fut in as_completed(futs):
-                p = futs[fut]
-                try:
-                    fut.result()
-                except Exception as exc:       # the others go on; reported at the end
-                    failures.append((p, str(exc)[-2000:]))
-                write_table(outdir, points)
-                if bar is not None:
-                    bar.update(1)
+            pending = set(futs)
+            while pending:
+                finished, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
+                if watch is not None:
+                    watch.update()
+                for fut in finished:
+                    p = futs[fut]
+                    try:
+                        fut.result()
+                    except Exception as exc:       # the others go on; reported at the end
+                        failures.append((p, str(exc)[-2000:]))
+                    write_table(outdir, points)
+                    if watch is not None:
+                        watch.finish(point_id(p))
+                    if bar is not None:
+                        bar.update(1)
+        if watch is not None:
+            watch.close()
     if bar is not None:
         bar.close()
     rows = write_table(outdir, points)
@@ -103,6 +114,50 @@ def run_sweep(scene: Scene | str, params: dict[str, list] | list[dict], outdir,
         msg = "\n".join(f"{point_id(p)}: {e}" for p, e in failures)
         raise RuntimeError(f"{len(failures)} sweep run(s) failed:\n{msg}")
     return rows
+
+
+class _StepBars:
+    """One progress bar over load steps per running run, fed by the per-step
+    lines its LAMMPS writes to log.lammps (flushed after every load step)."""
+
+    def __init__(self, outdir, steps_of):
+        from tqdm import tqdm
+        self.tqdm, self.outdir, self.steps_of, self.bars = tqdm, Path(outdir), steps_of, {}
+
+    def update(self):
+        for rid, total in self.steps_of.items():
+            log = self.outdir / rid / "log.lammps"
+            if not log.exists():
+                continue
+            n = _count_steps(log)
+            if rid not in self.bars:
+                self.bars[rid] = self.tqdm(total=total, desc=rid[:40], unit="step",
+                                           position=len(self.bars) + 1, leave=False)
+            b = self.bars[rid]
+            b.update(n - b.n)
+
+    def finish(self, rid):
+        self.steps_of.pop(rid, None)
+        b = self.bars.pop(rid, None)
+        if b is not None:
+            b.close()
+
+    def close(self):
+        for b in self.bars.values():
+            b.close()
+
+
+def _count_steps(log: Path) -> int:
+    n, inside = 0, False
+    for line in log.read_text(errors="replace").splitlines():
+        if line.split()[:3] == ["step", "suction", "Sr*s"]:
+            inside = True
+        elif inside:
+            if runner.parse_step_line(line) is None:
+                inside = False
+            else:
+                n += 1
+    return n
 
 
 def write_table(outdir: Path, points: list[dict]) -> list[dict]:
