@@ -284,3 +284,23 @@ def test_committed_disc_input_matches_its_scene():
     assert f"suction/ramp 0 4000 200" in text
     n = int((REPO / "inputs" / "disc.data").read_text().splitlines()[2].split()[0])
     assert n == sum(rec["counts"].values()) and abs(rec["counts"]["soil"] - 23000) < 0.05 * 23000
+
+
+def test_writer_models_only_what_the_scene_needs():
+    """Contact only where the bed can touch the soil or cracks can open; no bed
+    points without contact; container points only within one horizon."""
+    base = load(DATA / "tiny_bar.toml")
+    g = geometry.build(base)
+    assert "contact" in inputs.input_text(base, g, "x.data")
+    no_contact = base.with_params({"contact.enabled": False})
+    geom_nc = geometry.build(no_contact)
+    text = inputs.input_text(no_contact, geom_nc, "x.data")
+    assert "contact" not in text.split("pair_style")[1].splitlines()[0]
+    # no cracks and no contact-only bed: no contact either
+    quiet = base.with_params({"fracture.critical_stretch": 0.0, "fracture.wall_stretch": 0.0,
+                              "container.bed": False})
+    gq = geometry.build(quiet)
+    tq = inputs.input_text(quiet, gq, "x.data")
+    assert "contact" not in tq.split("pair_style")[1].splitlines()[0]
+    assert "peri/unsat/fracture" not in tq
+    assert "flow" not in text and "flow" not in tq          # uniform suction: no flow fix
