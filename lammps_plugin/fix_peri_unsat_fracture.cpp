@@ -26,6 +26,7 @@
 #include "fix_peri_unsat_bonds.h"
 #include "force.h"
 #include "memory.h"
+#include "modify.h"
 #include "pair_peri_unsat.h"
 #include "peri_unsat_math.h"
 
@@ -161,6 +162,22 @@ void FixPeriUnsatFracture::init()
           : 0.0;
     }
   if (fix_bonds->built) nbroken_total = count_broken();
+
+  // isolated points are held by zeroing their force after every force call;
+  // a fix that adds forces later would undo that
+  bool after = false;
+  for (auto *f : modify->get_fix_list()) {
+    if (f == this) {
+      after = true;
+      continue;
+    }
+    if (after && (f->setmask() & (POST_FORCE | MIN_POST_FORCE)) && strcmp(f->style, "setforce") != 0 &&
+        comm->me == 0)
+      error->warning(FLERR,
+                     "fix {} peri/unsat/fracture: fix {} ({}) is defined after it and acts after "
+                     "it on forces; points without bonds are held only if fix {} comes last",
+                     id, f->id, f->style, id);
+  }
 }
 
 /* ----------------------------------------------------------------------

@@ -145,6 +145,9 @@ void RelaxPeriUnsat::command(int narg, char **arg)
                dmax, spacing);
 
   input->one(fmt::format("min_modify dmax {:.17g} norm max line {}", dmax, line));
+  // initialise once with output on, so that warnings of the styles' init()
+  // are shown; the minimize commands below run quietly
+  lmp->init();
 
   if (comm->me == 0) {
     utils::logmesg(lmp,

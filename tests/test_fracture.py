@@ -92,7 +92,7 @@ def test_compressed_bond_never_breaks():
     ps.close()
 
 
-def pulled_bond_input(pair_lines, fracture, fx, dmax, relax=True):
+def pulled_bond_input(pair_lines, fracture, fx, dmax):
     """Atom 1 fixed, atom 2 pulled by a constant force fx along +x."""
     return f"""units micro
 boundary m m m
@@ -112,9 +112,9 @@ fix pull right addforce {fx} 0 0
 fix_modify pull energy yes
 {fracture}
 thermo_style custom step pe fnorm
-""" + (f"peri/unsat/relax 0 dmax {dmax} ftol 1e-2\n" if relax else
-       f"min_modify dmax {dmax} line quadratic\nminimize 0 1e-6 2000 20000\n") + \
-        "write_dump all custom out.dump id x y z\n"
+peri/unsat/relax 0 dmax {dmax} ftol 1e-2
+write_dump all custom out.dump id x y z
+"""
 
 
 def test_no_breaking_inside_line_search():
@@ -372,3 +372,16 @@ def test_single_mode_one_pass_per_step(rundir):
     assert p.returncode == 0, p.stdout[-2000:]
     table = relax_table(p.stdout)
     assert all(r["passes"] == 1 for r in table) and table[-1]["total"] > 0
+
+
+def test_warns_when_a_force_fix_follows_the_fracture_fix(rundir):
+    text = pulled_bond_input(f"pair_style peri/unsat\npair_coeff * * {K} {G} {DELTA2}",
+                             "fix crack all peri/unsat/fracture pair 1 1 stretch 0.01", 1.0, 20.0)
+    late = text.replace("fix crack all peri/unsat/fracture pair 1 1 stretch 0.01\n",
+                        "fix crack all peri/unsat/fracture pair 1 1 stretch 0.01\n"
+                        "fix late right addforce 1.0 0 0\n")
+    p = run_lmp(late, rundir, name="in.late")
+    assert p.returncode == 0, p.stdout[-2000:]
+    assert "fix late (addforce) is defined after it" in p.stdout
+    p = run_lmp(text, rundir, name="in.ok")
+    assert "is defined after it" not in p.stdout
