@@ -7,6 +7,8 @@ Forces are compared at the force call of `run 0` on a displaced state (the
 built-in's forces drift over later steps of an unchanged state); timing is over
 `run N` with no integrator, i.e. N force evaluations at that state.
 
+Rows: peri/unsat, peri/unsat with the bar scene's contact keyword
+(`+contact`, which adds a half neighbour list and the contact loop), peri/lps.
 Prints a table: seconds per step, ns per bond per step (bonds counted per
 family, i.e. each i-j pair twice, as peri/lps loops over them), bonds per
 second per core, the speed ratio, and the largest force difference
@@ -52,6 +54,10 @@ def run(style, n, steps, workdir):
     delta = 3.015 * a
     if style == "peri/unsat":
         pair = f"pair_style peri/unsat partial lattice\npair_coeff * * 4.9e7 1.88e7 {delta}"
+    elif style == "+contact":
+        # the bar scene's contact; inactive on this state (no pair closer than 0.9 a)
+        pair = (f"pair_style peri/unsat partial lattice contact 2.5e19 {0.75 * a}\n"
+                f"pair_coeff * * 4.9e7 1.88e7 {delta}")
     else:
         pair = f"pair_style peri/lps\npair_coeff * * 4.9e7 1.88e7 {delta} 1.0 0.0"
     text = INPUT.format(a=a, nx=n[0], ny=n[1], nz=n[2], vol=a**3, pair=pair, skin=0.1 * a,
@@ -81,7 +87,8 @@ def main():
     import numpy as np
 
     with tempfile.TemporaryDirectory() as tmp:
-        res = {s: run(s, args.n, args.steps, Path(tmp)) for s in ("peri/unsat", "peri/lps")}
+        res = {s: run(s, args.n, args.steps, Path(tmp))
+               for s in ("peri/unsat", "+contact", "peri/lps")}
     natoms = res["peri/unsat"][3]
     nbond_directed = 2 * res["peri/unsat"][5]    # each i-j pair in both families
     ids = sorted(res["peri/lps"][4])
@@ -98,8 +105,11 @@ def main():
         print(f"{style:<12} {per:10.4f} {pt / ns:12.4f} {1e9 * per / nbond_directed:9.2f} "
               f"{nbond_directed / per / 1e6:13.1f}")
     ratio = (res["peri/lps"][0] / res["peri/lps"][2]) / (res["peri/unsat"][0] / res["peri/unsat"][2])
-    print(f"speed-up peri/unsat over peri/lps: {ratio:.2f}x (whole step; peri/lps also runs its "
-          f"short-range contact loop)")
+    ratio_c = (res["peri/lps"][0] / res["peri/lps"][2]) / (res["+contact"][0] / res["+contact"][2])
+    print(f"speed-up peri/unsat over peri/lps: {ratio:.2f}x without contact, {ratio_c:.2f}x with "
+          f"contact (peri/lps always runs its short-range contact loop)")
+    cdiff = max(abs(a - b) for i in ids for a, b in zip(res["+contact"][4][i], res["peri/unsat"][4][i]))
+    print(f"contact on this state: max force change {cdiff:.2e} N (inactive, as it must be)")
     print(f"max |F/V - f_lps| / max |f_lps| on the displaced state: {fdiff:.2e}")
 
 
