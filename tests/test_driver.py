@@ -304,3 +304,27 @@ def test_writer_models_only_what_the_scene_needs():
     assert "contact" not in tq.split("pair_style")[1].splitlines()[0]
     assert "peri/unsat/fracture" not in tq
     assert "flow" not in text and "flow" not in tq          # uniform suction: no flow fix
+
+
+def test_cli_maps_redoes_postprocessing(tiny_run):
+    scene, rundir, _ = tiny_run
+    import shutil
+    shutil.rmtree(rundir / "maps")
+    (rundir / "metrics.csv").unlink()
+    p = subprocess.run([sys.executable, "-m", "pydriver", "maps", str(rundir), str(DATA / "tiny_bar.toml")],
+                       cwd=REPO, capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    assert png_size(rundir / "maps" / "damage_0010.png") == (1600, 320)
+    assert (rundir / "metrics.csv").exists()
+
+
+def test_cli_reports_scene_errors(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[scene]\nname = "x"\nkind = "bar"\n[geometry]\nthickness = "-3 mm"\n')
+    p = subprocess.run([sys.executable, "-m", "pydriver", "check", str(bad)], cwd=REPO,
+                       capture_output=True, text=True)
+    assert p.returncode == 2
+    assert "geometry.thickness: must be > 0" in p.stderr
+    p = subprocess.run([sys.executable, "-m", "pydriver", "check", str(REPO / "inputs" / "bar.toml")],
+                       cwd=REPO, capture_output=True, text=True)
+    assert p.returncode == 0 and "2744 soil points" in p.stdout
