@@ -91,3 +91,53 @@ def test_contact_after_the_bond_breaks():
     assert F[0] == pytest.approx([0.0, -f_hand, 0.0], rel=1e-12, abs=1e-9 * f_hand)
     assert F[1] == pytest.approx([0.0, f_hand, 0.0], rel=1e-12, abs=1e-9 * f_hand)
     ps.close()
+
+
+CLOUD_IN = """units micro
+boundary m m m
+atom_style peri
+atom_modify map array
+newton {newton}
+read_data cloud.data
+pair_style peri/unsat contact {c} {r}
+pair_coeff 1 1 {K} {G} 2600.0
+pair_coeff 2 2 {K} {G} 2600.0
+pair_coeff 1 2 0.0
+compute pe all pe
+thermo_style custom step pe
+thermo_modify format float %.17g
+run 0
+variable dx atom -0.15*x
+variable dy atom -0.15*y
+variable dz atom -0.15*z
+displace_atoms all move v_dx v_dy v_dz units box     # unbonded 1-2 neighbours now overlap
+run 0
+write_dump all custom state.dump id fx fy fz modify format float %.17g
+"""
+
+
+@pytest.mark.mpi
+@pytest.mark.parametrize("newton", ["on", "off"])
+def test_contact_one_vs_two_ranks_and_newton(rundir, newton):
+    """Two interleaved types without cross bonds, compressed by 15 %: contact acts
+    between them; forces agree on 1 and 2 ranks, newton on and off, and sum to 0."""
+    from lmp_helpers import irregular_cloud, read_dump, run_lmp, write_data
+    X, Vv = irregular_cloud(n_side=7, spacing=1000.0, jitter=0.15, seed=11)
+    types = 1 + (np.arange(len(X)) % 2)
+    write_data(rundir / "cloud.data", X, Vv, types=types, ntypes=2, margin=2000.0)
+    text = CLOUD_IN.format(newton=newton, c=CSH, r=RSH, K=K, G=G)
+    F = {}
+    for n in (1, 2):
+        p = run_lmp(text, rundir, nprocs=n)
+        assert p.returncode == 0, p.stdout[-2000:]
+        d = read_dump(rundir / "state.dump")
+        F[n] = np.c_[d["fx"], d["fy"], d["fz"]]
+    # without contact, a uniformly scaled body of two unbonded lattices has forces
+    # only from the bonds; contact must add a clear repulsion
+    p = run_lmp(text.replace(f"contact {CSH} {RSH}", ""), rundir, name="in.nocontact")
+    assert p.returncode == 0, p.stdout[-2000:]
+    d = read_dump(rundir / "state.dump")
+    F0 = np.c_[d["fx"], d["fy"], d["fz"]]
+    assert np.abs(F[1] - F0).max() > 1e-3 * np.abs(F0).max()
+    assert np.abs(F[1] - F[2]).max() <= 1e-12 * np.abs(F[1]).max()
+    assert np.abs(F[1].sum(0)).max() <= 1e-9 * np.abs(F[1]).max()
