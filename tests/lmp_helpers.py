@@ -162,3 +162,11 @@ def relax_table(text):
             row["converged"] = "not converged" not in ln
             rows.append(row)
     return rows
+
+
+def dump_columns(text, cwd, dump, cols, nprocs=1, name="in.test"):
+    """Run an input on nprocs ranks; the columns `cols` of its dump as an (n, k) array."""
+    p = run_lmp(text, cwd, nprocs=nprocs, name=name)
+    assert p.returncode == 0, p.stdout[-3000:]
+    d = read_dump(Path(cwd) / dump)
+    return np.c_[tuple(d[c] for c in cols)]

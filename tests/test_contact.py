@@ -121,23 +121,16 @@ write_dump all custom state.dump id fx fy fz modify format float %.17g
 def test_contact_one_vs_two_ranks_and_newton(rundir, newton):
     """Two interleaved types without cross bonds, compressed by 15 %: contact acts
     between them; forces agree on 1 and 2 ranks, newton on and off, and sum to 0."""
-    from lmp_helpers import irregular_cloud, read_dump, run_lmp, write_data
+    from lmp_helpers import dump_columns, irregular_cloud, write_data
     X, Vv = irregular_cloud(n_side=7, spacing=1000.0, jitter=0.15, seed=11)
     types = 1 + (np.arange(len(X)) % 2)
     write_data(rundir / "cloud.data", X, Vv, types=types, ntypes=2, margin=2000.0)
     text = CLOUD_IN.format(newton=newton, c=CSH, r=RSH, K=K, G=G)
-    F = {}
-    for n in (1, 2):
-        p = run_lmp(text, rundir, nprocs=n)
-        assert p.returncode == 0, p.stdout[-2000:]
-        d = read_dump(rundir / "state.dump")
-        F[n] = np.c_[d["fx"], d["fy"], d["fz"]]
+    f = ("fx", "fy", "fz")
+    F = {n: dump_columns(text, rundir, "state.dump", f, nprocs=n) for n in (1, 2)}
     # without contact, a uniformly scaled body of two unbonded lattices has forces
     # only from the bonds; contact must add a clear repulsion
-    p = run_lmp(text.replace(f"contact {CSH} {RSH}", ""), rundir, name="in.nocontact")
-    assert p.returncode == 0, p.stdout[-2000:]
-    d = read_dump(rundir / "state.dump")
-    F0 = np.c_[d["fx"], d["fy"], d["fz"]]
+    F0 = dump_columns(text.replace(f"contact {CSH} {RSH}", ""), rundir, "state.dump", f)
     assert np.abs(F[1] - F0).max() > 1e-3 * np.abs(F0).max()
     assert np.abs(F[1] - F[2]).max() <= 1e-12 * np.abs(F[1]).max()
     assert np.abs(F[1].sum(0)).max() <= 1e-9 * np.abs(F[1]).max()

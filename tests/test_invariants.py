@@ -6,7 +6,8 @@ import re
 import numpy as np
 import pytest
 
-from lmp_helpers import PeriSystem, irregular_cloud, peri_head, read_dump, run_lmp, write_data
+from lmp_helpers import (PeriSystem, dump_columns, irregular_cloud, peri_head, read_dump, run_lmp,
+                         write_data)
 
 K, G, DELTA = 4.9e7, 1.88e7, 2.6e-3
 
@@ -84,12 +85,7 @@ def test_minimize_one_vs_two_ranks(cloud_dir):
     text = (head.replace("points.data", "points_um.data") +
             "fix ramp all suction/ramp 500 500 1\nmin_modify dmax 10 line quadratic\n"
             "minimize 0 1e-6 5000 50000\n" + DUMP.format(name="min.dump"))
-    pos = {}
-    for n in (1, 2):
-        p = run_lmp(text, cloud_dir, nprocs=n)
-        assert p.returncode == 0, p.stdout[-3000:]
-        d = read_dump(cloud_dir / "min.dump")
-        pos[n] = np.c_[d["x"], d["y"], d["z"]]
+    pos = {n: dump_columns(text, cloud_dir, "min.dump", ("x", "y", "z"), nprocs=n) for n in (1, 2)}
     X = np.loadtxt(cloud_dir / "points_um.data", skiprows=11)[:, 4:7]
     u1 = pos[1] - X
     assert np.abs(u1).max() > 0.1
