@@ -222,6 +222,13 @@ write_dump all custom out.dump id c_pa[5] modify format float %.17g
 
 # --- restrained bar on a bed: cracks only through restraint --------------------
 
+MICRO_LATTICE = """units micro
+boundary m m m
+atom_style peri
+atom_modify map array
+lattice sc 1000.0
+"""
+
 def soil_and_container(name):
     """Type 1 soil (1 mm cells, E = 50 MPa, nu = 0.33) and a fixed type 2
     container group `name` bonded to it; with contact."""
@@ -246,12 +253,7 @@ def bar_input(nx=16, ny=3, nz=2, bed=True, nsteps=20, smax=100.0, g0=2.0, mode="
     bedtxt = (f"region bed block 0 {nx - 0.5} 0 {ny - 0.5} -2.2 -0.5\ncreate_atoms 2 region bed\n"
               if bed else "")
     relax_steps = nsteps if relax_steps is None else relax_steps
-    return f"""units micro
-boundary m m m
-atom_style peri
-atom_modify map array
-lattice sc 1000.0
-region box block -0.5 {nx + 0.5} -0.5 {ny + 0.5} -3.5 {nz + 1.5}
+    return MICRO_LATTICE + f"""region box block -0.5 {nx + 0.5} -0.5 {ny + 0.5} -3.5 {nz + 1.5}
 create_box 2 box
 {soil}{bedtxt}{soil_and_container("bed")}{extra_before}fix dry soil suction/ramp 0.0 {smax} {nsteps}
 fix crack all peri/unsat/fracture pair 1 1 energy {g0} pair 1 2 energy off stretch off
@@ -290,12 +292,7 @@ def notched_bar_input(nsteps=20, smax=100.0, g0=8.0, relax_steps=None, extra_aft
     """A 16 x 3 x 3 mm soil bar held at both ends by fixed walls (type 2,
     unbreakable adhesion), a 1 mm notch across the top at mid-length."""
     relax_steps = nsteps if relax_steps is None else relax_steps
-    return f"""units micro
-boundary m m m
-atom_style peri
-atom_modify map array
-lattice sc 1000.0
-region box block -3.5 19.5 -0.5 3.5 -0.5 3.5
+    return MICRO_LATTICE + f"""region box block -3.5 19.5 -0.5 3.5 -0.5 3.5
 create_box 2 box
 region soil block 0 15.5 0 2.5 0 2.5
 region notch block 7.5 8.5 -1 3.5 1.5 3.5 side out
