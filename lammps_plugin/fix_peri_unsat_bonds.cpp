@@ -30,6 +30,7 @@ using namespace PeriUnsat;
 // per-atom scalars carried in exchange/restart buffers before the bonds
 static constexpr int NSCALAR = 4;    // npartner, wvolume, vref, suction
 static constexpr int NPERBOND = 5;   // partner tag, r0, work, emech, tbond
+static constexpr double VOLUME_RATIO_MIN = 1.0e-3;   // smallest V_i / mean V_j of its family
 
 /* ---------------------------------------------------------------------- */
 
@@ -38,7 +39,12 @@ FixPeriUnsatBonds::FixPeriUnsatBonds(LAMMPS *lmp, int narg, char **arg) :
     emech(nullptr), tbond(nullptr),
     wvolume(nullptr), vref(nullptr), suction(nullptr), list(nullptr), pair(nullptr)
 {
-  if (narg != 3) error->all(FLERR, "fix PERI_UNSAT_BONDS is internal to pair_style peri/unsat");
+  auto *owner = dynamic_cast<PairPeriUnsat *>(force->pair_match("peri/unsat", 1));
+  if (narg != 3 || !owner || !owner->creating_fix || strcmp(id, "PERI_UNSAT_BONDS") != 0)
+    error->all(FLERR,
+               "fix {} {}: style PERI_UNSAT_BONDS is internal to pair_style peri/unsat, which "
+               "creates it; do not define it in an input",
+               id, style);
 
   restart_global = 1;
   restart_peratom = 1;
@@ -49,6 +55,8 @@ FixPeriUnsatBonds::FixPeriUnsatBonds(LAMMPS *lmp, int narg, char **arg) :
 
   maxpartner = 1;
   built = 0;
+  restored = 0;
+  natoms_built = 0;
   bond_version = 0;
   nmax = 0;
 
@@ -89,6 +97,7 @@ void FixPeriUnsatBonds::init()
 {
   pair = dynamic_cast<PairPeriUnsat *>(force->pair_match("peri/unsat", 1));
   if (!pair) error->all(FLERR, "fix PERI_UNSAT_BONDS requires pair_style peri/unsat");
+  if (built) pair->families_built = 1;
   if (!built) neighbor->add_request(this, NeighConst::REQ_FULL | NeighConst::REQ_OCCASIONAL);
 }
 
@@ -102,6 +111,15 @@ void FixPeriUnsatBonds::init_list(int, NeighList *ptr)
 void FixPeriUnsatBonds::setup_pre_force(int)
 {
   if (!built) build_families();
+
+  // deleted or lost atoms leave bonds to nothing: refuse rather than guess
+  if (atom->natoms != natoms_built)
+    error->all(FLERR,
+               "pair_style peri/unsat: the system has {} atoms but its bond families were built "
+               "with {}; atoms must not be deleted (delete_atoms, lost atoms) or added after "
+               "the first run. Build a new system (or 'pair_style none' and define peri/unsat "
+               "anew) to change the point set",
+               atom->natoms, natoms_built);
 
   // atoms created after the families were built have no bonds
   tagint orphan = first_atom_where([&](int i) { return wvolume[i] <= 0.0; });
@@ -206,7 +224,31 @@ void FixPeriUnsatBonds::build_families()
                "horizon (pair_coeff delta) must exceed the local point spacing",
                lonely);
 
+  // a point far smaller than its neighbours feels forces ~ its volume: the
+  // minimizer's tolerance on force then no longer moves it with them
+  // (measured: at 1e-5 of the mean its displacement is 1 % off, at 1e-6 it
+  // does not move at all; at 1e-3 it is within 3e-4)
+  tagint tiny = first_atom_where([&](int i) {
+    return !(vfrac[i] >= VOLUME_RATIO_MIN * vref[i] / npartner[i]);
+  });
+  if (tiny > 0) {
+    double info[2] = {0.0, 0.0}, all[2];
+    const int i = atom->map(tiny);
+    if (i >= 0 && i < nlocal) {
+      info[0] = vfrac[i];
+      info[1] = vref[i] / npartner[i];
+    }
+    MPI_Allreduce(info, all, 2, MPI_DOUBLE, MPI_SUM, world);
+    error->all(FLERR,
+               "pair_style peri/unsat: atom {} has volume {:.4g}, below {:g} of the mean volume "
+               "{:.4g} of its neighbours; such a point does not follow its neighbours in a "
+               "minimization. Give it a volume of its own size, or merge it with a neighbour",
+               tiny, all[0], VOLUME_RATIO_MIN, all[1]);
+  }
+
   built = 1;
+  natoms_built = atom->natoms;
+  pair->families_built = 1;
   bond_version++;
 
   bigint nb = 0, nball;
@@ -325,10 +367,11 @@ int FixPeriUnsatBonds::unpack_exchange(int nlocal, double *buf)
 void FixPeriUnsatBonds::write_restart(FILE *fp)
 {
   if (comm->me != 0) return;
-  double list[3] = {(double) built, (double) maxpartner, (double) bond_version};
-  int size = 3 * sizeof(double);
+  double list[4] = {(double) built, (double) maxpartner, (double) bond_version,
+                    (double) natoms_built};
+  int size = 4 * sizeof(double);
   fwrite(&size, sizeof(int), 1, fp);
-  fwrite(list, sizeof(double), 3, fp);
+  fwrite(list, sizeof(double), 4, fp);
 }
 
 void FixPeriUnsatBonds::restart(char *buf)
@@ -337,6 +380,8 @@ void FixPeriUnsatBonds::restart(char *buf)
   built = static_cast<int>(list[0]);
   grow_partner_width(static_cast<int>(list[1]));
   bond_version = static_cast<bigint>(list[2]) + 1;
+  natoms_built = static_cast<bigint>(list[3]);
+  restored = 1;
 }
 
 int FixPeriUnsatBonds::pack_restart(int i, double *buf)

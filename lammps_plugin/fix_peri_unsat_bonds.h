@@ -53,6 +53,8 @@ class FixPeriUnsatBonds : public Fix {
 
   int maxpartner;       // max family size over all atoms (array width)
   int built;            // 1 once families exist (restart keeps them)
+  int restored;         // 1 when families and per-atom suction came from a restart file
+  bigint natoms_built;  // number of atoms when the families were built
   bigint bond_version;  // bumped whenever a bond breaks: pair rebuilds its cache
 
  private:

@@ -76,6 +76,7 @@ FixSuctionRamp::FixSuctionRamp(LAMMPS *lmp, int narg, char **arg) :
   kstep = 0;
   nsetup = 0;
   external = 0;
+  load_checked = 0;
   ivar = -1;
 }
 
@@ -155,9 +156,48 @@ void FixSuctionRamp::setup_pre_force(int)
   nsetup++;
 
   const double s = current_suction();
+  if (!load_checked) check_restart_load(s);
   double *suction = fix_bonds->suction;
   for (int i = 0; i < atom->nlocal; i++)
     if (atom->mask[i] & groupbit) suction[i] = s;
+}
+
+/* ----------------------------------------------------------------------
+   after read_restart the atoms carry the suction they had when the file was
+   written; the first load this ramp applies must continue from it (within
+   one load step), else the load would silently jump (a ramp under another
+   fix ID or another N starts again from its own k)
+------------------------------------------------------------------------- */
+
+void FixSuctionRamp::check_restart_load(double s)
+{
+  load_checked = 1;
+  if (!fix_bonds->restored) return;
+  const double *suction = fix_bonds->suction;
+  const double inc = std::fabs(s_end - s_start) / nsteps;
+  const double tol = inc * (1.0 + 1.0e-9) + 1.0e-12 * MAX(std::fabs(s), std::fabs(s_end));
+  double worst[2] = {-1.0, 0.0}, all[2];    // largest jump and the suction it jumps from
+  tagint where = 0;
+  for (int i = 0; i < atom->nlocal; i++)
+    if ((atom->mask[i] & groupbit) && std::fabs(s - suction[i]) > worst[0]) {
+      worst[0] = std::fabs(s - suction[i]);
+      worst[1] = suction[i];
+      where = atom->tag[i];
+    }
+  struct { double v; int rank; } mine = {worst[0], comm->me}, top;
+  MPI_Allreduce(&mine, &top, 1, MPI_DOUBLE_INT, MPI_MAXLOC, world);
+  MPI_Bcast(worst, 2, MPI_DOUBLE, top.rank, world);
+  MPI_Bcast(&where, 1, MPI_LMP_TAGINT, top.rank, world);
+  all[0] = worst[0];
+  all[1] = worst[1];
+  if (all[0] > tol)
+    error->all(FLERR,
+               "fix {} suction/ramp: the restart file holds suction {:.6g} on atom {} of its "
+               "group, but this ramp's load step {} of {} applies {:.6g}; the load would jump "
+               "by {:.6g} (more than one load step, {:.6g}). Give the ramp the fix ID and N it "
+               "had when the restart was written (its load step is then restored), or a ramp "
+               "that starts at the stored suction",
+               id, all[1], where, kstep, nsteps, s, all[0], inc);
 }
 
 double FixSuctionRamp::current_suction() const

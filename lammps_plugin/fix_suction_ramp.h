@@ -39,6 +39,8 @@ class FixSuctionRamp : public Fix {
   int kstep;                // current load step k
   int nsetup;               // run/minimize commands seen so far
   int external;             // 1 while peri/unsat/relax sets k
+  int load_checked;         // 1 once the first load was checked against a restart's suction
+  void check_restart_load(double s);
   char *varname;            // equal-style variable giving k, or nullptr
   int ivar;
   int sr_type;              // atom type whose van Genuchten curve the thermo output uses

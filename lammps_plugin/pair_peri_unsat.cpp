@@ -59,6 +59,8 @@ PairPeriUnsat::PairPeriUnsat(LAMMPS *lmp) : Pair(lmp)
   lc_partial = 0.0;
   lc_from_lattice = 0;
   fix_bonds = nullptr;
+  families_built = 0;
+  creating_fix = 0;
   contact_on = 0;
   c_sh = r_sh = 0.0;
   neval = 0;
@@ -674,10 +676,26 @@ void PairPeriUnsat::init_style()
     lc_partial = lat->xlattice;
   }
 
-  fix_bonds = dynamic_cast<FixPeriUnsatBonds *>(modify->get_fix_by_id(FIX_BONDS_ID));
-  if (!fix_bonds)
+  Fix *found = modify->get_fix_by_id(FIX_BONDS_ID);
+  if (found && strcmp(found->style, FIX_BONDS_ID) != 0)
+    error->all(FLERR,
+               "pair_style peri/unsat: fix ID {} is reserved for the pair's internal bond fix; "
+               "rename your fix {} (style {})",
+               FIX_BONDS_ID, found->id, found->style);
+  if (!found && families_built)
+    error->all(FLERR,
+               "pair_style peri/unsat: its internal fix {} was deleted (unfix) after the bond "
+               "families were built; the families and every broken bond went with it. Do not "
+               "unfix {}; to start again from intact bonds, give 'pair_style none' and define "
+               "peri/unsat anew",
+               FIX_BONDS_ID, FIX_BONDS_ID);
+  fix_bonds = dynamic_cast<FixPeriUnsatBonds *>(found);
+  if (!fix_bonds) {
+    creating_fix = 1;
     fix_bonds = dynamic_cast<FixPeriUnsatBonds *>(
         modify->add_fix(fmt::format("{} all {}", FIX_BONDS_ID, FIX_BONDS_ID)));
+    creating_fix = 0;
+  }
   if (!fix_bonds) error->all(FLERR, "pair_style peri/unsat: could not create its bond fix");
   cache_nlocal = -1;
 

@@ -49,6 +49,8 @@ class PairPeriUnsat : public Pair {
   double c_sh, r_sh;      // contact constant (force/volume^2) and radius (length)
 
   class FixPeriUnsatBonds *fix_bonds;
+  int families_built;     // 1 once its bond families existed (unfix of the fix is then refused)
+  int creating_fix;       // 1 while the pair itself creates its internal bond fix
   bigint neval;           // number of force evaluations so far (compute() calls)
 
   // recompute extensions, dilatations and the per-atom coefficients A, B, P of

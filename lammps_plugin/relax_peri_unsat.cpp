@@ -8,13 +8,20 @@
      ftol    f                        force tolerance relative to the load (1e-6):
                                       max_i |F_i| < f * Vbar^(2/3) * max(S_r s, 1e-6 K)
      maxiter M, maxeval M             per minimize (20000, 50000)
+     budget  B                        force evaluations per load step (10 x maxeval)
+     unconverged stop | continue      after a load step that cannot reach equilibrium:
+                                      end the load stepping (default) or go on
      dmax    d                        min_modify dmax (default 1% of Vbar^(1/3))
      line    forcezero|quadratic|backtrack   min_modify line (forcezero)
      every   M "cmd" ["cmd" ...]      run commands after every M-th load step
      verbose yes | no                 show the output of every minimize (no)
 
-   The solver is LAMMPS' minimize with the user's min_style (cg by default)
+   The solver is LAMMPS' minimize with the user's min_style (cg by default);
    this command sets etol = 0, ftol, dmax, norm max and the line search.
+   Bonds are broken only at converged states: a relaxation that stops above
+   the tolerance is retried with the other line searches, and if it still
+   fails no bond is broken at that state and the step is reported as not
+   converged, with the reason.
 ------------------------------------------------------------------------- */
 
 #include "relax_peri_unsat.h"
@@ -32,31 +39,41 @@
 #include "lammps.h"
 #include "modify.h"
 #include "pair_peri_unsat.h"
+#include "timer.h"
 #include "update.h"
 
 #include <cmath>
 #include <cstring>
+#include <mpi.h>
 
 using namespace LAMMPS_NS;
 
 /* ---------------------------------------------------------------------- */
 
-void RelaxPeriUnsat::command(int narg, char **arg)
+const char *RelaxPeriUnsat::stop_text(int stop)
 {
-  if (narg < 1) utils::missing_cmd_args(FLERR, "peri/unsat/relax", error);
-  if (!domain->box_exist)
-    error->all(FLERR, "peri/unsat/relax: no simulation box; create or read one first");
-  auto *pair = dynamic_cast<PairPeriUnsat *>(force->pair_match("peri/unsat", 1));
-  if (!pair)
-    error->all(FLERR, "peri/unsat/relax requires pair_style peri/unsat; the current pair style "
-               "is {}",
-               force->pair_style ? force->pair_style : "none");
+  switch (stop) {
+    case CONVERGED: return "converged";
+    case MAXITER: return "maxiter";
+    case MAXEVAL: return "maxeval";
+    case TIMEOUT: return "timeout";
+    case STALLED: return "line search stalled";
+    case BUDGET: return "budget";
+  }
+  return "?";
+}
 
-  const int nsteps = utils::inumeric(FLERR, arg[0], false, lmp);
-  if (nsteps < 0)
-    error->all(FLERR, "peri/unsat/relax: number of load steps {} must be >= 0", nsteps);
+/* ---------------------------------------------------------------------- */
 
+void RelaxPeriUnsat::parse(int narg, char **arg)
+{
   int iarg = 1;
+  auto is_keyword = [](const std::string &w) {
+    for (const char *k : {"mode", "passes", "ftol", "maxiter", "maxeval", "budget", "unconverged",
+                          "dmax", "verbose", "every", "line"})
+      if (w == k) return true;
+    return false;
+  };
   while (iarg < narg) {
     const std::string key = arg[iarg];
     if (iarg + 2 > narg) utils::missing_cmd_args(FLERR, "peri/unsat/relax " + key, error);
@@ -72,14 +89,25 @@ void RelaxPeriUnsat::command(int narg, char **arg)
         error->all(FLERR, "peri/unsat/relax: passes {} must be at least 1", max_passes);
     } else if (key == "ftol") {
       ftol_rel = utils::numeric(FLERR, val, false, lmp);
-      if (!(ftol_rel > 0.0))
-        error->all(FLERR, "peri/unsat/relax: relative ftol {} must be positive", ftol_rel);
+      if (!(ftol_rel > 0.0) || !std::isfinite(ftol_rel))
+        error->all(FLERR, "peri/unsat/relax: relative ftol {} must be positive and finite",
+                   ftol_rel);
     } else if (key == "maxiter") {
       maxiter = utils::inumeric(FLERR, val, false, lmp);
       if (maxiter < 1) error->all(FLERR, "peri/unsat/relax: maxiter {} must be >= 1", maxiter);
     } else if (key == "maxeval") {
       maxeval = utils::inumeric(FLERR, val, false, lmp);
       if (maxeval < 1) error->all(FLERR, "peri/unsat/relax: maxeval {} must be >= 1", maxeval);
+    } else if (key == "budget") {
+      budget = utils::bnumeric(FLERR, val, false, lmp);
+      if (budget < 1)
+        error->all(FLERR, "peri/unsat/relax: budget {} (force evaluations per load step) must "
+                   "be >= 1", budget);
+    } else if (key == "unconverged") {
+      if (strcmp(val, "stop") == 0) stop_unconverged = 1;
+      else if (strcmp(val, "continue") == 0) stop_unconverged = 0;
+      else
+        error->all(FLERR, "peri/unsat/relax: unconverged '{}' must be stop or continue", val);
     } else if (key == "dmax") {
       dmax = utils::numeric(FLERR, val, false, lmp);
       if (!(dmax > 0.0)) error->all(FLERR, "peri/unsat/relax: dmax {} must be positive", dmax);
@@ -96,26 +124,63 @@ void RelaxPeriUnsat::command(int narg, char **arg)
       every = utils::inumeric(FLERR, val, false, lmp);
       if (every < 1) error->all(FLERR, "peri/unsat/relax: every {} must be >= 1", every);
       iarg += 2;
-      while (iarg < narg) {
-        const std::string word = arg[iarg];
-        if (word == "mode" || word == "passes" || word == "ftol" || word == "maxiter" ||
-            word == "maxeval" || word == "dmax" || word == "verbose" || word == "every" ||
-            word == "line")
-          break;
-        every_cmds.push_back(word);
-        iarg++;
-      }
+      while (iarg < narg && !is_keyword(arg[iarg])) every_cmds.push_back(arg[iarg++]);
       if (every_cmds.empty())
         error->all(FLERR, "peri/unsat/relax: every {} needs at least one quoted command", every);
       continue;
     } else {
       error->all(FLERR,
                  "peri/unsat/relax: unknown keyword '{}'; expected mode, passes, ftol, maxiter, "
-                 "maxeval, dmax, line, every or verbose",
+                 "maxeval, budget, unconverged, dmax, line, every or verbose",
                  key);
     }
     iarg += 2;
   }
+  if (budget < 0) budget = 10 * (bigint) maxeval;
+}
+
+/* ----------------------------------------------------------------------
+   everything the load stepping touches must exist before it touches it
+------------------------------------------------------------------------- */
+
+void RelaxPeriUnsat::check_system()
+{
+  if (!domain->box_exist)
+    error->all(FLERR, "peri/unsat/relax: no simulation box; create or read one first");
+  if (!atom->peri_flag || !atom->vfrac_flag || !atom->x0)
+    error->all(FLERR,
+               "peri/unsat/relax requires atom_style peri (point volumes and reference "
+               "positions); the current atom style is {}",
+               atom->atom_style);
+  pair = dynamic_cast<PairPeriUnsat *>(force->pair_match("peri/unsat", 1));
+  if (!pair)
+    error->all(FLERR, "peri/unsat/relax requires pair_style peri/unsat; the current pair style "
+               "is {}",
+               force->pair_style ? force->pair_style : "none");
+  if (!pair->allocated)
+    error->all(FLERR, "peri/unsat/relax: pair_style peri/unsat has no pair_coeff yet; set the "
+               "material of every atom type first");
+  if (atom->natoms == 0)
+    error->all(FLERR, "peri/unsat/relax: the system has no atoms");
+}
+
+/* ---------------------------------------------------------------------- */
+
+void RelaxPeriUnsat::command(int narg, char **arg)
+{
+  if (narg < 1) utils::missing_cmd_args(FLERR, "peri/unsat/relax", error);
+  const int nsteps = utils::inumeric(FLERR, arg[0], false, lmp);
+  if (nsteps < 0)
+    error->all(FLERR, "peri/unsat/relax: number of load steps {} must be >= 0", nsteps);
+  parse(narg, arg);
+  check_system();
+
+  // initialise once with output on, so that the styles' checks and warnings
+  // are shown (missing coefficients, bad atom style, ...) before any array is
+  // read; the minimize commands below run quietly
+  lmp->init();
+  if (!pair->fix_bonds)
+    error->all(FLERR, "peri/unsat/relax: pair_style peri/unsat did not initialise its bond fix");
 
   // the styles this command drives
 
@@ -131,7 +196,7 @@ void RelaxPeriUnsat::command(int narg, char **arg)
   double vsum = 0.0, vall;
   for (int i = 0; i < atom->nlocal; i++) vsum += atom->vfrac[i];
   MPI_Allreduce(&vsum, &vall, 1, MPI_DOUBLE, MPI_SUM, world);
-  if (atom->natoms == 0 || !(vall > 0.0))
+  if (!(vall > 0.0))
     error->all(FLERR, "peri/unsat/relax: the system has no atoms with positive volume");
   const double vbar = vall / static_cast<double>(atom->natoms);
   const double spacing = std::cbrt(vbar);
@@ -143,27 +208,23 @@ void RelaxPeriUnsat::command(int narg, char **arg)
                "peri/unsat/relax: dmax {} exceeds half the mean point spacing {}; a trial step "
                "that large can jump over a crack",
                dmax, spacing);
-
   input->one(fmt::format("min_modify dmax {:.17g} norm max line {}", dmax, line));
-  // initialise once with output on, so that warnings of the styles' init()
-  // are shown; the minimize commands below run quietly
-  lmp->init();
 
   if (comm->me == 0) {
     utils::logmesg(lmp,
-                   "peri/unsat/relax: {} load steps, mode {}, at most {} passes per step, "
-                   "ftol {:g} x {:.4g} x load, dmax {:.4g} ({:.3g} of the spacing), line {}, "
-                   "{} ramp(s), {} fracture fix(es)\n",
-                   nsteps, staggered ? "staggered" : "single", staggered ? max_passes : 1,
-                   ftol_rel, std::pow(vbar, 2.0 / 3.0), dmax, dmax / spacing, line, ramps.size(),
-                   fractures.size());
+                   "peri/unsat/relax: {} load steps, mode {}, at most {} passes and {} force "
+                   "evaluations per step, ftol {:g} x {:.4g} x load, dmax {:.4g} ({:.3g} of the "
+                   "spacing), line {}, unconverged {}, {} ramp(s), {} fracture fix(es)\n",
+                   nsteps, staggered ? "staggered" : "single", staggered ? max_passes : 1, budget,
+                   ftol_rel, std::pow(vbar, 2.0 / 3.0), dmax, dmax / spacing, line,
+                   stop_unconverged ? "stop" : "continue", ramps.size(), fractures.size());
     utils::logmesg(lmp,
                    "{:>8} {:>12} {:>12} {:>6} {:>7} {:>9} {:>10} {:>8} {:>8}\n", "step",
                    "suction", "Sr*s", "passes", "broken", "total", "fnorm", "iters", "fevals");
   }
 
   bigint sum_iters = 0, sum_evals = 0, sum_broken = 0;
-  int sum_passes = 0, sum_unconv = 0, capped = 0;
+  int sum_passes = 0, sum_unconv = 0, capped = 0, nrun = 0, stopped_at = -1;
 
   for (int istep = (nsteps == 0 ? 0 : 1); istep <= nsteps; istep++) {
     int kshow = istep;
@@ -176,33 +237,48 @@ void RelaxPeriUnsat::command(int narg, char **arg)
     // the load: largest suction stress of the ramps and of the atoms
     double sig = 0.0;
     for (auto *r : ramps) sig = MAX(sig, r->compute_vector(3));
-    const double *suction = pair->fix_bonds ? pair->fix_bonds->suction : nullptr;
-    if (suction)
-      for (int i = 0; i < atom->nlocal; i++)
-        sig = MAX(sig, pair->saturation(atom->type[i], suction[i]) * suction[i]);
+    const double *suction = pair->fix_bonds->suction;
+    for (int i = 0; i < atom->nlocal; i++)
+      sig = MAX(sig, pair->saturation(atom->type[i], suction[i]) * suction[i]);
     double sigall;
     MPI_Allreduce(&sig, &sigall, 1, MPI_DOUBLE, MPI_MAX, world);
     const double fload = std::pow(vbar, 2.0 / 3.0) * MAX(sigall, 1.0e-6 * kmax);
     const double ftol_abs = ftol_rel * fload;
 
     MinStats st;
-    int passes = 0;
+    int passes = 0, cap = 0;
     bigint broken = 0;
+    const double t0 = platform::walltime();
+    double tnote = t0;
     while (true) {
-      minimize(ftol_abs, st);
+      relax(ftol_abs, budget - st.evals, st);
       passes++;
+      if (st.stop != CONVERGED) break;    // never break bonds at an unconverged state
       bigint nb = 0;
       for (auto *fr : fractures) nb += fr->evaluate(1, !staggered);
       broken += nb;
       if (nb == 0 || !staggered) break;
-      if (passes >= max_passes) {
+      if (passes >= max_passes || st.evals >= budget) {
+        cap = 1;
         capped++;
         if (comm->me == 0)
           error->warning(FLERR,
-                         "peri/unsat/relax: load step {} hit the cap of {} break-relax passes "
-                         "with bonds still breaking; raise 'passes' for an equilibrium crack set",
-                         kshow, max_passes);
+                         "peri/unsat/relax: load step {} hit the cap of {} with bonds still "
+                         "breaking; raise '{}' for an equilibrium crack set",
+                         kshow,
+                         passes >= max_passes ? fmt::format("{} break-relax passes", max_passes)
+                                              : fmt::format("{} force evaluations", budget),
+                         passes >= max_passes ? "passes" : "budget");
         break;
+      }
+      const double now = platform::walltime();
+      if (now - tnote > progress_every && comm->me == 0) {
+        tnote = now;
+        utils::logmesg(lmp,
+                       "peri/unsat/relax:   load step {} still breaking after {:.0f} s: pass {}, "
+                       "{} bonds broken, {} force evaluations\n",
+                       kshow, now - t0, passes, broken, st.evals);
+        if (screen) fflush(screen);
       }
     }
 
@@ -213,51 +289,106 @@ void RelaxPeriUnsat::command(int narg, char **arg)
       s_show = ramps[0]->current_suction();
       sr_show = ramps[0]->compute_vector(3);
     }
+    std::string flag;
+    if (st.stop != CONVERGED)
+      flag = fmt::format("  (not converged: {})", stop_text(st.stop));
+    else if (cap)
+      flag = "  (capped: bonds still breaking)";
     if (comm->me == 0)
       utils::logmesg(lmp, "{:>8} {:>12.6g} {:>12.6g} {:>6} {:>7} {:>9} {:>10.3e} {:>8} {:>8}{}\n",
                      kshow, s_show, sr_show, passes, broken, total, st.fnorm, st.iters, st.evals,
-                     st.unconverged ? "  (not converged)" : "");
-    if (comm->me == 0) {    // progress is visible at once, also through a pipe
-      if (screen) fflush(screen);
-      if (logfile) fflush(logfile);
-    }
+                     flag);
 
     sum_iters += st.iters;
     sum_evals += st.evals;
     sum_broken += broken;
     sum_passes += passes;
-    sum_unconv += st.unconverged;
+    nrun++;
+
+    if (st.stop != CONVERGED) {
+      sum_unconv++;
+      if (comm->me == 0)
+        error->warning(FLERR,
+                       "peri/unsat/relax: load step {} did not reach equilibrium ({}: largest "
+                       "force {:.4g} > tolerance {:.4g} after line search {}); no bond was "
+                       "broken at this state{}",
+                       kshow, stop_text(st.stop), st.fnorm, ftol_abs, st.lines_tried,
+                       stop_unconverged && istep < nsteps
+                           ? fmt::format(", and the remaining {} load steps are not run "
+                                         "(unconverged stop)",
+                                         nsteps - istep)
+                           : "");
+    }
+    if (comm->me == 0) {    // progress is visible at once, also through a pipe
+      if (screen) fflush(screen);
+      if (logfile) fflush(logfile);
+    }
 
     if (every > 0 && kshow % every == 0)
       for (const auto &cmd : every_cmds) input->one(cmd);
+
+    if (st.stop != CONVERGED && stop_unconverged) {
+      stopped_at = kshow;
+      break;
+    }
   }
 
   for (auto *r : ramps) r->release();
 
-  const int nrun = MAX(nsteps, 1);
-  if (comm->me == 0)
+  if (comm->me == 0) {
     utils::logmesg(lmp,
                    "peri/unsat/relax: {} load steps, {} passes, {} minimizer iterations, {} force "
                    "evaluations ({:.1f} per load step), {} bonds broken, {} minimizations not "
                    "converged, {} steps at the pass cap\n",
-                   nrun, sum_passes, sum_iters, sum_evals, (double) sum_evals / nrun, sum_broken,
-                   sum_unconv, capped);
+                   nrun, sum_passes, sum_iters, sum_evals, (double) sum_evals / MAX(nrun, 1),
+                   sum_broken, sum_unconv, capped);
+    if (stopped_at >= 0)
+      utils::logmesg(lmp, "peri/unsat/relax: stopped at load step {}: not converged\n",
+                     stopped_at);
+  }
 }
 
 /* ----------------------------------------------------------------------
-   one LAMMPS minimize, quiet unless verbose; its counts added to st
+   relax to ftol_abs with the user's line search; if that stalls above the
+   tolerance, continue from the state reached with each other line search
 ------------------------------------------------------------------------- */
 
-void RelaxPeriUnsat::minimize(double ftol_abs, MinStats &st)
+void RelaxPeriUnsat::relax(double ftol_abs, bigint evals_left, MinStats &st)
 {
-  auto *pair = dynamic_cast<PairPeriUnsat *>(force->pair_match("peri/unsat", 1));
+  std::vector<std::string> lines = {line};
+  for (const char *ls : {"quadratic", "backtrack", "forcezero"})
+    if (line != ls) lines.emplace_back(ls);
+  st.lines_tried.clear();
+  for (const auto &ls : lines) {
+    if (evals_left <= 0) {
+      st.stop = BUDGET;
+      break;
+    }
+    const bigint e0 = st.evals;
+    if (ls != line) input->one(fmt::format("min_modify line {}", ls));
+    minimize(ftol_abs, ls, MIN((bigint) maxeval, evals_left), st);
+    if (ls != line) input->one(fmt::format("min_modify line {}", line));
+    evals_left -= st.evals - e0;
+    st.lines_tried += st.lines_tried.empty() ? ls : ", " + ls;
+    if (st.stop != STALLED) break;    // converged, or a cap another line search would hit too
+  }
+}
+
+/* ----------------------------------------------------------------------
+   one LAMMPS minimize, quiet unless verbose; its counts added to st and the
+   reason it stopped in st.stop
+------------------------------------------------------------------------- */
+
+void RelaxPeriUnsat::minimize(double ftol_abs, const std::string &ls, bigint evalcap,
+                              MinStats &st)
+{
   const bigint step0 = update->ntimestep;
   const bigint eval0 = pair->neval;
 
   FILE *scr = lmp->screen, *log = lmp->logfile;
   if (!verbose) lmp->screen = lmp->logfile = nullptr;
   try {
-    input->one(fmt::format("minimize 0.0 {:.17g} {} {}", ftol_abs, maxiter, maxeval));
+    input->one(fmt::format("minimize 0.0 {:.17g} {} {}", ftol_abs, maxiter, evalcap));
   } catch (LAMMPSException &e) {
     lmp->screen = scr;
     lmp->logfile = log;
@@ -269,11 +400,17 @@ void RelaxPeriUnsat::minimize(double ftol_abs, MinStats &st)
 
   const double fn = force_norm_max();
   if (!std::isfinite(fn))
-    error->all(FLERR, "peri/unsat/relax: the force norm is not finite after minimize");
-  st.iters += update->ntimestep - step0;
-  st.evals += pair->neval - eval0;
+    error->all(FLERR, "peri/unsat/relax: the force norm is not finite after minimize (line "
+               "search {}); the load or the material gives no finite equilibrium", ls);
+  const bigint iters = update->ntimestep - step0, evals = pair->neval - eval0;
+  st.iters += iters;
+  st.evals += evals;
   st.fnorm = fn;
-  if (fn > ftol_abs) st.unconverged++;
+  if (fn <= ftol_abs) st.stop = CONVERGED;
+  else if (iters >= maxiter) st.stop = MAXITER;
+  else if (evals >= evalcap) st.stop = (evalcap < maxeval) ? BUDGET : MAXEVAL;
+  else if (timer->is_timeout()) st.stop = TIMEOUT;
+  else st.stop = STALLED;
 }
 
 /* ---------------------------------------------------------------------- */

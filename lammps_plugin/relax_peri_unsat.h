@@ -27,18 +27,30 @@ class RelaxPeriUnsat : public Command {
   double ftol_rel = 1.0e-6;
   int maxiter = 20000;
   int maxeval = 50000;
+  bigint budget = -1;     // force evaluations per load step; < 0: 10 x maxeval
+  int stop_unconverged = 1;
   double dmax = -1.0;    // < 0: 1% of the mean point spacing
   int verbose = 0;
   std::string line = "forcezero";
   int every = 0;
   std::vector<std::string> every_cmds;
+  double progress_every = 10.0;    // seconds between progress lines within a load step
+
+  class PairPeriUnsat *pair = nullptr;
+
+  enum Stop { CONVERGED = 0, MAXITER, MAXEVAL, TIMEOUT, STALLED, BUDGET };
+  static const char *stop_text(int);
 
   struct MinStats {
     bigint iters = 0, evals = 0;
     double fnorm = 0.0;
-    int unconverged = 0;
+    int stop = CONVERGED;          // why the last relaxation stopped
+    std::string lines_tried;       // line searches used by the last relaxation
   };
-  void minimize(double ftol_abs, MinStats &);
+  void parse(int, char **);
+  void check_system();
+  void minimize(double ftol_abs, const std::string &ls, bigint evalcap, MinStats &);
+  void relax(double ftol_abs, bigint evals_left, MinStats &);
   double force_norm_max();
 };
 

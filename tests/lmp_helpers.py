@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from pydriver import lammps_env, lmp_command, open_lammps
+from pydriver.relax_table import read as relax_table_rows
 
 BONDS_FIX = "PERI_UNSAT_BONDS"
 
@@ -136,32 +137,9 @@ def irregular_cloud(n_side=7, spacing=1e-3, jitter=0.25, seed=0):
     return X, V
 
 
-RELAX_COLUMNS = ("step", "suction", "sigma", "passes", "broken", "total", "fnorm", "iters", "fevals")
-
-
 def relax_table(text):
-    """Rows of the per-load-step lines printed by peri/unsat/relax."""
-    rows, inside = [], False
-    for ln in text.splitlines():
-        words = ln.split()
-        if words[:3] == ["step", "suction", "Sr*s"]:
-            inside = True
-            continue
-        if inside:
-            try:
-                vals = [float(w) for w in words[:9]]
-            except ValueError:
-                inside = False
-                continue
-            if len(vals) < 9:
-                inside = False
-                continue
-            row = dict(zip(RELAX_COLUMNS, vals))
-            for k in ("step", "passes", "broken", "total", "iters", "fevals"):
-                row[k] = int(row[k])
-            row["converged"] = "not converged" not in ln
-            rows.append(row)
-    return rows
+    """Rows of the per-load-step table printed by peri/unsat/relax."""
+    return relax_table_rows(text)
 
 
 def dump_columns(text, cwd, dump, cols, nprocs=1, name="in.test"):
@@ -170,3 +148,48 @@ def dump_columns(text, cwd, dump, cols, nprocs=1, name="in.test"):
     assert p.returncode == 0, p.stdout[-3000:]
     d = read_dump(Path(cwd) / dump)
     return np.c_[tuple(d[c] for c in cols)]
+
+
+# --- small soil blocks on a 1 mm lattice, units micro (um, kPa, nN) -------------
+
+MICRO_K, MICRO_G = 4.9e4, 1.88e4        # kPa: E = 50 MPa, nu = 0.33
+
+MICRO_LATTICE = """units micro
+boundary m m m
+atom_style peri
+atom_modify map array
+lattice sc 1000.0
+"""
+
+def soil_and_container(name):
+    """Type 1 soil (1 mm cells, E = 50 MPa, nu = 0.33) and a fixed type 2
+    container group `name` bonded to it; with contact."""
+    return f"""group soil type 1
+group {name} type 2
+set group all volume 1.0e9
+set group all density 1.8
+pair_style peri/unsat contact 2.5e-8 750.0
+pair_coeff 1 1 {MICRO_K} {MICRO_G} 3015.0 20.0 2.0 0.0 1.0
+pair_coeff 2 2 {MICRO_K} {MICRO_G} 3015.0
+pair_coeff 1 2 3015.0
+neighbor 300.0 bin
+fix {name}fix {name} setforce 0.0 0.0 0.0
+"""
+
+
+def bar_input(nx=16, ny=3, nz=2, bed=True, nsteps=20, smax=100.0, g0=2.0, mode="staggered",
+              extra_before="", extra_after="", relax_steps=None, dump="out.dump"):
+    """Soil block nx*ny*nz at 1 mm spacing; optional fixed bed (two layers,
+    type 2) bonded to it by unbreakable adhesion bonds."""
+    soil = f"region soil block 0 {nx - 0.5} 0 {ny - 0.5} 0 {nz - 0.5}\ncreate_atoms 1 region soil\n"
+    bedtxt = (f"region bed block 0 {nx - 0.5} 0 {ny - 0.5} -2.2 -0.5\ncreate_atoms 2 region bed\n"
+              if bed else "")
+    relax_steps = nsteps if relax_steps is None else relax_steps
+    return MICRO_LATTICE + f"""region box block -0.5 {nx + 0.5} -0.5 {ny + 0.5} -3.5 {nz + 1.5}
+create_box 2 box
+{soil}{bedtxt}{soil_and_container("bed")}{extra_before}fix dry soil suction/ramp 0.0 {smax} {nsteps}
+fix crack all peri/unsat/fracture pair 1 1 energy {g0} pair 1 2 energy off stretch off
+compute pa all peri/unsat/atom
+peri/unsat/relax {relax_steps} mode {mode}
+{extra_after}write_dump soil custom {dump} id x y z c_pa[5] modify format float %.17g
+"""

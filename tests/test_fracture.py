@@ -13,7 +13,8 @@ import math
 import numpy as np
 import pytest
 
-from lmp_helpers import PeriSystem, irregular_cloud, read_dump, relax_table, run_lmp, write_data
+from lmp_helpers import (MICRO_LATTICE, PeriSystem, bar_input, irregular_cloud, read_dump, relax_table,
+                         run_lmp, soil_and_container, write_data)
 from refmodel import van_genuchten
 
 K, G = 4.9e4, 1.88e4          # kPa (units micro)
@@ -221,47 +222,6 @@ write_dump all custom out.dump id c_pa[5] modify format float %.17g
 
 
 # --- restrained bar on a bed: cracks only through restraint --------------------
-
-MICRO_LATTICE = """units micro
-boundary m m m
-atom_style peri
-atom_modify map array
-lattice sc 1000.0
-"""
-
-def soil_and_container(name):
-    """Type 1 soil (1 mm cells, E = 50 MPa, nu = 0.33) and a fixed type 2
-    container group `name` bonded to it; with contact."""
-    return f"""group soil type 1
-group {name} type 2
-set group all volume 1.0e9
-set group all density 1.8
-pair_style peri/unsat contact 2.5e-8 750.0
-pair_coeff 1 1 {K} {G} 3015.0 20.0 2.0 0.0 1.0
-pair_coeff 2 2 {K} {G} 3015.0
-pair_coeff 1 2 3015.0
-neighbor 300.0 bin
-fix {name}fix {name} setforce 0.0 0.0 0.0
-"""
-
-
-def bar_input(nx=16, ny=3, nz=2, bed=True, nsteps=20, smax=100.0, g0=2.0, mode="staggered",
-              extra_before="", extra_after="", relax_steps=None, dump="out.dump"):
-    """Soil block nx*ny*nz at 1 mm spacing; optional fixed bed (two layers,
-    type 2) bonded to it by unbreakable adhesion bonds."""
-    soil = f"region soil block 0 {nx - 0.5} 0 {ny - 0.5} 0 {nz - 0.5}\ncreate_atoms 1 region soil\n"
-    bedtxt = (f"region bed block 0 {nx - 0.5} 0 {ny - 0.5} -2.2 -0.5\ncreate_atoms 2 region bed\n"
-              if bed else "")
-    relax_steps = nsteps if relax_steps is None else relax_steps
-    return MICRO_LATTICE + f"""region box block -0.5 {nx + 0.5} -0.5 {ny + 0.5} -3.5 {nz + 1.5}
-create_box 2 box
-{soil}{bedtxt}{soil_and_container("bed")}{extra_before}fix dry soil suction/ramp 0.0 {smax} {nsteps}
-fix crack all peri/unsat/fracture pair 1 1 energy {g0} pair 1 2 energy off stretch off
-compute pa all peri/unsat/atom
-peri/unsat/relax {relax_steps} mode {mode}
-{extra_after}write_dump soil custom {dump} id x y z c_pa[5] modify format float %.17g
-"""
-
 
 def test_free_body_never_cracks_restrained_one_does(rundir):
     """Same soil and fracture energy: a free block dried to 40 MPa keeps every

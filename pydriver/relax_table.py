@@ -1,0 +1,73 @@
+"""The per-load-step table that `peri/unsat/relax` prints, read line by line.
+
+The command prints a header line (`step suction Sr*s ...`), then one row per
+load step, each row nine numbers and an optional flag in parentheses:
+
+    (not converged: <reason>)       no equilibrium at this step; no bond broken there
+    (capped: bonds still breaking)  the pass or evaluation cap ended the step
+
+Warnings, progress notes and `every` commands may print between rows; the
+table ends with the summary line `peri/unsat/relax: N load steps, ...`.
+This is the only reader of that table (runner, sweeps and tests use it).
+"""
+
+from __future__ import annotations
+
+import re
+
+COLUMNS = ("step", "suction", "sigma", "passes", "broken", "total", "fnorm", "iters", "fevals")
+INT_COLUMNS = ("step", "passes", "broken", "total", "iters", "fevals")
+HEADER = ["step", "suction", "Sr*s"]
+_SUMMARY = re.compile(r"^peri/unsat/relax: \d+ load steps")
+_FLAG = re.compile(r"\((not converged|capped)(?::\s*([^)]*))?\)")
+
+
+def parse_row(line: str) -> dict | None:
+    """One table row as a dict, or None if the line is not a row."""
+    words = line.split()
+    if len(words) < 9:
+        return None
+    try:
+        vals = [float(w) for w in words[:9]]
+    except ValueError:
+        return None
+    row = dict(zip(COLUMNS, vals))
+    for k in INT_COLUMNS:
+        row[k] = int(row[k])
+    m = _FLAG.search(line)
+    row["converged"] = not (m and m.group(1) == "not converged")
+    row["capped"] = bool(m and m.group(1) == "capped")
+    row["reason"] = (m.group(2) or "").strip() if m and m.group(1) == "not converged" else ""
+    return row
+
+
+class TableReader:
+    """Feed lines one at a time (`feed`); rows found so far are in `rows`."""
+
+    def __init__(self):
+        self.rows: list[dict] = []
+        self.inside = False
+        self.stopped_early = False
+
+    def feed(self, line: str) -> dict | None:
+        """Returns the row the line holds, if any."""
+        if line.split()[:3] == HEADER:
+            self.inside = True
+            return None
+        if not self.inside:
+            return None
+        if _SUMMARY.match(line):
+            self.inside = False
+            return None
+        row = parse_row(line)
+        if row is not None:
+            self.rows.append(row)
+        return row
+
+
+def read(text: str) -> list[dict]:
+    """All rows of every relax table in a text (screen output or log file)."""
+    reader = TableReader()
+    for line in text.splitlines():
+        reader.feed(line)
+    return reader.rows

@@ -1,0 +1,234 @@
+"""Issue 8, plugin side: every command and fix checks its prerequisites and
+stops with a LAMMPS error (no segfault), refuses edits of its internal state,
+never breaks a bond at an unconverged state, bounds its work, and keeps the
+load across a restart."""
+
+import time
+
+import numpy as np
+import pytest
+
+from lmp_helpers import (MICRO_LATTICE, bar_input, irregular_cloud, read_dump, relax_table,
+                         run_lmp, write_data)
+
+CRASH = ("Segmentation", "signal 11", "core dumped", "Abort", "nan", "NaN")
+
+
+def assert_clean_error(p, message):
+    assert p.returncode != 0, p.stdout[-2000:]
+    assert "ERROR" in p.stdout and message in p.stdout, p.stdout[-2000:]
+    for crash in CRASH:
+        assert crash not in p.stdout, p.stdout[-2000:]
+
+
+def block(extra_before="", extra_after="", nsteps=4, smax=100.0, coeff="4.9e4 1.88e4",
+          style="peri", fracture="pair 1 1 stretch 1.0e-3", relax="peri/unsat/relax 4"):
+    """A free 5 x 3 x 2 mm soil block (1 mm lattice, units micro)."""
+    head = MICRO_LATTICE.replace("atom_style peri", f"atom_style {style}")
+    peri = style == "peri"
+    return head + f"""region box block -0.5 5.5 -0.5 3.5 -0.5 2.5
+create_box 1 box
+create_atoms 1 box
+{"set group all volume 1.0e9" if peri else "mass 1 1.0"}
+{"set group all density 1.8" if peri else ""}
+pair_style peri/unsat
+{f"pair_coeff 1 1 {coeff} 3015.0 20.0 2.0 0.0 1.0" if coeff else ""}
+{extra_before}
+fix dry all suction/ramp 0.0 {smax} {nsteps}
+fix crack all peri/unsat/fracture {fracture}
+{relax}
+{extra_after}
+"""
+
+
+# --- prerequisites: a clear error, never a segfault ------------------------------
+
+def test_relax_needs_atom_style_peri(rundir):
+    text = MICRO_LATTICE.replace("atom_style peri", "atom_style atomic") + """
+region box block -0.5 3.5 -0.5 3.5 -0.5 3.5
+create_box 1 box
+create_atoms 1 box
+mass 1 1.0
+pair_style zero 3000.0
+pair_coeff * *
+peri/unsat/relax 2
+"""
+    assert_clean_error(run_lmp(text, rundir), "requires atom_style peri")
+
+
+def test_relax_needs_pair_coeff(rundir):
+    assert_clean_error(run_lmp(block(coeff="", fracture="pair 1 1 stretch 1e-3"), rundir),
+                       "has no pair_coeff")
+
+
+def test_relax_with_atomic_style_and_peri_pair(rundir):
+    text = MICRO_LATTICE.replace("atom_style peri", "atom_style atomic") + """
+region box block -0.5 3.5 -0.5 3.5 -0.5 3.5
+create_box 1 box
+create_atoms 1 box
+mass 1 1.0
+pair_style peri/unsat
+pair_coeff 1 1 4.9e4 1.88e4 3015.0
+peri/unsat/relax 2
+"""
+    assert_clean_error(run_lmp(text, rundir), "requires atom_style peri")
+
+
+# --- the internal bond fix is not the user's ---------------------------------------
+
+def test_user_fix_with_the_internal_id_is_refused(rundir):
+    text = block(extra_before="fix PERI_UNSAT_BONDS all nve", relax="run 0")
+    assert_clean_error(run_lmp(text, rundir), "fix ID PERI_UNSAT_BONDS is reserved")
+
+
+def test_user_defined_internal_style_is_refused(rundir):
+    text = block(extra_before="fix mine all PERI_UNSAT_BONDS", relax="run 0")
+    assert_clean_error(run_lmp(text, rundir), "internal to pair_style peri/unsat")
+
+
+def test_unfix_of_the_bond_fix_is_refused(rundir):
+    """Today broken bonds would heal silently: the next run must stop instead."""
+    text = block(smax=4e4, relax="peri/unsat/relax 2", extra_after="unfix PERI_UNSAT_BONDS\nrun 0")
+    assert_clean_error(run_lmp(text, rundir), "was deleted (unfix)")
+
+
+def test_delete_atoms_after_families_is_refused(rundir):
+    text = block(relax="run 0", extra_after="region cut block 3.5 5.5 -1 4 -1 3\n"
+                 "delete_atoms region cut\nrun 0")
+    assert_clean_error(run_lmp(text, rundir), "bond families were built with 72")
+
+
+def test_tiny_volume_point_is_refused_by_name(rundir):
+    X, V = irregular_cloud(n_side=5, spacing=1e3, jitter=0.2, seed=3)
+    V[17] *= 1e-6
+    write_data(rundir / "points.data", X, V, margin=2e3)
+    text = """units micro
+boundary m m m
+atom_style peri
+atom_modify map array
+read_data points.data
+pair_style peri/unsat
+pair_coeff * * 4.9e4 1.88e4 2600.0
+run 0
+"""
+    p = run_lmp(text, rundir)
+    assert_clean_error(p, "atom 18 has volume")
+
+
+@pytest.mark.parametrize("ratio", [1e-3, 1e3])
+def test_small_and_large_volume_points_move_with_their_neighbours(rundir, ratio):
+    """Free shrinkage with one point 1e-3 or 1e3 times the mean volume: every
+    point, that one included, contracts by eps = -S_r s/(3K) (closed form)."""
+    X, V = irregular_cloud(n_side=6, spacing=1e3, jitter=0.3, seed=21)
+    k = len(X) // 2 + 3
+    V[k] *= ratio
+    write_data(rundir / "points.data", X, V, margin=2e3)
+    s, K = 20.0, 4.9e4
+    text = f"""units micro
+boundary m m m
+atom_style peri
+atom_modify map array
+read_data points.data
+pair_style peri/unsat
+pair_coeff * * {K} 1.88e4 2600.0 20.0 2.0 0.0 1.0
+fix dry all suction/ramp {s} {s} 1
+peri/unsat/relax 1
+write_dump all custom out.dump id x y z modify format float %.17g
+"""
+    p = run_lmp(text, rundir)
+    assert p.returncode == 0, p.stdout[-2000:]
+    assert relax_table(p.stdout)[0]["converged"]
+    d = read_dump(rundir / "out.dump")
+    Y = np.c_[d["x"], d["y"], d["z"]]
+    eps = -(1 / np.sqrt(2)) * s / (3 * K)          # S_r(sa) = 2^-1/2 for n = 2
+    u = (Y - Y.mean(0)) - (X - X.mean(0))
+    R = np.linalg.norm(X - X.mean(0), axis=1).max()
+    err = np.linalg.norm(u - eps * (X - X.mean(0)), axis=1) / (abs(eps) * R)
+    assert err[k] < 1e-3 and err.max() < 1e-3, (err[k], err.max())
+
+
+# --- never break at an unconverged state; bounded work ------------------------------
+
+def test_unconverged_step_breaks_nothing_and_stops(rundir):
+    """maxiter 2 cannot reach equilibrium: the step is flagged with its reason,
+    no bond breaks there (a stretch criterion of 1e-9 would break every bond
+    of a converged state) and the remaining steps are not run."""
+    relax = "peri/unsat/relax 4 maxiter 2"
+    text = block(smax=4e4, fracture="pair 1 1 stretch 1e-9", relax=relax,
+                 extra_before="fix hold all setforce 0.0 0.0 NULL\nregion b block -1 6 -1 4 -1 0.5\n"
+                 "group base region b\nfix pin base setforce 0.0 0.0 0.0")
+    p = run_lmp(text.replace("fix hold all setforce 0.0 0.0 NULL\n", ""), rundir)
+    assert p.returncode == 0, p.stdout[-2000:]
+    rows = relax_table(p.stdout)
+    assert len(rows) == 1 and not rows[0]["converged"] and rows[0]["reason"] == "maxiter"
+    assert rows[0]["broken"] == 0 and rows[0]["total"] == 0
+    assert "remaining 3 load steps are not run" in p.stdout
+    assert "stopped at load step 1: not converged" in p.stdout
+
+    p = run_lmp(text.replace("fix hold all setforce 0.0 0.0 NULL\n", "")
+                .replace(relax, relax + " unconverged continue"), rundir, name="in.cont")
+    rows = relax_table(p.stdout)
+    assert p.returncode == 0 and len(rows) == 4
+    assert all(not r["converged"] and r["total"] == 0 for r in rows)
+
+    # control: converged, the same criterion breaks bonds
+    p = run_lmp(text.replace("fix hold all setforce 0.0 0.0 NULL\n", "")
+                .replace(relax, "peri/unsat/relax 1 mode single"), rundir, name="in.ok")
+    rows = relax_table(p.stdout)
+    assert rows[0]["converged"] and rows[0]["total"] > 0
+
+
+def test_soft_material_is_bounded_and_flagged(rundir):
+    """E = 1 kPa under 100 kPa suction (shrinkage strain ~10): the load step
+    stops at its caps within seconds, says why and breaks nothing there."""
+    t0 = time.time()
+    text = block(coeff="0.98 0.376", smax=100.0, nsteps=3, fracture="pair 1 1 stretch 1e-3",
+                 relax="peri/unsat/relax 3 maxiter 300",
+                 extra_before="region b block -1 6 -1 4 -1 0.5\ngroup base region b\n"
+                 "fix pin base setforce 0.0 0.0 0.0")
+    p = run_lmp(text, rundir, timeout=300)
+    assert time.time() - t0 < 120
+    assert p.returncode == 0, p.stdout[-2000:]
+    rows = relax_table(p.stdout)
+    assert rows and not rows[-1]["converged"] and rows[-1]["broken"] == 0
+    assert "did not reach equilibrium" in p.stdout
+    for crash in CRASH:
+        assert crash not in p.stdout
+
+
+def test_budget_caps_a_load_step(rundir):
+    p = run_lmp(block(smax=4e4, relax="peri/unsat/relax 2 budget 5"), rundir)
+    assert p.returncode == 0, p.stdout[-2000:]
+    rows = relax_table(p.stdout)
+    # LAMMPS checks maxeval between iterations: one line search may overrun it
+    assert rows[0]["fevals"] < 100 and not rows[0]["converged"]
+    assert rows[0]["reason"] == "budget" and len(rows) == 1
+
+
+# --- restart keeps the load -----------------------------------------------------------
+
+def restart_pair(rundir, second_ramp):
+    first = block(smax=50.0, nsteps=10, relax="peri/unsat/relax 5",
+                  fracture="pair 1 1 stretch 1.0") + "write_restart half.restart\n"
+    p = run_lmp(first, rundir)
+    assert p.returncode == 0, p.stdout[-2000:]
+    second = f"""read_restart half.restart
+{second_ramp}
+fix crack all peri/unsat/fracture pair 1 1 stretch 1.0
+peri/unsat/relax 1
+"""
+    return run_lmp(second, rundir, name="in.second")
+
+
+def test_restart_with_the_same_ramp_continues(rundir):
+    p = restart_pair(rundir, "fix dry all suction/ramp 0.0 50.0 10")
+    assert p.returncode == 0, p.stdout[-2000:]
+    rows = relax_table(p.stdout)
+    assert rows[0]["step"] == 6 and rows[0]["suction"] == pytest.approx(30.0)
+
+
+@pytest.mark.parametrize("ramp", ["fix other all suction/ramp 0.0 50.0 10",
+                                  "fix dry all suction/ramp 0.0 50.0 100"])
+def test_restart_with_another_ramp_is_refused(rundir, ramp):
+    """Another fix ID or another N would drop the load from 25 kPa to 5 or 2.75."""
+    assert_clean_error(restart_pair(rundir, ramp), "the restart file holds suction 25")
