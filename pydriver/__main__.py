@@ -6,7 +6,13 @@
   run SCENE [-o DIR] [-n RANKS]    write, run lmp, post-process (maps, metrics, VTK)
   sweep SCENE -p FIELD=V1,V2 ... [-o DIR] [-j JOBS] [-n RANKS]
                                    every combination, in parallel, resumable
-  maps RUNDIR SCENE                redo the post-processing of a finished run
+  maps RUNDIR [SCENE]              redo the post-processing of a finished run (SCENE, if
+                                   given, must be the scene the run was made from)
+
+Exit status: 0 done; 1 LAMMPS or a sweep run failed (its ERROR line is shown);
+2 bad input (the field and the rule are shown); 3 a run finished without
+reaching equilibrium at every load step (result.json says `converged: false`;
+--allow-unconverged makes this 0); 130 interrupted.
 """
 
 from __future__ import annotations
@@ -16,11 +22,24 @@ import json
 import sys
 from pathlib import Path
 
-from . import inputs, post, runner, sweep
-from .scene import SceneError, load
+from .rundir import RunDirError, is_complete, read_marker, scene_hash
+from .scene import Scene, SceneError, load
+
+EXIT_FAILED, EXIT_INPUT, EXIT_UNCONVERGED = 1, 2, 3
 
 
-def main(argv=None):
+def _count(text: str) -> int:
+    """argparse type: an integer >= 1."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {v}")
+    return v
+
+
+def _parser():
     ap = argparse.ArgumentParser(prog="python -m pydriver", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -32,23 +51,88 @@ def main(argv=None):
     p = sub.add_parser("run")
     p.add_argument("scene")
     p.add_argument("-o", "--out")
-    p.add_argument("-n", "--nprocs", type=int)
+    p.add_argument("-n", "--nprocs", type=_count)
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--allow-unconverged", action="store_true",
+                   help="exit 0 even if some load step did not reach equilibrium")
     p = sub.add_parser("sweep")
     p.add_argument("scene")
     p.add_argument("-p", "--param", action="append", default=[], metavar="FIELD=V1,V2,...")
     p.add_argument("-o", "--out")
-    p.add_argument("-j", "--jobs", type=int)
-    p.add_argument("-n", "--nprocs", type=int, default=1)
+    p.add_argument("-j", "--jobs", type=_count)
+    p.add_argument("-n", "--nprocs", type=_count)
+    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--allow-unconverged", action="store_true")
     p = sub.add_parser("maps")
     p.add_argument("rundir")
-    p.add_argument("scene")
-    args = ap.parse_args(argv)
+    p.add_argument("scene", nargs="?")
+    return ap
+
+
+def _sweep_params(items):
+    from . import sweep
+
+    params = {}
+    for item in items:
+        key, sep, vals = item.partition("=")
+        key = key.strip()
+        if not sep or not key or not vals.strip():
+            raise SceneError(f"--param {item!r}: expected FIELD=V1,V2,...")
+        if key in params:
+            raise SceneError(f"--param {key}: given twice; list all its values in one "
+                             f"-p {key}=V1,V2,...")
+        params[key] = sweep.parse_values(vals)
+    return params
+
+
+def _run_scene(rundir: Path, scene_arg: str | None) -> Scene:
+    """The scene a finished run was made from; SCENE, if given, must be it."""
+    if not rundir.is_dir() or read_marker(rundir) is None:
+        raise RunDirError(f"{rundir}: not a run directory of the driver (no marker)")
+    if not is_complete(rundir):
+        raise RunDirError(f"{rundir}: the run in it is not complete (no result.json)")
+    marker = read_marker(rundir)
+    records = [f for f in rundir.glob("*.json") if f.name != "result.json"]
+    own = None
+    for f in records:
+        try:
+            rec = json.loads(f.read_text())
+        except ValueError:
+            continue
+        if isinstance(rec, dict) and "scene" in rec and scene_hash(rec["scene"]) == marker.get(
+                "scene_hash"):
+            own = Scene(rec["scene"], str(f))
+    if scene_arg is None:
+        if own is None:
+            raise RunDirError(f"{rundir}: its scene record is missing; give the SCENE file")
+        return own
+    scene = load(scene_arg)
+    if scene_hash(scene) != marker.get("scene_hash"):
+        if own is not None and scene_hash(scene.with_params(
+                {"solver.nprocs": own["solver"]["nprocs"]})) == marker.get("scene_hash"):
+            return own
+        raise SceneError(f"{scene_arg}: is not the scene {rundir} was run from (scene hash "
+                         f"{scene_hash(scene)} vs {marker.get('scene_hash')}); give the run's "
+                         "own scene or leave SCENE out")
+    return scene
+
+
+def main(argv=None):
+    args = _parser().parse_args(argv)
+    from . import inputs, post, runner, sweep
 
     try:
+        if args.cmd == "maps":
+            rundir = Path(args.rundir)
+            scene = _run_scene(rundir, args.scene)
+            steps = runner.read_steps(rundir)
+            print(json.dumps(post.summarise(scene, rundir, steps), indent=1, default=float))
+            return 0
         scene = load(args.scene)
         if args.cmd == "check":
-            print(f"{args.scene}: ok ({scene.kind}, {scene.n_soil()} soil points)")
+            strain, at = scene.max_shrinkage_strain()
+            print(f"{args.scene}: ok ({scene.kind}, {scene.n_soil()} soil points, scene hash "
+                  f"{scene_hash(scene)}, largest free-shrinkage strain {strain:.3g})")
         elif args.cmd == "write":
             out = Path(args.out) if args.out else Path(args.scene).parent
             alt = None if args.out else (Path(args.scene).resolve().parent.name or None)
@@ -58,22 +142,38 @@ def main(argv=None):
             out = Path(args.out) if args.out else Path("runs") / scene.name
             res = runner.run(scene, out, nprocs=args.nprocs, progress=not args.no_progress)
             print(json.dumps(res, indent=1, default=float))
+            if not res["converged"]:
+                print(f"{out}: NOT CONVERGED: {res['unconverged_steps']} load step(s) without "
+                      f"equilibrium, {res['capped_steps']} capped, "
+                      f"{res['load_steps']} of {res['load_steps_requested']} run"
+                      + (f" (stopped at load step {res['stopped_at_step']})"
+                         if res["stopped_at_step"] else "")
+                      + "; see log.lammps", file=sys.stderr)
+                if not args.allow_unconverged:
+                    return EXIT_UNCONVERGED
         elif args.cmd == "sweep":
-            params = {}
-            for item in args.param:
-                key, sep, vals = item.partition("=")
-                if not sep:
-                    raise SceneError(f"--param {item}: expected FIELD=V1,V2,...")
-                params[key] = sweep.parse_values(vals)
+            params = _sweep_params(args.param)
             out = Path(args.out) if args.out else Path("sweeps") / scene.name
-            rows = sweep.run_sweep(scene, params, out, jobs=args.jobs, nprocs=args.nprocs)
+            rows = sweep.run_sweep(scene, params, out, jobs=args.jobs, nprocs=args.nprocs,
+                                   progress=not args.no_progress)
+            bad = [r["run"] for r in rows if str(r.get("converged")) != "True"]
             print(f"{len(rows)} runs in {out / 'results.csv'}")
-        elif args.cmd == "maps":
-            steps = runner.read_steps(Path(args.rundir))
-            print(json.dumps(post.summarise(scene, args.rundir, steps), indent=1, default=float))
-    except SceneError as exc:
-        print(f"scene error: {exc}", file=sys.stderr)
-        return 2
+            if bad:
+                print(f"NOT CONVERGED: {len(bad)} run(s): {', '.join(bad)}", file=sys.stderr)
+                if not args.allow_unconverged:
+                    return EXIT_UNCONVERGED
+    except (SceneError, RunDirError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    except runner.RunError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    except RuntimeError as exc:           # sweep failures (each with its LAMMPS error)
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
     return 0
 
 

@@ -41,25 +41,41 @@ def _mpich_libdir() -> Path | None:
 
 
 def lammps_env(base: dict | None = None) -> dict:
-    """Environment for an `lmp` subprocess: the MPICH library path, one OpenMP thread."""
+    """Environment for an `lmp` subprocess: the MPICH library path, the plugin
+    directory on LAMMPS_PLUGIN_PATH, one OpenMP thread."""
     env = dict(os.environ if base is None else base)
-    # the venv's `lmp` adds plugin_dir() itself, through the lammps.plugins entry point
     libdir = _mpich_libdir()
     if libdir is not None:
         ld = [str(libdir)] + [p for p in env.get("LD_LIBRARY_PATH", "").split(":") if p]
         env["LD_LIBRARY_PATH"] = ":".join(dict.fromkeys(ld))
+    paths = [plugin_dir()] + [p for p in env.get("LAMMPS_PLUGIN_PATH", "").split(":") if p]
+    env["LAMMPS_PLUGIN_PATH"] = ":".join(dict.fromkeys(paths))
     env.setdefault("OMP_NUM_THREADS", "1")
     return env
 
 
+def lmp_binary() -> str:
+    """The wheel's LAMMPS executable itself.  The venv's `lmp` script is a
+    Python wrapper that starts it as a child: killing the wrapper would leave
+    the executable running, so the driver starts the executable directly (with
+    lammps_env(), which does what the wrapper's set-up does)."""
+    import importlib.util
+
+    spec = importlib.util.find_spec("lammps")
+    if spec is None or not spec.submodule_search_locations:
+        raise FileNotFoundError("the lammps package is not installed in this environment")
+    exe = Path(spec.submodule_search_locations[0]) / "lmp"
+    if not exe.exists():
+        raise FileNotFoundError(f"{exe} does not exist: install lammps[mpi] into this environment")
+    return str(exe)
+
+
 def lmp_command(nprocs: int = 1) -> list[str]:
-    """Command prefix that runs the venv's `lmp`, under the venv's mpirun if nprocs > 1."""
-    bindir = Path(sys.executable).parent
-    lmp = shutil.which("lmp", path=str(bindir)) or shutil.which("lmp")
-    if lmp is None:
-        raise FileNotFoundError("no `lmp` found: install lammps[mpi] into this environment")
+    """Command prefix that runs LAMMPS, under the venv's mpirun if nprocs > 1."""
+    lmp = lmp_binary()
     if nprocs <= 1:
         return [lmp]
+    bindir = Path(sys.executable).parent
     mpirun = shutil.which("mpirun", path=str(bindir)) or "mpirun"
     return [mpirun, "-np", str(nprocs), lmp]
 

@@ -1,114 +1,140 @@
-"""Run one scene: write its inputs, run `lmp` (MPI ranks as asked), follow the
+"""Run one scene: write its inputs, run LAMMPS (MPI ranks as asked), follow the
 per-load-step lines with a progress bar, record the results.
 
-A run directory holds `<name>.data/.in/.json`, `log.lammps`, `steps.csv`,
-`dumps/` and, written last and atomically, `result.json`: a directory without
-`result.json` is not a finished run (a sweep redoes it).
+The run is written into a staging directory and moved onto its target only
+when complete (see rundir.py): a target holds a complete run of one scene, or
+nothing.  A run directory holds `<name>.data/.in/.json`, `log.lammps`,
+`steps.csv`, `dumps/`, `metrics.csv`, `maps/`, a VTK file, `result.json` and
+the marker `.peri-unsat-run`.
 """
 
 from __future__ import annotations
 
 import csv
 import json
-import os
 import shutil
 import subprocess
 import time
 from pathlib import Path
 
-from . import inputs
+from . import inputs, relax_table
 from .plugin import lammps_env, lmp_command
+from .processes import die_with_parent
+from .rundir import Lock, RunDirError, Staging, is_complete, scene_hash, write_atomic
 
-STEP_COLUMNS = ("step", "suction", "sigma", "passes", "broken", "total", "fnorm", "iters",
-                "fevals")
-
-
-def parse_step_line(line: str):
-    """A per-load-step line of peri/unsat/relax as a dict, or None."""
-    words = line.split()
-    if len(words) < 9:
-        return None
-    try:
-        vals = [float(w) for w in words[:9]]
-    except ValueError:
-        return None
-    row = dict(zip(STEP_COLUMNS, vals))
-    for k in ("step", "passes", "broken", "total", "iters", "fevals"):
-        row[k] = int(row[k])
-    row["converged"] = "not converged" not in line
-    return row
+STEP_COLUMNS = relax_table.COLUMNS
+DUMP_BYTES_PER_POINT = 130          # one line of the soil dump, with margin
 
 
-def write_atomic(path: Path, text: str):
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
+class RunError(RuntimeError):
+    """LAMMPS stopped with an error; `error` is its ERROR line, `rundir` the
+    (kept) staging directory with the log."""
+
+    def __init__(self, message, error="", rundir=None, returncode=None):
+        super().__init__(message)
+        self.error, self.rundir, self.returncode = error, rundir, returncode
 
 
-def is_done(rundir: Path) -> bool:
-    return (Path(rundir) / "result.json").exists()
+def lammps_error(lines) -> str:
+    """The ERROR line(s) of LAMMPS output, or ''."""
+    errs = [ln.strip() for ln in lines if ln.startswith("ERROR")]
+    return "\n".join(dict.fromkeys(errs))
+
+
+def is_done(rundir: Path, scene=None) -> bool:
+    """A complete run (of this scene, if given) is in rundir."""
+    return is_complete(Path(rundir), None if scene is None else scene_hash(scene))
+
+
+def _check_disk(scene, geom, where: Path):
+    lo, out = scene["loading"], scene["output"]
+    ndumps = lo["steps"] // out["dump_every"] + 2
+    need = ndumps * int(geom.soil.sum()) * DUMP_BYTES_PER_POINT
+    free = shutil.disk_usage(where).free
+    if need > 0.9 * free:
+        raise RunDirError(f"{where}: the run would write about {need / 2**30:.2f} GiB of dumps "
+                          f"({ndumps} dumps of {int(geom.soil.sum())} points) but only "
+                          f"{free / 2**30:.2f} GiB are free; raise output.dump_every or free space")
 
 
 def run(scene, rundir, nprocs: int | None = None, progress: bool = True, postprocess=True,
         position: int = 0):
-    """Run a scene in rundir; returns the result dict (also in result.json)."""
-    rundir = Path(rundir)
-    if rundir.exists() and not is_done(rundir):
-        shutil.rmtree(rundir)                     # a half-finished run starts again
-    rundir.mkdir(parents=True, exist_ok=True)
-    nprocs = nprocs or scene["solver"]["nprocs"]
+    """Run a scene into rundir; returns the result dict (also in result.json).
+
+    Raises RunDirError if rundir is not the driver's or is being written,
+    RunError if LAMMPS fails.  A result whose load steps did not all converge
+    is complete but has `converged: false`.
+    """
+    target = Path(rundir)
+    if nprocs is not None and nprocs != scene["solver"]["nprocs"]:
+        scene = scene.with_params({"solver.nprocs": nprocs})      # the record is complete
+    nprocs = scene["solver"]["nprocs"]
+    h = scene_hash(scene)
+    with Lock(target):
+        stage = Staging(target, h)
+        result = _run_in(scene, stage.path, h, nprocs, progress, postprocess, position)
+        write_atomic(stage.path / "result.json", json.dumps(result, indent=1, default=float))
+        stage.commit({"converged": result["converged"]})
+    return result
+
+
+def _run_in(scene, d: Path, h: str, nprocs: int, progress, postprocess, position):
     name = scene.name
     t0 = time.time()
-    geom = inputs.write(scene, rundir)
+    geom = inputs.write(scene, d)
+    _check_disk(scene, geom, d)
     cmd = lmp_command(nprocs) + ["-in", f"{name}.in", "-log", "log.lammps", "-nocite"]
-    steps = []
     bar = None
+    total = scene["loading"]["steps"]
     if progress:
         from tqdm import tqdm
-        bar = tqdm(total=scene["loading"]["steps"], desc=name, unit="step", position=position,
-                   leave=position == 0)
-    inside = False
-    with subprocess.Popen(cmd, cwd=rundir, env=lammps_env(), stdout=subprocess.PIPE,
-                          stderr=subprocess.STDOUT, text=True) as proc:
-        tail = []
+        bar = tqdm(total=total, desc=name, unit="step", position=position, leave=position == 0)
+    table = relax_table.TableReader()
+    tail: list[str] = []
+    stopped = None
+    with subprocess.Popen(cmd, cwd=d, env=lammps_env(), stdout=subprocess.PIPE,
+                          stderr=subprocess.STDOUT, text=True, errors="replace",
+                          preexec_fn=die_with_parent) as proc:
         for line in proc.stdout:
-            tail = (tail + [line])[-40:]
-            if line.split()[:3] == ["step", "suction", "Sr*s"]:
-                inside = True
-                continue
-            if inside:
-                row = parse_step_line(line)
-                if row is None:
-                    inside = False
-                    continue
-                steps.append(row)
-                if bar is not None:
-                    bar.update(1)
-                    bar.set_postfix(broken=row["total"])
+            tail = (tail + [line])[-60:]
+            if line.startswith("peri/unsat/relax: stopped at load step"):
+                stopped = int(line.split()[5].rstrip(":"))
+            row = table.feed(line)
+            if row is not None and bar is not None:
+                bar.update(1)
+                bar.set_postfix(broken=row["total"])
         rc = proc.wait()
     if bar is not None:
         bar.close()
     if rc != 0:
-        raise RuntimeError(f"lmp failed in {rundir} (exit {rc}):\n" + "".join(tail))
-    with open(rundir / "steps.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(STEP_COLUMNS) + ["converged"])
+        err = lammps_error(tail)
+        raise RunError(f"LAMMPS failed (exit {rc}) in {d}:\n  "
+                       + (err or "".join(tail[-15:]).rstrip())
+                       + f"\n(the whole log: {d / 'log.lammps'})", err, d, rc)
+    steps = table.rows
+    with open(d / "steps.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(STEP_COLUMNS) + ["converged", "capped", "reason"])
         w.writeheader()
         w.writerows(steps)
+    unconverged = sum(not r["converged"] for r in steps)
+    capped = sum(r["capped"] for r in steps)
     result = {
-        "scene": name, "kind": scene.kind, "seed": scene["scene"]["seed"], "nprocs": nprocs,
+        "scene": name, "kind": scene.kind, "scene_hash": h, "seed": scene["scene"]["seed"],
+        "nprocs": nprocs,
         "points": int(geom.soil.sum()), "container_points": int((~geom.soil).sum()),
-        "load_steps": len(steps), "force_evaluations": sum(r["fevals"] for r in steps),
+        "load_steps": len(steps), "load_steps_requested": total,
+        "converged": unconverged == 0 and capped == 0 and len(steps) == total,
+        "unconverged_steps": unconverged, "capped_steps": capped, "stopped_at_step": stopped,
+        "force_evaluations": sum(r["fevals"] for r in steps),
         "minimizer_iterations": sum(r["iters"] for r in steps),
         "passes": sum(r["passes"] for r in steps),
         "bonds_broken": steps[-1]["total"] if steps else 0,
-        "unconverged_steps": sum(not r["converged"] for r in steps),
         "wall_time_s": None,
     }
     if postprocess:
         from . import post
-        result.update(post.summarise(scene, rundir, steps))
+        result.update(post.summarise(scene, d, steps))
     result["wall_time_s"] = round(time.time() - t0, 3)
-    write_atomic(rundir / "result.json", json.dumps(result, indent=1, default=float))
     return result
 
 
@@ -118,8 +144,10 @@ def read_steps(rundir: Path) -> list[dict]:
     with open(Path(rundir) / "steps.csv") as fh:
         for r in csv.DictReader(fh):
             row = {k: float(r[k]) for k in STEP_COLUMNS}
-            for k in ("step", "passes", "broken", "total", "iters", "fevals"):
+            for k in relax_table.INT_COLUMNS:
                 row[k] = int(row[k])
             row["converged"] = r["converged"] == "True"
+            row["capped"] = r.get("capped") == "True"
+            row["reason"] = r.get("reason", "")
             rows.append(row)
     return rows

@@ -18,6 +18,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 KINDS = ("bar", "disc")
 
 # unit symbols -> (dimension, factor to SI)
@@ -32,6 +34,13 @@ UNITS = {
 }
 
 
+MAX_STEPS = 1_000_000
+MAX_SHRINKAGE_STRAIN = 0.05     # the model is small-strain
+# names the driver gives its own files in a run directory
+RESERVED_NAMES = {"result", "results", "steps", "metrics", "log", "sweep", "maps", "dumps"}
+_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_+.-]{0,63}")
+
+
 class SceneError(ValueError):
     """A scene field breaks a rule; the message names the field and the rule."""
 
@@ -44,7 +53,8 @@ REQUIRED = object()
 
 SCHEMA: dict[str, dict[str, tuple]] = {
     "scene": {
-        "name": ("str", None, REQUIRED, "a name"),
+        "name": ("str", None, REQUIRED, "1-64 letters, digits, '_', '-', '+' or '.', starting "
+                 "with a letter or digit (it names files)"),
         "kind": ("choice", KINDS, REQUIRED, "bar or disc"),
         "seed": ("int", None, 1, ">= 0"),
         "description": ("str", None, "", ""),
@@ -91,18 +101,19 @@ SCHEMA: dict[str, dict[str, tuple]] = {
     "contact": {
         "enabled": ("bool", None, True, ""),
         "c_sh": ("float", "force/volume^2", 2.5e19, "> 0"),
-        "r_sh": ("float", "length", 0.00075, "> 0"),
+        "r_sh": ("float", "length", 0.00075, "> 0 and <= material.horizon"),
     },
     "loading": {
         "suction_start": ("float", "pressure", 0.0, ">= 0"),
         "suction_end": ("float", "pressure", 250e3, ">= suction_start"),
-        "steps": ("int", None, 250, ">= 1"),
+        "steps": ("int", None, 250, f"in 1..{MAX_STEPS}"),
     },
     "solver": {
         "mode": ("choice", ("staggered", "single"), "staggered", ""),
         "ftol": ("float", None, 1e-6, "> 0"),
         "dmax_fraction": ("float", None, 0.01, "in (0, 0.5]"),
         "passes": ("int", None, 1000, ">= 1"),
+        "maxiter": ("int", None, 20000, ">= 1 (minimizer iterations per relaxation)"),
         "min_style": ("choice", ("cg", "sd", "fire"), "cg", ""),
         "nprocs": ("int", None, 1, ">= 1"),
     },
@@ -238,6 +249,22 @@ class Scene:
         E, nu = self["material"]["youngs_modulus"], self["material"]["poisson_ratio"]
         return E / (3 * (1 - 2 * nu)), E / (2 * (1 + nu))
 
+    def suction_stress(self, s):
+        """S_r(s) s (Pa) of the soil's van Genuchten curve, as the plugin computes it."""
+        m = self["material"]
+        s = np.asarray(s, float)
+        mm = 1.0 - 1.0 / m["vg_n"]
+        sr = m["vg_s1"] + (m["vg_s2"] - m["vg_s1"]) * (1.0 + (s / m["vg_sa"]) ** m["vg_n"]) ** -mm
+        return np.where(s > 0, sr * s, 0.0)
+
+    def max_shrinkage_strain(self):
+        """Largest free-shrinkage strain S_r s / (3K) over the ramp, and its suction."""
+        lo = self["loading"]
+        s = np.linspace(lo["suction_start"], lo["suction_end"], 2001)
+        sig = self.suction_stress(s)
+        k = int(np.argmax(sig))
+        return float(sig[k] / (3.0 * self.bulk_shear()[0])), float(s[k])
+
     def spacing(self) -> float:
         """Largest point spacing of the soil discretisation (m)."""
         g = self["geometry"]
@@ -343,16 +370,22 @@ def _check_rules(scene: Scene):
                          "container.spacing", "scene.seed"])
     if not 0 < fr["sequential"] <= 1:
         raise SceneError(f"fracture.sequential: must be in (0, 1], got {fr['sequential']}")
+    name = scene["scene"]["name"]
+    if not _NAME.fullmatch(name) or ".." in name:
+        raise SceneError(f"scene.name: must be {SCHEMA['scene']['name'][3]}, got {name!r}")
+    if name.lower() in RESERVED_NAMES:
+        raise SceneError(f"scene.name: {name!r} is the name of a file the driver writes in a run "
+                         f"directory; choose another (reserved: {', '.join(sorted(RESERVED_NAMES))})")
     lo = scene["loading"]
     if lo["suction_end"] < lo["suction_start"]:
         raise SceneError(f"loading.suction_end: must be >= suction_start ({lo['suction_start']}), "
                          f"got {lo['suction_end']}")
-    if lo["steps"] < 1:
-        raise SceneError(f"loading.steps: must be >= 1, got {lo['steps']}")
+    if not 1 <= lo["steps"] <= MAX_STEPS:
+        raise SceneError(f"loading.steps: must be in 1..{MAX_STEPS}, got {lo['steps']}")
     sv = scene["solver"]
     if not 0 < sv["dmax_fraction"] <= 0.5:
         raise SceneError(f"solver.dmax_fraction: must be in (0, 0.5], got {sv['dmax_fraction']}")
-    for f in ("passes", "nprocs"):
+    for f in ("passes", "nprocs", "maxiter"):
         if sv[f] < 1:
             raise SceneError(f"solver.{f}: must be >= 1, got {sv[f]}")
     out = scene["output"]
@@ -366,6 +399,16 @@ def _check_rules(scene: Scene):
         raise SceneError(f"output.map_steps: must be dumped steps (multiples of dump_every = "
                          f"{out['dump_every']}, or the last step), got {bad}")
     _positive(scene, ["output.amplification"])
+
+    if scene["contact"]["r_sh"] > m["horizon"]:
+        raise SceneError(f"contact.r_sh: must be <= material.horizon ({m['horizon']:.4g} m): the "
+                         f"contact radius is a short-range distance, got {scene['contact']['r_sh']:.4g} m")
+    strain, at = scene.max_shrinkage_strain()
+    if strain > MAX_SHRINKAGE_STRAIN:
+        raise SceneError(f"material.youngs_modulus: the free-shrinkage strain S_r s / (3K) reaches "
+                         f"{strain:.3g} at suction {at:.4g} Pa; the model is small-strain and needs "
+                         f"<= {MAX_SHRINKAGE_STRAIN}: raise the modulus (now "
+                         f"{m['youngs_modulus']:.4g} Pa) or lower loading.suction_end")
 
     spacing = scene.spacing()
     if m["horizon"] <= spacing:
@@ -383,8 +426,23 @@ def _check_rules(scene: Scene):
 def load(path: str | os.PathLike) -> Scene:
     """Read and validate a scene file."""
     path = Path(path)
+    if not path.exists():
+        raise SceneError(f"{path}: no such scene file")
+    if path.is_dir():
+        raise SceneError(f"{path}: is a directory; give a scene file (TOML)")
     try:
-        raw = tomllib.loads(path.read_text())
+        blob = path.read_bytes()
+    except OSError as exc:
+        raise SceneError(f"{path}: cannot be read ({exc.strerror})") from None
+    if b"\0" in blob:
+        raise SceneError(f"{path}: is a binary file, not a scene file (TOML text)")
+    try:
+        text = blob.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise SceneError(f"{path}: is not UTF-8 text (byte {exc.start}); a scene file is TOML "
+                         "in UTF-8") from None
+    try:
+        raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise SceneError(f"{path}: not valid TOML: {exc}") from None
     return validate(raw, source=str(path))

@@ -1,10 +1,13 @@
 """Parameter sweeps over any scene field, run in parallel on the local cores.
 
-Each run's parameter point is its identity: it names the run directory
-(`section.field=value,...`) and is stored with its results.  Finished runs
-have `result.json` (written last, atomically); a killed sweep resumes by
-skipping them and redoing any run without it.  All results land in one CSV
-table, rewritten atomically after every finished run.
+A sweep point is its complete resolved scene: its run directory is named by
+the scene's hash (`rundir.scene_hash`, as signac names jobs), so equal points
+are run once and a changed base scene never meets old results.  Finished runs
+(complete, same hash) are skipped; a killed sweep resumes with the same
+command.  Workers die with the sweep (and LAMMPS with its worker); a worker
+lost mid-run has its point run again.  `results.csv` has one row per point,
+rewritten atomically after every finished run, each row read from a run of
+exactly that point.
 """
 
 from __future__ import annotations
@@ -14,12 +17,18 @@ import io
 import itertools
 import json
 import os
-import re
+import sys
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
-from . import runner
+from . import relax_table, runner
+from .processes import worker_init
+from .rundir import Lock, RunDirError, is_complete, scene_hash, staging_dirs, write_atomic
 from .scene import Scene, SceneError, load
+
+SWEEP_MARKER = ".peri-unsat-sweep"
+MAX_ATTEMPTS = 2          # a point whose worker died is run once more
 
 
 def grid(params: dict[str, list]) -> list[dict]:
@@ -31,21 +40,14 @@ def grid(params: dict[str, list]) -> list[dict]:
     return [dict(zip(keys, combo)) for combo in itertools.product(*(params[k] for k in keys))]
 
 
-def point_id(point: dict) -> str:
-    """Directory name of a parameter point, e.g. `material.horizon=0.0022,fracture.energy=1`."""
-    parts = []
-    for k in sorted(point):
-        v = point[k]
-        sv = f"{v:.6g}" if isinstance(v, float) else str(v)
-        parts.append(f"{k}={sv}")
-    name = ",".join(parts) or "base"
-    return re.sub(r"[^A-Za-z0-9_.,=+-]", "_", name)
+def point_id(scene: Scene) -> str:
+    """Run directory name of a resolved sweep point: its scene hash."""
+    return scene_hash(scene)
 
 
-def _one(scene_data, source, point, rundir, nprocs):
-    scene = Scene(scene_data, source).with_params(point)
-    res = runner.run(scene, rundir, nprocs=nprocs, progress=False)
-    return point, res
+def _one(scene_data, source, rundir):
+    scene = Scene(scene_data, source)
+    return runner.run(scene, rundir, progress=False)
 
 
 def parse_values(text: str):
@@ -63,80 +65,155 @@ def parse_values(text: str):
     return out
 
 
+def resolve(scene: Scene, points: list[dict], nprocs: int | None = None):
+    """[(parameters, resolved scene)] with equal state points merged (first kept);
+    every point is validated before anything runs."""
+    out, seen, dup = [], {}, []
+    for p in points:
+        q = dict(p)
+        if nprocs is not None:
+            q.setdefault("solver.nprocs", nprocs)
+        sc = scene.with_params(q)
+        h = scene_hash(sc)
+        if h in seen:
+            dup.append((p, seen[h]))
+            continue
+        seen[h] = p
+        out.append((p, sc))
+    return out, dup
+
+
+def _claim_outdir(outdir: Path):
+    if outdir.exists():
+        if not outdir.is_dir():
+            raise RunDirError(f"{outdir}: exists and is not a directory")
+        if not (outdir / SWEEP_MARKER).exists() and any(outdir.iterdir()):
+            raise RunDirError(f"{outdir}: exists and holds files the driver did not write (no "
+                              f"{SWEEP_MARKER} marker); it is left untouched. Choose another "
+                              "sweep directory")
+    outdir.mkdir(parents=True, exist_ok=True)
+    (outdir / SWEEP_MARKER).write_text(json.dumps({"tool": "pydriver", "kind": "sweep"}))
+
+
 def run_sweep(scene: Scene | str, params: dict[str, list] | list[dict], outdir,
-              jobs: int | None = None, nprocs: int = 1, progress: bool = True):
+              jobs: int | None = None, nprocs: int | None = None, progress: bool = True):
     """Run every parameter point not yet finished; return the rows of the table."""
     if not isinstance(scene, Scene):
         scene = load(scene)
     points = grid(params) if isinstance(params, dict) else list(params)
-    for p in points:
-        scene.with_params(p)                 # validate every point before running any
+    resolved, dup = resolve(scene, points, nprocs)
     outdir = Path(outdir)
-    outdir.mkdir(parents=True, exist_ok=True)
-    (outdir / "sweep.json").write_text(json.dumps(
-        {"scene": scene.source, "points": points}, indent=1, default=float))
-    jobs = jobs or max(1, (os.cpu_count() or 1) // nprocs)
-    todo = [p for p in points if not runner.is_done(outdir / point_id(p))]
-    done = len(points) - len(todo)
+    if jobs is not None and jobs < 1:
+        raise SceneError(f"jobs: must be >= 1, got {jobs}")
+    with Lock(outdir, "sweep directory"):
+        _claim_outdir(outdir)
+        return _sweep(scene, resolved, dup, outdir, jobs, progress)
+
+
+def _sweep(scene, resolved, dup, outdir, jobs, progress):
+    write_atomic(outdir / "sweep.json", json.dumps(
+        {"scene": scene.source, "base_scene_hash": scene_hash(scene),
+         "points": [{"run": point_id(sc), "parameters": p} for p, sc in resolved],
+         "merged": [{"parameters": p, "same_as": q} for p, q in dup]}, indent=1, default=float))
+    if dup and progress:
+        print(f"{len(dup)} point(s) resolve to the same scene as another and are run once: "
+              + "; ".join(f"{p} = {q}" for p, q in dup))
+    ranks = max(sc["solver"]["nprocs"] for _, sc in resolved)
+    jobs = jobs or max(1, (os.cpu_count() or 1) // ranks)
+    todo = [(p, sc) for p, sc in resolved if not is_complete(outdir / point_id(sc), point_id(sc))]
     bar = None
     if progress:
         from tqdm import tqdm
-        bar = tqdm(total=len(points), initial=done, desc=f"sweep {scene.name}", unit="run")
+        bar = tqdm(total=len(resolved), initial=len(resolved) - len(todo),
+                   desc=f"sweep {scene.name}", unit="run")
     failures = []
-    if todo:
-        steps_of = {point_id(p): scene.with_params(p)["loading"]["steps"] for p in todo}
-        watch = _StepBars(outdir, steps_of) if progress else None
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
-            futs = {pool.submit(_one, scene.data, scene.source, p, outdir / point_id(p), nprocs): p
-                    for p in todo}
+    attempts = {point_id(sc): 0 for _, sc in todo}
+    watch = _StepBars(outdir, {point_id(sc): sc["loading"]["steps"] for _, sc in todo}) \
+        if progress and todo else None
+    while todo:
+        lost = []
+        with ProcessPoolExecutor(max_workers=min(jobs, len(todo)), initializer=worker_init,
+                                 initargs=(os.getpid(),)) as pool:
+            futs = {}
+            for p, sc in todo:
+                attempts[point_id(sc)] += 1
+                futs[pool.submit(_one, sc.data, sc.source, outdir / point_id(sc))] = (p, sc)
             pending = set(futs)
             while pending:
                 finished, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
                 if watch is not None:
                     watch.update()
                 for fut in finished:
-                    p = futs[fut]
+                    p, sc = futs[fut]
+                    rid = point_id(sc)
                     try:
-                        fut.result()
+                        res = fut.result()
+                    except BrokenProcessPool:
+                        lost.append((p, sc))
+                        continue
                     except Exception as exc:       # the others go on; reported at the end
-                        failures.append((p, str(exc)[-2000:]))
-                    write_table(outdir, points)
+                        failures.append((p, rid, str(exc)[-2000:]))
+                        res = None
+                    write_table(outdir, resolved)
                     if watch is not None:
-                        watch.finish(point_id(p))
+                        watch.finish(rid, res["load_steps"] if res else None)
                     if bar is not None:
                         bar.update(1)
-        if watch is not None:
-            watch.close()
+        todo = []
+        for p, sc in lost:
+            if is_complete(outdir / point_id(sc), point_id(sc)):
+                if bar is not None:
+                    bar.update(1)
+            elif attempts[point_id(sc)] < MAX_ATTEMPTS:
+                todo.append((p, sc))
+            else:
+                failures.append((p, point_id(sc), "its worker process died twice"))
+        if todo:
+            print(f"a worker died: running {len(todo)} lost point(s) again", file=sys.stderr,
+                  flush=True)
+    if watch is not None:
+        watch.close()
     if bar is not None:
         bar.close()
-    rows = write_table(outdir, points)
+    rows = write_table(outdir, resolved)
     if failures:
-        msg = "\n".join(f"{point_id(p)}: {e}" for p, e in failures)
+        msg = "\n".join(f"{rid} {p}: {e}" for p, rid, e in failures)
         raise RuntimeError(f"{len(failures)} sweep run(s) failed:\n{msg}")
     return rows
 
 
 class _StepBars:
     """One progress bar over load steps per running run, fed by the per-step
-    lines its LAMMPS writes to log.lammps (flushed after every load step)."""
+    lines its LAMMPS writes to the log of its staging directory (flushed after
+    every load step); a finished run's bar is set to its final count."""
 
     def __init__(self, outdir, steps_of):
         from tqdm import tqdm
-        self.tqdm, self.outdir, self.steps_of, self.bars = tqdm, Path(outdir), steps_of, {}
+        self.tqdm, self.outdir, self.steps_of, self.bars = tqdm, Path(outdir), dict(steps_of), {}
+
+    def _bar(self, rid):
+        if rid not in self.bars:
+            self.bars[rid] = self.tqdm(total=self.steps_of[rid], desc=rid, unit="step",
+                                       position=len(self.bars) + 1, leave=False)
+        return self.bars[rid]
 
     def update(self):
-        for rid, total in self.steps_of.items():
-            log = self.outdir / rid / "log.lammps"
-            if not log.exists():
+        for rid in list(self.steps_of):
+            logs = [d / "log.lammps" for d in staging_dirs(self.outdir / rid)
+                    if (d / "log.lammps").exists()]
+            if not logs:
                 continue
-            n = _count_steps(log)
-            if rid not in self.bars:
-                self.bars[rid] = self.tqdm(total=total, desc=rid[:40], unit="step",
-                                           position=len(self.bars) + 1, leave=False)
-            b = self.bars[rid]
+            log = max(logs, key=lambda f: f.stat().st_mtime)
+            b = self._bar(rid)
+            n = len(relax_table.read(log.read_text(errors="replace")))
             b.update(n - b.n)
 
-    def finish(self, rid):
+    def finish(self, rid, nsteps=None):
+        if rid not in self.steps_of:
+            return
+        if nsteps is not None:
+            b = self._bar(rid)
+            b.update(nsteps - b.n)
         self.steps_of.pop(rid, None)
         b = self.bars.pop(rid, None)
         if b is not None:
@@ -147,27 +224,19 @@ class _StepBars:
             b.close()
 
 
-def _count_steps(log: Path) -> int:
-    n, inside = 0, False
-    for line in log.read_text(errors="replace").splitlines():
-        if line.split()[:3] == ["step", "suction", "Sr*s"]:
-            inside = True
-        elif inside:
-            if runner.parse_step_line(line) is None:
-                inside = False
-            else:
-                n += 1
-    return n
-
-
-def write_table(outdir: Path, points: list[dict]) -> list[dict]:
-    """results.csv: one row per finished run, parameters first."""
+def write_table(outdir: Path, resolved) -> list[dict]:
+    """results.csv: one row per finished point, its parameters first; a row is
+    taken only from a run whose scene hash is the point's."""
     rows = []
-    for p in points:
-        f = outdir / point_id(p) / "result.json"
-        if f.exists():
-            res = json.loads(f.read_text())
-            rows.append({"run": point_id(p), **p, **res})
+    for p, sc in resolved:
+        rid = point_id(sc)
+        d = outdir / rid
+        if not is_complete(d, rid):
+            continue
+        res = json.loads((d / "result.json").read_text())
+        if res.get("scene_hash") != rid:
+            continue
+        rows.append({"run": rid, **p, **res})
     keys = []
     for r in rows:
         keys += [k for k in r if k not in keys]
@@ -175,5 +244,5 @@ def write_table(outdir: Path, points: list[dict]) -> list[dict]:
     w = csv.DictWriter(buf, fieldnames=keys)
     w.writeheader()
     w.writerows(rows)
-    runner.write_atomic(outdir / "results.csv", buf.getvalue())
+    write_atomic(outdir / "results.csv", buf.getvalue())
     return rows

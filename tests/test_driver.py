@@ -1,18 +1,15 @@
 """Issue 4: scenes, geometry, input writer, runs, sweeps and post-processing."""
 
 import json
-import os
-import signal
 import struct
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from pydriver import geometry, inputs, post, runner, sweep
+from pydriver import geometry, inputs, post, runner
 from pydriver.scene import SceneError, load, validate
 
 DATA = Path(__file__).parent / "data"
@@ -47,7 +44,7 @@ BAD = {
     "vg_s2": (bar(material={"vg_s1": 0.5, "vg_s2": 0.4}), "material.vg_s2: must be in [vg_s1, 1]"),
     "suction_order": (bar(loading={"suction_start": 5e3, "suction_end": 1e3}),
                       "loading.suction_end: must be >= suction_start"),
-    "steps": (bar(loading={"steps": 0}), "loading.steps: must be >= 1"),
+    "steps": (bar(loading={"steps": 0}), "loading.steps: must be in 1..1000000, got 0"),
     "map_steps": (bar(output={"map_steps": [0, 300]}), "output.map_steps: must be load steps in 1..250"),
     "map_not_dumped": (bar(output={"map_steps": [15], "dump_every": 10}),
                        "output.map_steps: must be dumped steps"),
@@ -181,35 +178,7 @@ def test_written_input_runs_with_plain_lmp(tiny_run, tmp_path):
     assert [r["step"] for r in relax_table(p.stdout)] == [1, 2]
 
 
-# --- sweeps ------------------------------------------------------------------------------
-
-def test_sweep_killed_and_resumed(tmp_path):
-    out = tmp_path / "sw"
-    args = [sys.executable, "-m", "pydriver", "sweep", str(DATA / "tiny_sweep.toml"), "-o", str(out),
-            "-j", "1", "-p", "loading.steps=3,4", "-p", "fracture.critical_stretch=1e-4,2e-4"]
-    proc = subprocess.Popen(args, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            start_new_session=True)
-    deadline = time.time() + 120
-    while time.time() < deadline and len(list(out.glob("*/result.json"))) < 1:
-        time.sleep(0.2)
-    os.killpg(proc.pid, signal.SIGKILL)           # kill the sweep and its lmp
-    proc.wait()
-    finished = {p.parent.name: p.stat().st_mtime_ns for p in out.glob("*/result.json")}
-    assert 1 <= len(finished) < 4
-    # a half-written run: directory and dumps but no result.json
-    half = [d for d in out.iterdir() if d.is_dir() and d.name not in finished]
-    rows = sweep.run_sweep(str(DATA / "tiny_sweep.toml"),
-                           {"loading.steps": [3, 4], "fracture.critical_stretch": [1e-4, 2e-4]},
-                           out, jobs=2, progress=False)
-    assert len(rows) == 4
-    for name, mtime in finished.items():           # not redone
-        assert (out / name / "result.json").stat().st_mtime_ns == mtime
-    for d in half:
-        assert (d / "result.json").exists()
-    table = (out / "results.csv").read_text().splitlines()
-    assert len(table) == 5 and "fracture.critical_stretch" in table[0] and "wall_time_s" in table[0]
-    ids = {r["run"] for r in rows}
-    assert "fracture.critical_stretch=0.0001,loading.steps=3" in ids
+# sweeps: identity, resume and kills are tested in test_driver_safety.py
 
 
 # --- crack metrics on synthetic images and damage fields ----------------------------

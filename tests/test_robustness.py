@@ -8,7 +8,7 @@ import time
 import numpy as np
 import pytest
 
-from lmp_helpers import (MICRO_LATTICE, bar_input, irregular_cloud, read_dump, relax_table,
+from lmp_helpers import (MICRO_LATTICE, irregular_cloud, read_dump, relax_table,
                          run_lmp, write_data)
 
 CRASH = ("Segmentation", "signal 11", "core dumped", "Abort", "nan", "NaN")
