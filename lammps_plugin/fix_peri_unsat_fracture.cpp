@@ -42,7 +42,8 @@ static constexpr double MY_PI = 3.14159265358979323846;
 
 FixPeriUnsatFracture::FixPeriUnsatFracture(LAMMPS *lmp, int narg, char **arg) :
     Fix(lmp, narg, arg), g0(nullptr), scrit(nullptr), wcrit(nullptr), ratio(nullptr),
-    nratio_rows(0), nratio_cols(0), pair(nullptr), fix_bonds(nullptr)
+    nratio_rows(0), nratio_cols(0), mbond(nullptr), mnear(nullptr), commvec(nullptr),
+    nmaxatom(0), pair(nullptr), fix_bonds(nullptr)
 {
   if (!force->pair_match("peri/unsat", 1))
     error->all(FLERR,
@@ -59,8 +60,20 @@ FixPeriUnsatFracture::FixPeriUnsatFracture(LAMMPS *lmp, int narg, char **arg) :
     for (int j = 0; j < n; j++) g0[i][j] = scrit[i][j] = wcrit[i][j] = 0.0;
 
   band = 0.01;
+  local = 0;
+  comm_forward = 1;
   int iarg = 3;
   while (iarg < narg) {
+    if (strcmp(arg[iarg], "select") == 0) {
+      if (iarg + 2 > narg) utils::missing_cmd_args(FLERR, "fix peri/unsat/fracture select", error);
+      if (strcmp(arg[iarg + 1], "global") == 0) local = 0;
+      else if (strcmp(arg[iarg + 1], "local") == 0) local = 1;
+      else
+        error->all(FLERR, "fix peri/unsat/fracture: select '{}' must be global or local",
+                   arg[iarg + 1]);
+      iarg += 2;
+      continue;
+    }
     if (strcmp(arg[iarg], "sequential") == 0) {
       if (iarg + 2 > narg) utils::missing_cmd_args(FLERR, "fix peri/unsat/fracture sequential", error);
       band = utils::numeric(FLERR, arg[iarg + 1], false, lmp);
@@ -81,7 +94,8 @@ FixPeriUnsatFracture::FixPeriUnsatFracture(LAMMPS *lmp, int narg, char **arg) :
     iarg += 3;
     double gval = 0.0, sval = 0.0;
     int nkey = 0;
-    while (iarg < narg && strcmp(arg[iarg], "pair") != 0 && strcmp(arg[iarg], "sequential") != 0) {
+    while (iarg < narg && strcmp(arg[iarg], "pair") != 0 && strcmp(arg[iarg], "sequential") != 0 &&
+           strcmp(arg[iarg], "select") != 0) {
       if (iarg + 2 > narg) utils::missing_cmd_args(FLERR, "fix peri/unsat/fracture", error);
       const bool off = strcmp(arg[iarg + 1], "off") == 0;
       if (strcmp(arg[iarg], "energy") == 0) {
@@ -134,6 +148,8 @@ FixPeriUnsatFracture::~FixPeriUnsatFracture()
   memory->destroy(scrit);
   memory->destroy(wcrit);
   memory->destroy(ratio);
+  memory->destroy(mbond);
+  memory->destroy(mnear);
 }
 
 int FixPeriUnsatFracture::setmask()
@@ -308,14 +324,23 @@ bigint FixPeriUnsatFracture::evaluate(int do_break, int all_at_once)
 
   // pass 2: break the bonds past their criterion; with 'sequential b' only
   // those within a fraction b of the most critical one (the rest are
-  // re-evaluated after the next relaxation)
+  // re-evaluated after the next relaxation).  With 'select local' the most
+  // critical one is that of the bond's neighbourhood (bonds with an end
+  // within a horizon of either of its ends), so separate crack fronts
+  // advance in the same pass.
   const double cutoff = all_at_once ? 1.0 : MAX(1.0, (1.0 - band) * rmax_all);
+  if (local && !all_at_once) neighbourhood_max();
   bigint nb = 0;
   double rkeep = 0.0;
   for (int i = 0; i < nlocal; i++)
     for (int k = 0; k < npartner[i]; k++) {
       if (ratio[i][k] <= 0.0) continue;
-      const bool over = ratio[i][k] >= cutoff;
+      double cut_ik = cutoff;
+      if (local && !all_at_once) {
+        const int j = atom->map(std::abs(partner[i][k]));
+        cut_ik = MAX(1.0, (1.0 - band) * MAX(mnear[i], mnear[j]));
+      }
+      const bool over = ratio[i][k] >= cut_ik;
       if (do_break && over) {
         const tagint jtag = partner[i][k];
         partner[i][k] = -jtag;
@@ -342,6 +367,53 @@ bigint FixPeriUnsatFracture::evaluate(int do_break, int all_at_once)
     if ((mask[i] & groupbit) && vint[i] <= 0.0) niso++;
   MPI_Allreduce(&niso, &nisolated, 1, MPI_LMP_BIGINT, MPI_SUM, world);
   return nball;
+}
+
+/* ----------------------------------------------------------------------
+   mnear[i] = max criterion ratio of the bonds with an end within the family
+   of i (i included), for local and ghost atoms: two forward communications
+------------------------------------------------------------------------- */
+
+void FixPeriUnsatFracture::neighbourhood_max()
+{
+  if (atom->nmax > nmaxatom) {
+    nmaxatom = atom->nmax;
+    memory->destroy(mbond);
+    memory->destroy(mnear);
+    memory->create(mbond, nmaxatom, "peri/unsat/fracture:mbond");
+    memory->create(mnear, nmaxatom, "peri/unsat/fracture:mnear");
+  }
+  const int nlocal = atom->nlocal;
+  const int *npartner = fix_bonds->npartner;
+  tagint **partner = fix_bonds->partner;
+  for (int i = 0; i < nlocal; i++) {
+    double m = 0.0;
+    for (int k = 0; k < npartner[i]; k++) m = MAX(m, ratio[i][k]);
+    mbond[i] = m;
+  }
+  commvec = mbond;
+  comm->forward_comm(this);
+  for (int i = 0; i < nlocal; i++) {
+    double m = mbond[i];
+    for (int k = 0; k < npartner[i]; k++) {
+      const int j = atom->map(std::abs(partner[i][k]));
+      if (j >= 0) m = MAX(m, mbond[j]);
+    }
+    mnear[i] = m;
+  }
+  commvec = mnear;
+  comm->forward_comm(this);
+}
+
+int FixPeriUnsatFracture::pack_forward_comm(int n, int *list, double *buf, int, int *)
+{
+  for (int i = 0; i < n; i++) buf[i] = commvec[list[i]];
+  return n;
+}
+
+void FixPeriUnsatFracture::unpack_forward_comm(int n, int first, double *buf)
+{
+  for (int i = 0; i < n; i++) commvec[first + i] = buf[i];
 }
 
 /* ---------------------------------------------------------------------- */

@@ -26,6 +26,8 @@ class FixPeriUnsatFracture : public Fix {
   void post_force(int) override;
   void min_post_force(int) override;
   double compute_vector(int) override;
+  int pack_forward_comm(int, int *, double *, int, int *) override;
+  void unpack_forward_comm(int, int, double *) override;
 
   // accumulate the bond work of the current (accepted) state and, if
   // do_break, break the bonds past their criterion: all of them if
@@ -44,12 +46,18 @@ class FixPeriUnsatFracture : public Fix {
   double band;      // break bonds with ratio >= max(1, (1 - band) * max ratio); 1 = all
   double **ratio;   // scratch: criterion ratio of each bond at this evaluation
   int nratio_rows, nratio_cols;
+  int local;        // 1: the max ratio is that of the bond's neighbourhood, not the system's
+  double *mbond;    // per atom: max ratio of its bonds (local + ghost)
+  double *mnear;    // per atom: max of mbond over the atom and its family (local + ghost)
+  double *commvec;  // which of the two the forward communication carries
+  int nmaxatom;
   bigint nisolated;       // points without an intact bond (held in place)
   double max_ratio;       // max over intact tension bonds of max(w/w_c, s/s_c)
   class PairPeriUnsat *pair;
   class FixPeriUnsatBonds *fix_bonds;
 
   void hold_isolated();
+  void neighbourhood_max();
   bigint count_broken();
 };
 

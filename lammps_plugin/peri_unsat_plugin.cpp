@@ -9,6 +9,7 @@
 #include "compute_peri_unsat_atom.h"
 #include "fix_peri_unsat_bonds.h"
 #include "fix_peri_unsat_fracture.h"
+#include "fix_peri_unsat_relax_state.h"
 #include "fix_suction_ramp.h"
 #include "lammps.h"
 #include "pair_peri_unsat.h"
@@ -57,6 +58,11 @@ extern "C" void lammpsplugin_init(void *lmp, void *handle, void *regfunc)
   p.name = "PERI_UNSAT_BONDS";
   p.info = "internal bond-family storage of pair_style peri/unsat";
   p.creator.v2 = (lammpsplugin_factory2 *) &fix_creator<FixPeriUnsatBonds>;
+  (*reg)(&p, lmp);
+
+  p.name = "PERI_UNSAT_RELAX_STATE";
+  p.info = "internal load-stepping state of peri/unsat/relax (warm starts)";
+  p.creator.v2 = (lammpsplugin_factory2 *) &fix_creator<FixPeriUnsatRelaxState>;
   (*reg)(&p, lmp);
 
   p.name = "suction/ramp";

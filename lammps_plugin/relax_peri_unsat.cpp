@@ -11,6 +11,8 @@
      budget  B                        force evaluations per load step (10 x maxeval)
      unconverged stop | continue      after a load step that cannot reach equilibrium:
                                       end the load stepping (default) or go on
+     warm    yes | no                 start each load step from the displacement
+                                      extrapolated from the last two accepted states
      dmax    d                        min_modify dmax (default 1% of Vbar^(1/3))
      line    forcezero|quadratic|backtrack   min_modify line (forcezero)
      every   M "cmd" ["cmd" ...]      run commands after every M-th load step
@@ -33,6 +35,7 @@
 #include "exceptions.h"
 #include "fix_peri_unsat_bonds.h"
 #include "fix_peri_unsat_fracture.h"
+#include "fix_peri_unsat_relax_state.h"
 #include "fix_suction_ramp.h"
 #include "force.h"
 #include "input.h"
@@ -70,7 +73,7 @@ void RelaxPeriUnsat::parse(int narg, char **arg)
   int iarg = 1;
   auto is_keyword = [](const std::string &w) {
     for (const char *k : {"mode", "passes", "ftol", "maxiter", "maxeval", "budget", "unconverged",
-                          "dmax", "verbose", "every", "line"})
+                          "warm", "dmax", "verbose", "every", "line"})
       if (w == k) return true;
     return false;
   };
@@ -108,6 +111,8 @@ void RelaxPeriUnsat::parse(int narg, char **arg)
       else if (strcmp(val, "continue") == 0) stop_unconverged = 0;
       else
         error->all(FLERR, "peri/unsat/relax: unconverged '{}' must be stop or continue", val);
+    } else if (key == "warm") {
+      warm = utils::logical(FLERR, val, false, lmp);
     } else if (key == "dmax") {
       dmax = utils::numeric(FLERR, val, false, lmp);
       if (!(dmax > 0.0)) error->all(FLERR, "peri/unsat/relax: dmax {} must be positive", dmax);
@@ -131,7 +136,7 @@ void RelaxPeriUnsat::parse(int narg, char **arg)
     } else {
       error->all(FLERR,
                  "peri/unsat/relax: unknown keyword '{}'; expected mode, passes, ftol, maxiter, "
-                 "maxeval, budget, unconverged, dmax, line, every or verbose",
+                 "maxeval, budget, unconverged, warm, dmax, line, every or verbose",
                  key);
     }
     iarg += 2;
@@ -181,6 +186,10 @@ void RelaxPeriUnsat::command(int narg, char **arg)
   lmp->init();
   if (!pair->fix_bonds)
     error->all(FLERR, "peri/unsat/relax: pair_style peri/unsat did not initialise its bond fix");
+  state = dynamic_cast<FixPeriUnsatRelaxState *>(modify->get_fix_by_id("PERI_UNSAT_RELAX_STATE"));
+  if (!state)
+    state = dynamic_cast<FixPeriUnsatRelaxState *>(
+        modify->add_fix("PERI_UNSAT_RELAX_STATE all PERI_UNSAT_RELAX_STATE"));
 
   // the styles this command drives
 
@@ -214,17 +223,24 @@ void RelaxPeriUnsat::command(int narg, char **arg)
     utils::logmesg(lmp,
                    "peri/unsat/relax: {} load steps, mode {}, at most {} passes and {} force "
                    "evaluations per step, ftol {:g} x {:.4g} x load, dmax {:.4g} ({:.3g} of the "
-                   "spacing), line {}, unconverged {}, {} ramp(s), {} fracture fix(es)\n",
+                   "spacing), line {}, unconverged {}, warm {}, {} ramp(s), {} fracture fix(es)\n",
                    nsteps, staggered ? "staggered" : "single", staggered ? max_passes : 1, budget,
                    ftol_rel, std::pow(vbar, 2.0 / 3.0), dmax, dmax / spacing, line,
-                   stop_unconverged ? "stop" : "continue", ramps.size(), fractures.size());
+                   stop_unconverged ? "stop" : "continue", warm ? "yes" : "no", ramps.size(),
+                   fractures.size());
     utils::logmesg(lmp,
                    "{:>8} {:>12} {:>12} {:>6} {:>7} {:>9} {:>10} {:>8} {:>8}\n", "step",
                    "suction", "Sr*s", "passes", "broken", "total", "fnorm", "iters", "fevals");
   }
 
   bigint sum_iters = 0, sum_evals = 0, sum_broken = 0;
-  int sum_passes = 0, sum_unconv = 0, capped = 0, nrun = 0, stopped_at = -1;
+  int sum_passes = 0, sum_unconv = 0, capped = 0, nrun = 0, stopped_at = -1, nwarm = 0;
+
+  // the warm-start history holds only if the atoms are where it left them
+  if (!history_matches()) {
+    state->reset();
+    state->accept(current_load());
+  }
 
   for (int istep = (nsteps == 0 ? 0 : 1); istep <= nsteps; istep++) {
     int kshow = istep;
@@ -235,13 +251,11 @@ void RelaxPeriUnsat::command(int narg, char **arg)
     }
 
     // the load: largest suction stress of the ramps and of the atoms
-    double sig = 0.0;
-    for (auto *r : ramps) sig = MAX(sig, r->compute_vector(3));
-    const double *suction = pair->fix_bonds->suction;
-    for (int i = 0; i < atom->nlocal; i++)
-      sig = MAX(sig, pair->saturation(atom->type[i], suction[i]) * suction[i]);
-    double sigall;
-    MPI_Allreduce(&sig, &sigall, 1, MPI_DOUBLE, MPI_MAX, world);
+    // (the ramps set the atoms' suction only when the minimization starts)
+    double sigall = 0.0;
+    for (auto *r : ramps) sigall = MAX(sigall, r->compute_vector(3));
+    if (ramps.empty()) sigall = current_load();
+    if (warm && state->extrapolate(sigall)) nwarm++;
     const double fload = std::pow(vbar, 2.0 / 3.0) * MAX(sigall, 1.0e-6 * kmax);
     const double ftol_abs = ftol_rel * fload;
 
@@ -305,6 +319,9 @@ void RelaxPeriUnsat::command(int narg, char **arg)
     sum_passes += passes;
     nrun++;
 
+    if (st.stop == CONVERGED) state->accept(sigall);
+    else state->reset();
+
     if (st.stop != CONVERGED) {
       sum_unconv++;
       if (comm->me == 0)
@@ -339,9 +356,9 @@ void RelaxPeriUnsat::command(int narg, char **arg)
     utils::logmesg(lmp,
                    "peri/unsat/relax: {} load steps, {} passes, {} minimizer iterations, {} force "
                    "evaluations ({:.1f} per load step), {} bonds broken, {} minimizations not "
-                   "converged, {} steps at the pass cap\n",
+                   "converged, {} steps at the pass cap, {} warm starts\n",
                    nrun, sum_passes, sum_iters, sum_evals, (double) sum_evals / MAX(nrun, 1),
-                   sum_broken, sum_unconv, capped);
+                   sum_broken, sum_unconv, capped, nwarm);
     if (stopped_at >= 0)
       utils::logmesg(lmp, "peri/unsat/relax: stopped at load step {}: not converged\n",
                      stopped_at);
@@ -426,4 +443,35 @@ double RelaxPeriUnsat::force_norm_max()
   }
   MPI_Allreduce(&m, &all, 1, MPI_DOUBLE, MPI_MAX, world);
   return std::sqrt(all);
+}
+
+/* ----------------------------------------------------------------------
+   largest suction stress S_r(s) s carried by any atom now
+------------------------------------------------------------------------- */
+
+double RelaxPeriUnsat::current_load()
+{
+  const double *suction = pair->fix_bonds->suction;
+  double sig = 0.0, all;
+  for (int i = 0; i < atom->nlocal; i++)
+    sig = MAX(sig, pair->saturation(atom->type[i], suction[i]) * suction[i]);
+  MPI_Allreduce(&sig, &all, 1, MPI_DOUBLE, MPI_MAX, world);
+  return all;
+}
+
+/* ----------------------------------------------------------------------
+   1 if the warm-start history has states and every atom sits exactly at
+   the last accepted position (nothing moved them since)
+------------------------------------------------------------------------- */
+
+int RelaxPeriUnsat::history_matches()
+{
+  if (state->nstates == 0) return 0;
+  int bad = 0, all;
+  double **x = atom->x;
+  for (int i = 0; i < atom->nlocal && !bad; i++)
+    for (int k = 0; k < 3; k++)
+      if (x[i][k] != state->last_position(i)[k]) bad = 1;
+  MPI_Allreduce(&bad, &all, 1, MPI_INT, MPI_MAX, world);
+  return !all;
 }

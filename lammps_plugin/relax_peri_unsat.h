@@ -29,6 +29,7 @@ class RelaxPeriUnsat : public Command {
   int maxeval = 50000;
   bigint budget = -1;     // force evaluations per load step; < 0: 10 x maxeval
   int stop_unconverged = 1;
+  int warm = 1;          // start each load step from the extrapolated displacement
   double dmax = -1.0;    // < 0: 1% of the mean point spacing
   int verbose = 0;
   std::string line = "forcezero";
@@ -37,6 +38,9 @@ class RelaxPeriUnsat : public Command {
   double progress_every = 10.0;    // seconds between progress lines within a load step
 
   class PairPeriUnsat *pair = nullptr;
+  class FixPeriUnsatRelaxState *state = nullptr;
+  double current_load();
+  int history_matches();
 
   enum Stop { CONVERGED = 0, MAXITER, MAXEVAL, TIMEOUT, STALLED, BUDGET };
   static const char *stop_text(int);

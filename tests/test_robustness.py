@@ -232,3 +232,84 @@ def test_restart_with_the_same_ramp_continues(rundir):
 def test_restart_with_another_ramp_is_refused(rundir, ramp):
     """Another fix ID or another N would drop the load from 25 kPa to 5 or 2.75."""
     assert_clean_error(restart_pair(rundir, ramp), "the restart file holds suction 25")
+
+
+# --- warm starts (issue 9) -----------------------------------------------------------
+
+def warm_block(warm, extra_between=""):
+    return block(smax=100.0, nsteps=6, fracture="pair 1 1 stretch 1.0",
+                 relax=f"peri/unsat/relax 3 warm {warm}\n{extra_between}peri/unsat/relax 3 warm {warm}",
+                 extra_before="region b block -1 6 -1 4 -1 0.5\ngroup base region b\n"
+                 "fix pin base setforce 0.0 0.0 0.0",
+                 extra_after="write_dump all custom out.dump id x y z modify format float %.17g")
+
+
+def test_warm_start_reaches_the_cold_equilibrium_with_fewer_evaluations(rundir):
+    """Restrained block, no breaking: the extrapolated start converges to the
+    same equilibrium as the cold start (to the tolerance) in fewer evaluations."""
+    res = {}
+    for w in ("no", "yes"):
+        p = run_lmp(warm_block(w), rundir, name=f"in.{w}")
+        assert p.returncode == 0, p.stdout[-2000:]
+        rows = relax_table(p.stdout)
+        assert len(rows) == 6 and all(r["converged"] for r in rows)
+        d = read_dump(rundir / "out.dump")
+        res[w] = (np.c_[d["x"], d["y"], d["z"]], rows, p.stdout)
+    (xc, rc, _), (xw, rw, out) = res["no"], res["yes"]
+    X0 = np.round(xc / 1000.0) * 1000.0
+    umax = np.abs(xc - X0).max()
+    assert np.abs(xw - xc).max() < 1e-3 * umax, (np.abs(xw - xc).max(), umax)
+    # steps 2.. are warm-started: fewer force evaluations than cold
+    assert sum(r["fevals"] for r in rw[1:]) < 0.7 * sum(r["fevals"] for r in rc[1:])
+    assert "2 warm starts" in out and "3 warm starts" in out   # the history carries over
+
+
+def test_warm_history_is_dropped_when_atoms_were_moved(rundir):
+    p = run_lmp(warm_block("yes", extra_between="displace_atoms all move 1.0 0 0 units box\n"),
+                rundir)
+    assert p.returncode == 0, p.stdout[-2000:]
+    assert p.stdout.count(", 2 warm starts") == 2           # the second command starts cold
+
+
+# --- neighbourhood selection of the bonds to break (issue 9) ---------------------------
+
+def line_of_points(select):
+    """12 points on a line, 1 mm apart (ids 1..12), nearest-neighbour bonds
+    only, then held at prescribed stretches: bonds 3-4 (2.0 s_c) and 4-5
+    (1.5 s_c) are close, bond 10-11 (1.8 s_c) is far from both."""
+    sc = 1e-3
+    stretch = {3: 2.0, 4: 1.5, 10: 1.8}          # bond (id, id + 1)
+    x = [0.0]
+    for k in range(1, 12):
+        x.append(x[-1] + 1000.0 * (1 + stretch.get(k, 0.0) * sc))
+    atoms = "\n".join(f"create_atoms 1 single {1000.0 * k} 0 0 units box" for k in range(12))
+    moves = "\n".join(f"set atom {k + 1} x {xk!r}" for k, xk in enumerate(x))
+    return f"""units micro
+boundary m m m
+atom_style peri
+atom_modify map array
+region box block -2000 15000 -2000 2000 -2000 2000 units box
+create_box 1 box
+{atoms}
+set group all volume 1.0e9
+set group all density 1.8
+pair_style peri/unsat
+pair_coeff 1 1 4.9e4 1.88e4 1200.0
+fix hold all setforce 0.0 0.0 0.0
+fix crack all peri/unsat/fracture select {select} pair 1 1 stretch {sc}
+run 0 post no
+{moves}
+peri/unsat/relax 0
+"""
+
+
+@pytest.mark.parametrize("select,passes", [("global", 4), ("local", 3)])
+def test_local_selection_breaks_far_apart_bonds_in_one_pass(rundir, select, passes):
+    """Hand count.  Global band: one bond per pass (2-3, 9-10, 3-4), then a pass
+    that breaks none: 4 passes.  Local: the first pass breaks 2-3 and the far
+    9-10 together but not 3-4 (its neighbourhood holds 2-3), the second 3-4:
+    3 passes."""
+    p = run_lmp(line_of_points(select), rundir)
+    assert p.returncode == 0, p.stdout[-2000:]
+    row = relax_table(p.stdout)[0]
+    assert row["total"] == 3 and row["passes"] == passes, row

@@ -1,0 +1,158 @@
+/* ----------------------------------------------------------------------
+   peri-unsat: internal fix PERI_UNSAT_RELAX_STATE (see the header)
+------------------------------------------------------------------------- */
+
+#include "fix_peri_unsat_relax_state.h"
+
+#include "atom.h"
+#include "comm.h"
+#include "domain.h"
+#include "error.h"
+#include "memory.h"
+
+#include <cmath>
+#include <cstring>
+
+using namespace LAMMPS_NS;
+
+/* ---------------------------------------------------------------------- */
+
+FixPeriUnsatRelaxState::FixPeriUnsatRelaxState(LAMMPS *lmp, int narg, char **arg) :
+    Fix(lmp, narg, arg), xlast(nullptr), dlast(nullptr)
+{
+  if (narg != 3 || strcmp(id, "PERI_UNSAT_RELAX_STATE") != 0)
+    error->all(FLERR,
+               "fix {} {}: style PERI_UNSAT_RELAX_STATE is internal to peri/unsat/relax, which "
+               "creates it; do not define it in an input",
+               id, style);
+  restart_global = 1;
+  restart_peratom = 1;
+  create_attribute = 1;
+  nstates = 0;
+  load_last = load_prev = 0.0;
+  grow_arrays(atom->nmax);
+  atom->add_callback(Atom::GROW);
+  atom->add_callback(Atom::RESTART);
+  for (int i = 0; i < atom->nlocal; i++) set_arrays(i);
+}
+
+FixPeriUnsatRelaxState::~FixPeriUnsatRelaxState()
+{
+  atom->delete_callback(id, Atom::GROW);
+  atom->delete_callback(id, Atom::RESTART);
+  memory->destroy(xlast);
+  memory->destroy(dlast);
+}
+
+/* ---------------------------------------------------------------------- */
+
+void FixPeriUnsatRelaxState::accept(double load)
+{
+  double **x = atom->x;
+  const int nlocal = atom->nlocal;
+  const int periodic = domain->xperiodic || domain->yperiodic || domain->zperiodic;
+  for (int i = 0; i < nlocal; i++) {
+    double d[3] = {x[i][0] - xlast[i][0], x[i][1] - xlast[i][1], x[i][2] - xlast[i][2]};
+    if (periodic) domain->minimum_image(FLERR, d);
+    for (int k = 0; k < 3; k++) {
+      dlast[i][k] = (nstates > 0) ? d[k] : 0.0;
+      xlast[i][k] = x[i][k];
+    }
+  }
+  load_prev = load_last;
+  load_last = load;
+  nstates++;
+}
+
+int FixPeriUnsatRelaxState::extrapolate(double load)
+{
+  if (nstates < 2) return 0;
+  const double dl = load_last - load_prev;
+  if (!(std::fabs(dl) > 1.0e-12 * std::fabs(load_last))) return 0;
+  const double c = (load - load_last) / dl;
+  if (!std::isfinite(c) || c == 0.0) return 0;
+  double **x = atom->x;
+  for (int i = 0; i < atom->nlocal; i++)
+    for (int k = 0; k < 3; k++) x[i][k] = xlast[i][k] + c * dlast[i][k];
+  return 1;
+}
+
+/* ---------------------------------------------------------------------- */
+
+void FixPeriUnsatRelaxState::grow_arrays(int n)
+{
+  memory->grow(xlast, n, 3, "peri/unsat/relax:xlast");
+  memory->grow(dlast, n, 3, "peri/unsat/relax:dlast");
+}
+
+void FixPeriUnsatRelaxState::copy_arrays(int i, int j, int)
+{
+  for (int k = 0; k < 3; k++) {
+    xlast[j][k] = xlast[i][k];
+    dlast[j][k] = dlast[i][k];
+  }
+}
+
+void FixPeriUnsatRelaxState::set_arrays(int i)
+{
+  for (int k = 0; k < 3; k++) {
+    xlast[i][k] = atom->x[i][k];
+    dlast[i][k] = 0.0;
+  }
+}
+
+int FixPeriUnsatRelaxState::pack_exchange(int i, double *buf)
+{
+  for (int k = 0; k < 3; k++) {
+    buf[k] = xlast[i][k];
+    buf[3 + k] = dlast[i][k];
+  }
+  return 6;
+}
+
+int FixPeriUnsatRelaxState::unpack_exchange(int nlocal, double *buf)
+{
+  for (int k = 0; k < 3; k++) {
+    xlast[nlocal][k] = buf[k];
+    dlast[nlocal][k] = buf[3 + k];
+  }
+  return 6;
+}
+
+/* ---------------------------------------------------------------------- */
+
+void FixPeriUnsatRelaxState::write_restart(FILE *fp)
+{
+  if (comm->me != 0) return;
+  double list[3] = {(double) nstates, load_last, load_prev};
+  int size = 3 * sizeof(double);
+  fwrite(&size, sizeof(int), 1, fp);
+  fwrite(list, sizeof(double), 3, fp);
+}
+
+void FixPeriUnsatRelaxState::restart(char *buf)
+{
+  auto *list = (double *) buf;
+  nstates = static_cast<int>(list[0]);
+  load_last = list[1];
+  load_prev = list[2];
+}
+
+int FixPeriUnsatRelaxState::pack_restart(int i, double *buf)
+{
+  buf[0] = 7;
+  return pack_exchange(i, &buf[1]) + 1;
+}
+
+void FixPeriUnsatRelaxState::unpack_restart(int nlocal, int nth)
+{
+  double **extra = atom->extra;
+  int m = 0;
+  for (int i = 0; i < nth; i++) m += static_cast<int>(extra[nlocal][m]);
+  unpack_exchange(nlocal, &extra[nlocal][m + 1]);
+}
+
+double FixPeriUnsatRelaxState::memory_usage()
+{
+  return 6.0 * atom->nmax * sizeof(double);
+}
