@@ -7,6 +7,9 @@
      passes  P                        cap on break-relax passes per load step (1000)
      ftol    f                        force tolerance relative to the load (1e-6):
                                       max_i |F_i| < f * Vbar^(2/3) * max(S_r s, 1e-6 K)
+     ftol/pass f2                     looser tolerance of the relaxations between break
+                                      passes (>= f; default f); the final state of every
+                                      load step is confirmed at f
      maxiter M, maxeval M             per minimize (20000, 50000)
      budget  B                        force evaluations per load step (10 x maxeval)
      unconverged stop | continue      after a load step that cannot reach equilibrium:
@@ -72,7 +75,7 @@ void RelaxPeriUnsat::parse(int narg, char **arg)
 {
   int iarg = 1;
   auto is_keyword = [](const std::string &w) {
-    for (const char *k : {"mode", "passes", "ftol", "maxiter", "maxeval", "budget", "unconverged",
+    for (const char *k : {"mode", "passes", "ftol", "ftol/pass", "maxiter", "maxeval", "budget", "unconverged",
                           "warm", "dmax", "verbose", "every", "line"})
       if (w == k) return true;
     return false;
@@ -95,6 +98,11 @@ void RelaxPeriUnsat::parse(int narg, char **arg)
       if (!(ftol_rel > 0.0) || !std::isfinite(ftol_rel))
         error->all(FLERR, "peri/unsat/relax: relative ftol {} must be positive and finite",
                    ftol_rel);
+    } else if (key == "ftol/pass") {
+      ftol_pass = utils::numeric(FLERR, val, false, lmp);
+      if (!(ftol_pass > 0.0) || !std::isfinite(ftol_pass))
+        error->all(FLERR, "peri/unsat/relax: relative ftol/pass {} must be positive and finite",
+                   ftol_pass);
     } else if (key == "maxiter") {
       maxiter = utils::inumeric(FLERR, val, false, lmp);
       if (maxiter < 1) error->all(FLERR, "peri/unsat/relax: maxiter {} must be >= 1", maxiter);
@@ -135,13 +143,16 @@ void RelaxPeriUnsat::parse(int narg, char **arg)
       continue;
     } else {
       error->all(FLERR,
-                 "peri/unsat/relax: unknown keyword '{}'; expected mode, passes, ftol, maxiter, "
+                 "peri/unsat/relax: unknown keyword '{}'; expected mode, passes, ftol, ftol/pass, maxiter, "
                  "maxeval, budget, unconverged, warm, dmax, line, every or verbose",
                  key);
     }
     iarg += 2;
   }
   if (budget < 0) budget = 10 * (bigint) maxeval;
+  if (ftol_pass < 0.0) ftol_pass = ftol_rel;
+  if (ftol_pass < ftol_rel)
+    error->all(FLERR, "peri/unsat/relax: ftol/pass {} must be >= ftol {}", ftol_pass, ftol_rel);
 }
 
 /* ----------------------------------------------------------------------
@@ -222,10 +233,11 @@ void RelaxPeriUnsat::command(int narg, char **arg)
   if (comm->me == 0) {
     utils::logmesg(lmp,
                    "peri/unsat/relax: {} load steps, mode {}, at most {} passes and {} force "
-                   "evaluations per step, ftol {:g} x {:.4g} x load, dmax {:.4g} ({:.3g} of the "
+                   "evaluations per step, ftol {:g} (between passes {:g}) x {:.4g} x load, dmax "
+                   "{:.4g} ({:.3g} of the "
                    "spacing), line {}, unconverged {}, warm {}, {} ramp(s), {} fracture fix(es)\n",
                    nsteps, staggered ? "staggered" : "single", staggered ? max_passes : 1, budget,
-                   ftol_rel, std::pow(vbar, 2.0 / 3.0), dmax, dmax / spacing, line,
+                   ftol_rel, ftol_pass, std::pow(vbar, 2.0 / 3.0), dmax, dmax / spacing, line,
                    stop_unconverged ? "stop" : "continue", warm ? "yes" : "no", ramps.size(),
                    fractures.size());
     utils::logmesg(lmp,
@@ -264,14 +276,24 @@ void RelaxPeriUnsat::command(int narg, char **arg)
     bigint broken = 0;
     const double t0 = platform::walltime();
     double tnote = t0;
+    // the first relaxation of a step and the last are at ftol; those between
+    // break passes at ftol/pass
+    const double ftol_loose = ftol_pass * fload;
+    double tol = ftol_abs;
     while (true) {
-      relax(ftol_abs, budget - st.evals, st);
+      relax(tol, budget - st.evals, st);
       passes++;
       if (st.stop != CONVERGED) break;    // never break bonds at an unconverged state
       bigint nb = 0;
       for (auto *fr : fractures) nb += fr->evaluate(1, !staggered);
       broken += nb;
-      if (nb == 0 || !staggered) break;
+      if (!staggered) break;
+      if (nb == 0) {
+        if (tol <= ftol_abs) break;
+        tol = ftol_abs;    // confirm the crack set at the user's tolerance
+        continue;
+      }
+      tol = ftol_loose;
       if (passes >= max_passes || st.evals >= budget) {
         cap = 1;
         capped++;

@@ -25,6 +25,7 @@ class RelaxPeriUnsat : public Command {
   int staggered = 1;
   int max_passes = 1000;
   double ftol_rel = 1.0e-6;
+  double ftol_pass = -1.0;    // relative tolerance of passes after a break (< 0: = ftol)
   int maxiter = 20000;
   int maxeval = 50000;
   bigint budget = -1;     // force evaluations per load step; < 0: 10 x maxeval

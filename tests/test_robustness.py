@@ -3,7 +3,9 @@ stops with a LAMMPS error (no segfault), refuses edits of its internal state,
 never breaks a bond at an unconverged state, bounds its work, and keeps the
 load across a restart."""
 
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -313,3 +315,29 @@ def test_local_selection_breaks_far_apart_bonds_in_one_pass(rundir, select, pass
     assert p.returncode == 0, p.stdout[-2000:]
     row = relax_table(p.stdout)[0]
     assert row["total"] == 3 and row["passes"] == passes, row
+
+
+def test_load_stepping_benchmark_smoke():
+    """The benchmark's small configuration runs and its reference row is itself."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
+    import bench_load_stepping
+    rows = bench_load_stepping.main(["--smoke"])
+    assert len(rows) == 3 and all(r[2] > 0 for r in rows)
+
+
+def test_loose_passes_end_at_the_users_tolerance(rundir):
+    """ftol/pass 1e-3 relaxes between break passes to a 1000x looser tolerance,
+    but every load step ends at ftol: the table's force (of the last
+    relaxation) is below ftol x Vbar^(2/3) x S_r s = S_r s here (V = 1e9)."""
+    text = block(smax=300.0, nsteps=3, fracture="pair 1 1 stretch 5e-5",
+                 relax="peri/unsat/relax 3 ftol/pass 1e-3",
+                 extra_before="region b block -1 6 -1 4 -1 0.5\ngroup base region b\n"
+                 "fix pin base setforce 0.0 0.0 0.0")
+    p = run_lmp(text, rundir)
+    assert p.returncode == 0, p.stdout[-2000:]
+    rows = relax_table(p.stdout)
+    assert rows[-1]["total"] > 0 and any(r["passes"] > 2 for r in rows)
+    for r in rows:
+        assert r["converged"] and r["fnorm"] <= r["sigma"] * (1 + 1e-9), r
+    p = run_lmp(text.replace("ftol/pass 1e-3", "ftol/pass 1e-7"), rundir, name="in.bad")
+    assert_clean_error(p, "ftol/pass 1e-07 must be >= ftol 1e-06")
