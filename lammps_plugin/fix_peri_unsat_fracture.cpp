@@ -250,7 +250,13 @@ void FixPeriUnsatFracture::min_post_force(int)
 
 /* ---------------------------------------------------------------------- */
 
-bigint FixPeriUnsatFracture::evaluate(int do_break, int all_at_once)
+/* ----------------------------------------------------------------------
+   criterion ratio of every bond at the current state (in ratio[][]); with
+   commit, the state is accepted: its bond work, mechanical extension and
+   force are stored.  Returns the largest ratio (global).  Collective.
+------------------------------------------------------------------------- */
+
+double FixPeriUnsatFracture::scan(int commit)
 {
   if (!pair || !fix_bonds || !fix_bonds->built)
     error->all(FLERR, "fix {} peri/unsat/fracture: bonds are evaluated before any run", id);
@@ -309,9 +315,11 @@ bigint FixPeriUnsatFracture::evaluate(int do_break, int all_at_once)
       const double T = om * (rr * (A[i] + A[j]) + e * (B[i] + B[j]));
       const double em = e + rr * 0.5 * (P[i] + P[j]);
       const double w = work[i][k] + 0.5 * (T + tbond[i][k]) * (em - emech[i][k]);
-      work[i][k] = w;
-      emech[i][k] = em;
-      tbond[i][k] = T;
+      if (commit) {
+        work[i][k] = w;
+        emech[i][k] = em;
+        tbond[i][k] = T;
+      }
       if (em <= 0.0) continue;    // only bonds in tension break
       const double rw = (wc > 0.0) ? w / wc : 0.0;
       const double rs = (sc > 0.0) ? em / (rr * sc) : 0.0;
@@ -321,6 +329,25 @@ bigint FixPeriUnsatFracture::evaluate(int do_break, int all_at_once)
   }
   double rmax_all;
   MPI_Allreduce(&rmax, &rmax_all, 1, MPI_DOUBLE, MPI_MAX, world);
+  return rmax_all;
+}
+
+
+/* ---------------------------------------------------------------------- */
+
+double FixPeriUnsatFracture::peek()
+{
+  return scan(0);
+}
+
+bigint FixPeriUnsatFracture::evaluate(int do_break, int all_at_once)
+{
+  const double rmax_all = scan(1);
+  const int nlocal = atom->nlocal;
+  const tagint *tag = atom->tag;
+  const int *mask = atom->mask;
+  int *npartner = fix_bonds->npartner;
+  tagint **partner = fix_bonds->partner;
 
   // pass 2: break the bonds past their criterion; with 'sequential b' only
   // those within a fraction b of the most critical one (the rest are

@@ -35,6 +35,9 @@ class FixPeriUnsatFracture : public Fix {
   // one.  Returns the number of bonds broken (global, each counted once).
   // Collective.
   bigint evaluate(int do_break, int all_at_once);
+  // the largest criterion ratio of the intact bonds at the current state, as
+  // evaluate() would see it, without accepting the state.  Collective.
+  double peek();
 
   bigint nbroken_total;    // broken bonds in the system (each counted once)
   bigint nbroken_last;     // broken by the last evaluate()
@@ -58,6 +61,7 @@ class FixPeriUnsatFracture : public Fix {
 
   void hold_isolated();
   void neighbourhood_max();
+  double scan(int commit);
   bigint count_broken();
 };
 

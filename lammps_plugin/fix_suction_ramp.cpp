@@ -74,6 +74,7 @@ FixSuctionRamp::FixSuctionRamp(LAMMPS *lmp, int narg, char **arg) :
   restart_global = 1;
 
   kstep = 0;
+  kfrac = 1.0;
   nsetup = 0;
   external = 0;
   load_checked = 0;
@@ -120,17 +121,19 @@ void FixSuctionRamp::init()
 
 /* ---------------------------------------------------------------------- */
 
-void FixSuctionRamp::set_step(int k)
+void FixSuctionRamp::set_step(int k, double frac)
 {
   if (k < 0 || k > nsteps)
     error->all(FLERR, "fix {} suction/ramp: load step {} is outside 0..{}", id, k, nsteps);
   kstep = k;
+  kfrac = (k > 0 && frac < 1.0) ? MAX(frac, 0.0) : 1.0;
   external = 1;
 }
 
 void FixSuctionRamp::release()
 {
   external = 0;
+  kfrac = 1.0;
   nsetup = MAX(nsetup, 1);    // the next run/minimize advances from the current k
 }
 
@@ -202,7 +205,7 @@ void FixSuctionRamp::check_restart_load(double s)
 
 double FixSuctionRamp::current_suction() const
 {
-  return s_start + (s_end - s_start) * static_cast<double>(kstep) / nsteps;
+  return s_start + (s_end - s_start) * (static_cast<double>(kstep) - 1.0 + kfrac) / nsteps;
 }
 
 /* ---------------------------------------------------------------------- */

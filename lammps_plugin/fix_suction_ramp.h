@@ -30,13 +30,16 @@ class FixSuctionRamp : public Fix {
   // command peri/unsat/relax drives the load step directly while it runs
   int step() const { return kstep; }
   int last_step() const { return nsteps; }
-  void set_step(int k);    // hold k (0..N) for the following run/minimize commands
+  // hold k (0..N) for the following run/minimize commands; with frac < 1 the
+  // load is that fraction of the way from step k - 1 to step k (sub-steps)
+  void set_step(int k, double frac = 1.0);
   void release();          // back to counting run/minimize commands from k
 
  private:
   double s_start, s_end;    // suction at k = 0 and k = N (Pa)
   int nsteps;               // N, number of load steps
   int kstep;                // current load step k
+  double kfrac;             // fraction of the way from k - 1 to k (1 but within sub-steps)
   int nsetup;               // run/minimize commands seen so far
   int external;             // 1 while peri/unsat/relax sets k
   int load_checked;         // 1 once the first load was checked against a restart's suction

@@ -14,6 +14,9 @@
      budget  B                        force evaluations per load step (10 x maxeval)
      unconverged stop | continue      after a load step that cannot reach equilibrium:
                                       end the load stepping (default) or go on
+     adapt   eps [levels L]           halve a load step (down to 2^-L of it, L = 6) while
+                                      its equilibrium puts a bond past 1 + eps of its
+                                      criterion; the table's 'sub' counts the sub-steps
      warm    yes | no                 start each load step from the displacement
                                       extrapolated from the last two accepted states
      dmax    d                        min_modify dmax (default 1% of Vbar^(1/3))
@@ -76,7 +79,7 @@ void RelaxPeriUnsat::parse(int narg, char **arg)
   int iarg = 1;
   auto is_keyword = [](const std::string &w) {
     for (const char *k : {"mode", "passes", "ftol", "ftol/pass", "maxiter", "maxeval", "budget", "unconverged",
-                          "warm", "dmax", "verbose", "every", "line"})
+                          "adapt", "warm", "dmax", "verbose", "every", "line"})
       if (w == k) return true;
     return false;
   };
@@ -119,6 +122,17 @@ void RelaxPeriUnsat::parse(int narg, char **arg)
       else if (strcmp(val, "continue") == 0) stop_unconverged = 0;
       else
         error->all(FLERR, "peri/unsat/relax: unconverged '{}' must be stop or continue", val);
+    } else if (key == "adapt") {
+      adapt = utils::numeric(FLERR, val, false, lmp);
+      if (!(adapt > 0.0) || !std::isfinite(adapt))
+        error->all(FLERR, "peri/unsat/relax: adapt {} must be positive (the tolerated excess "
+                   "over a bond's criterion, e.g. 0.05)", val);
+      if (iarg + 3 < narg && strcmp(arg[iarg + 2], "levels") == 0) {
+        adapt_levels = utils::inumeric(FLERR, arg[iarg + 3], false, lmp);
+        if (adapt_levels < 0 || adapt_levels > 40)
+          error->all(FLERR, "peri/unsat/relax: adapt levels {} must be in 0..40", adapt_levels);
+        iarg += 2;
+      }
     } else if (key == "warm") {
       warm = utils::logical(FLERR, val, false, lmp);
     } else if (key == "dmax") {
@@ -144,7 +158,7 @@ void RelaxPeriUnsat::parse(int narg, char **arg)
     } else {
       error->all(FLERR,
                  "peri/unsat/relax: unknown keyword '{}'; expected mode, passes, ftol, ftol/pass, maxiter, "
-                 "maxeval, budget, unconverged, warm, dmax, line, every or verbose",
+                 "maxeval, budget, unconverged, adapt, warm, dmax, line, every or verbose",
                  key);
     }
     iarg += 2;
@@ -241,12 +255,14 @@ void RelaxPeriUnsat::command(int narg, char **arg)
                    stop_unconverged ? "stop" : "continue", warm ? "yes" : "no", ramps.size(),
                    fractures.size());
     utils::logmesg(lmp,
-                   "{:>8} {:>12} {:>12} {:>6} {:>7} {:>9} {:>10} {:>8} {:>8}\n", "step",
-                   "suction", "Sr*s", "passes", "broken", "total", "fnorm", "iters", "fevals");
+                   "{:>8} {:>12} {:>12} {:>6} {:>7} {:>9} {:>10} {:>8} {:>8} {:>4}\n", "step",
+                   "suction", "Sr*s", "passes", "broken", "total", "fnorm", "iters", "fevals",
+                   "sub");
   }
 
   bigint sum_iters = 0, sum_evals = 0, sum_broken = 0;
   int sum_passes = 0, sum_unconv = 0, capped = 0, nrun = 0, stopped_at = -1, nwarm = 0;
+  bigint nbisect = 0;
 
   // the warm-start history holds only if the atoms are where it left them
   if (!history_matches()) {
@@ -254,67 +270,121 @@ void RelaxPeriUnsat::command(int narg, char **arg)
     state->accept(current_load());
   }
 
+  const double area = std::pow(vbar, 2.0 / 3.0);
   for (int istep = (nsteps == 0 ? 0 : 1); istep <= nsteps; istep++) {
     int kshow = istep;
+    std::vector<int> knext;
     for (auto *r : ramps) {
-      const int k = (nsteps == 0) ? r->step() : MIN(r->step() + 1, r->last_step());
-      r->set_step(k);
-      kshow = k;
+      knext.push_back((nsteps == 0) ? r->step() : MIN(r->step() + 1, r->last_step()));
+      kshow = knext.back();
     }
 
-    // the load: largest suction stress of the ramps and of the atoms
-    // (the ramps set the atoms' suction only when the minimization starts)
-    double sigall = 0.0;
-    for (auto *r : ramps) sigall = MAX(sigall, r->compute_vector(3));
-    if (ramps.empty()) sigall = current_load();
-    if (warm && state->extrapolate(sigall)) nwarm++;
-    const double fload = std::pow(vbar, 2.0 / 3.0) * MAX(sigall, 1.0e-6 * kmax);
-    const double ftol_abs = ftol_rel * fload;
-
     MinStats st;
-    int passes = 0, cap = 0;
+    int passes = 0, cap = 0, nsub = 0;
     bigint broken = 0;
     const double t0 = platform::walltime();
     double tnote = t0;
-    // the first relaxation of a step and the last are at ftol; those between
-    // break passes at ftol/pass
-    const double ftol_loose = ftol_pass * fload;
-    double tol = ftol_abs;
-    while (true) {
-      relax(tol, budget - st.evals, st);
-      passes++;
-      if (st.stop != CONVERGED) break;    // never break bonds at an unconverged state
-      bigint nb = 0;
-      for (auto *fr : fractures) nb += fr->evaluate(1, !staggered);
-      broken += nb;
-      if (!staggered) break;
-      if (nb == 0) {
-        if (tol <= ftol_abs) break;
-        tol = ftol_abs;    // confirm the crack set at the user's tolerance
-        continue;
+    double sigall = 0.0, ftol_abs = 0.0, ftol_loose = 0.0;
+
+    // the load at fraction t of the way to this step's: largest suction
+    // stress of the ramps (they set the atoms' suction only when the
+    // minimization starts) or, without ramps, of the atoms; then the warm start
+    auto set_load = [&](double t) {
+      for (size_t n = 0; n < ramps.size(); n++) ramps[n]->set_step(knext[n], t);
+      sigall = 0.0;
+      for (auto *r : ramps) sigall = MAX(sigall, r->compute_vector(3));
+      if (ramps.empty()) sigall = current_load();
+      const double fload = area * MAX(sigall, 1.0e-6 * kmax);
+      ftol_abs = ftol_rel * fload;
+      ftol_loose = ftol_pass * fload;
+      if (warm && state->extrapolate(sigall)) nwarm++;
+    };
+
+    // break-relax passes from a state relaxed to ftol (relaxed) or not: the
+    // relaxations after a break are at ftol/pass, a state that breaks nothing
+    // is confirmed at ftol.  Returns with st.stop != CONVERGED if a
+    // relaxation failed (then nothing was broken at that state).
+    auto break_relax = [&](bool relaxed) {
+      double tol = ftol_abs;
+      while (true) {
+        if (!relaxed) {
+          relax(tol, budget - st.evals, st);
+          passes++;
+          if (st.stop != CONVERGED) return;    // never break bonds at an unconverged state
+        }
+        relaxed = false;
+        bigint nb = 0;
+        for (auto *fr : fractures) nb += fr->evaluate(1, !staggered);
+        broken += nb;
+        if (!staggered) return;
+        if (nb == 0) {
+          if (tol <= ftol_abs) return;
+          tol = ftol_abs;    // confirm the crack set at the user's tolerance
+          continue;
+        }
+        tol = ftol_loose;
+        if (passes >= max_passes || st.evals >= budget) {
+          cap = 1;
+          capped++;
+          if (comm->me == 0)
+            error->warning(FLERR,
+                           "peri/unsat/relax: load step {} hit the cap of {} with bonds still "
+                           "breaking; raise '{}' for an equilibrium crack set",
+                           kshow,
+                           passes >= max_passes ? fmt::format("{} break-relax passes", max_passes)
+                                                : fmt::format("{} force evaluations", budget),
+                           passes >= max_passes ? "passes" : "budget");
+          return;
+        }
+        const double now = platform::walltime();
+        if (now - tnote > progress_every && comm->me == 0) {
+          tnote = now;
+          utils::logmesg(lmp,
+                         "peri/unsat/relax:   load step {} still breaking after {:.0f} s: pass "
+                         "{}, {} bonds broken, {} force evaluations\n",
+                         kshow, now - t0, passes, broken, st.evals);
+          if (screen) fflush(screen);
+        }
       }
-      tol = ftol_loose;
-      if (passes >= max_passes || st.evals >= budget) {
-        cap = 1;
-        capped++;
-        if (comm->me == 0)
-          error->warning(FLERR,
-                         "peri/unsat/relax: load step {} hit the cap of {} with bonds still "
-                         "breaking; raise '{}' for an equilibrium crack set",
-                         kshow,
-                         passes >= max_passes ? fmt::format("{} break-relax passes", max_passes)
-                                              : fmt::format("{} force evaluations", budget),
-                         passes >= max_passes ? "passes" : "budget");
-        break;
-      }
-      const double now = platform::walltime();
-      if (now - tnote > progress_every && comm->me == 0) {
-        tnote = now;
-        utils::logmesg(lmp,
-                       "peri/unsat/relax:   load step {} still breaking after {:.0f} s: pass {}, "
-                       "{} bonds broken, {} force evaluations\n",
-                       kshow, now - t0, passes, broken, st.evals);
-        if (screen) fflush(screen);
+    };
+
+    if (adapt <= 0.0 || fractures.empty() || ramps.empty() || nsteps == 0) {
+      set_load(1.0);
+      break_relax(false);
+      nsub = 1;
+    } else {
+      // sub-steps: a trial load whose equilibrium puts some bond past 1 + adapt
+      // of its criterion is halved (down to 2^-levels of the step), so bonds
+      // cross their threshold a few at a time
+      double ta = 0.0, tb = 1.0;
+      const double dtmin = std::ldexp(1.0, -adapt_levels);
+      while (true) {
+        set_load(tb);
+        relax(ftol_abs, budget - st.evals, st);
+        passes++;
+        if (st.stop != CONVERGED) break;
+        double rmax = 0.0;
+        for (auto *fr : fractures) rmax = MAX(rmax, fr->peek());
+        if (rmax > 1.0 + adapt && tb - ta > dtmin * (1.0 + 1.0e-12)) {
+          tb = 0.5 * (ta + tb);
+          nbisect++;
+          continue;
+        }
+        const bigint before = broken;
+        break_relax(true);
+        if (st.stop != CONVERGED || cap) break;
+        nsub++;
+        if ((tb < 1.0 || nsub > 1) && comm->me == 0)
+          utils::logmesg(lmp,
+                         "peri/unsat/relax:   load step {} sub-step {} at t = {:.6g}: suction "
+                         "{:.6g}, Sr*s {:.6g}, {} bonds broken\n",
+                         kshow, nsub, tb, ramps[0]->current_suction(), ramps[0]->compute_vector(3),
+                         broken - before);
+        if (tb >= 1.0) break;
+        state->accept(sigall);
+        const double dt = tb - ta;
+        ta = tb;
+        tb = MIN(1.0, ta + 2.0 * dt);    // grow the sub-step again while bonds allow
       }
     }
 
@@ -331,9 +401,10 @@ void RelaxPeriUnsat::command(int narg, char **arg)
     else if (cap)
       flag = "  (capped: bonds still breaking)";
     if (comm->me == 0)
-      utils::logmesg(lmp, "{:>8} {:>12.6g} {:>12.6g} {:>6} {:>7} {:>9} {:>10.3e} {:>8} {:>8}{}\n",
+      utils::logmesg(lmp,
+                     "{:>8} {:>12.6g} {:>12.6g} {:>6} {:>7} {:>9} {:>10.3e} {:>8} {:>8} {:>4}{}\n",
                      kshow, s_show, sr_show, passes, broken, total, st.fnorm, st.iters, st.evals,
-                     flag);
+                     nsub, flag);
 
     sum_iters += st.iters;
     sum_evals += st.evals;
@@ -378,9 +449,9 @@ void RelaxPeriUnsat::command(int narg, char **arg)
     utils::logmesg(lmp,
                    "peri/unsat/relax: {} load steps, {} passes, {} minimizer iterations, {} force "
                    "evaluations ({:.1f} per load step), {} bonds broken, {} minimizations not "
-                   "converged, {} steps at the pass cap, {} warm starts\n",
+                   "converged, {} steps at the pass cap, {} warm starts, {} bisections\n",
                    nrun, sum_passes, sum_iters, sum_evals, (double) sum_evals / MAX(nrun, 1),
-                   sum_broken, sum_unconv, capped, nwarm);
+                   sum_broken, sum_unconv, capped, nwarm, nbisect);
     if (stopped_at >= 0)
       utils::logmesg(lmp, "peri/unsat/relax: stopped at load step {}: not converged\n",
                      stopped_at);

@@ -30,7 +30,9 @@ class RelaxPeriUnsat : public Command {
   int maxeval = 50000;
   bigint budget = -1;     // force evaluations per load step; < 0: 10 x maxeval
   int stop_unconverged = 1;
-  int warm = 1;          // start each load step from the extrapolated displacement
+  int warm = 1;
+  double adapt = 0.0;     // > 0: sub-step while a bond would pass 1 + adapt of its criterion
+  int adapt_levels = 6;   // at most 2^levels sub-steps of one load step          // start each load step from the extrapolated displacement
   double dmax = -1.0;    // < 0: 1% of the mean point spacing
   int verbose = 0;
   std::string line = "forcezero";

@@ -1,7 +1,8 @@
 """The per-load-step table that `peri/unsat/relax` prints, read line by line.
 
 The command prints a header line (`step suction Sr*s ...`), then one row per
-load step, each row nine numbers and an optional flag in parentheses:
+load step, each row ten numbers (the last, `sub`, the accepted sub-steps of
+an adaptive step) and an optional flag in parentheses:
 
     (not converged: <reason>)       no equilibrium at this step; no bond broken there
     (capped: bonds still breaking)  the pass or evaluation cap ended the step
@@ -15,8 +16,9 @@ from __future__ import annotations
 
 import re
 
-COLUMNS = ("step", "suction", "sigma", "passes", "broken", "total", "fnorm", "iters", "fevals")
-INT_COLUMNS = ("step", "passes", "broken", "total", "iters", "fevals")
+COLUMNS = ("step", "suction", "sigma", "passes", "broken", "total", "fnorm", "iters", "fevals",
+           "sub")
+INT_COLUMNS = ("step", "passes", "broken", "total", "iters", "fevals", "sub")
 HEADER = ["step", "suction", "Sr*s"]
 _SUMMARY = re.compile(r"^peri/unsat/relax: \d+ load steps")
 _FLAG = re.compile(r"\((not converged|capped)(?::\s*([^)]*))?\)")
@@ -32,6 +34,10 @@ def parse_row(line: str) -> dict | None:
     except ValueError:
         return None
     row = dict(zip(COLUMNS, vals))
+    try:
+        row["sub"] = float(words[9])
+    except (IndexError, ValueError):
+        row["sub"] = 1.0
     for k in INT_COLUMNS:
         row[k] = int(row[k])
     m = _FLAG.search(line)

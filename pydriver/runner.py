@@ -143,7 +143,7 @@ def read_steps(rundir: Path) -> list[dict]:
     rows = []
     with open(Path(rundir) / "steps.csv") as fh:
         for r in csv.DictReader(fh):
-            row = {k: float(r[k]) for k in STEP_COLUMNS}
+            row = {k: float(r.get(k, 1)) for k in STEP_COLUMNS}
             for k in relax_table.INT_COLUMNS:
                 row[k] = int(row[k])
             row["converged"] = r["converged"] == "True"

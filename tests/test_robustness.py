@@ -341,3 +341,54 @@ def test_loose_passes_end_at_the_users_tolerance(rundir):
         assert r["converged"] and r["fnorm"] <= r["sigma"] * (1 + 1e-9), r
     p = run_lmp(text.replace("ftol/pass 1e-3", "ftol/pass 1e-7"), rundir, name="in.bad")
     assert_clean_error(p, "ftol/pass 1e-07 must be >= ftol 1e-06")
+
+
+# --- adaptive load steps (issue 9) ---------------------------------------------------
+
+def held_chain(adapt):
+    """Three held points (y = X), bonds 1-2 (type pair 1-1, s_c = 1e-4) and
+    2-3 (1-2, s_c = 1.5e-4).  Held, a bond's mechanical stretch is S_r s / (3K)
+    (hand value), so bond 1-2 must break at S_r s = 3K 1e-4 = 14.7 kPa and 2-3 at
+    22.05 kPa, above sa = 20 kPa: with n = 1.5 the suction stress keeps rising
+    with s (as s^(2-n)), so both loads are reached."""
+    return f"""units micro
+boundary m m m
+atom_style peri
+atom_modify map array
+region box block -2000 4000 -2000 2000 -2000 2000 units box
+create_box 2 box
+create_atoms 1 single 0 0 0 units box
+create_atoms 1 single 1000 0 0 units box
+create_atoms 2 single 2000 0 0 units box
+set group all volume 1.0e9
+set group all density 1.8
+pair_style peri/unsat
+pair_coeff 1 1 4.9e4 1.88e4 1200.0 20.0 1.5 0.0 1.0
+pair_coeff 2 2 4.9e4 1.88e4 1200.0 20.0 1.5 0.0 1.0
+pair_coeff 1 2 1200.0
+fix hold all setforce 0.0 0.0 0.0
+fix dry all suction/ramp 0.0 2000.0 1
+fix crack all peri/unsat/fracture pair 1 1 stretch 1e-4 pair 1 2 stretch 1.5e-4 pair 2 2 energy off stretch off
+peri/unsat/relax 1 {adapt}
+"""
+
+
+def test_adaptive_steps_find_each_threshold_load(rundir):
+    """One load step 0 -> 2 MPa: without sub-steps both bonds break at
+    S_r s = 60 kPa; with 'adapt 0.01 levels 30' each breaks in its own sub-step
+    at a suction stress within 1 % above its threshold 3K s_c."""
+    thr = {1: 3 * 4.9e4 * 1e-4, 2: 3 * 4.9e4 * 1.5e-4}              # kPa
+    p = run_lmp(held_chain(""), rundir)
+    assert p.returncode == 0, p.stdout[-2000:]
+    row = relax_table(p.stdout)[0]
+    assert row["broken"] == 2 and row["sub"] == 1 and row["sigma"] > 3 * thr[2]
+    p = run_lmp(held_chain("adapt 0.01 levels 30"), rundir, name="in.adapt")
+    assert p.returncode == 0, p.stdout[-2000:]
+    row = relax_table(p.stdout)[0]
+    assert row["broken"] == 2 and row["total"] == 2 and row["converged"]
+    subs = [ln.split() for ln in p.stdout.splitlines() if " sub-step " in ln]
+    breaks = [float(w[-4].rstrip(",")) for w in subs if int(w[-4 + 1]) > 0]
+    assert len(breaks) == 2, subs
+    for k, sig in zip((1, 2), breaks):
+        assert thr[k] <= sig <= 1.01 * thr[k] * (1 + 1e-9), (k, sig, thr[k])
+    assert row["sub"] == len(subs) >= 3
