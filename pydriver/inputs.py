@@ -77,16 +77,24 @@ def input_text(scene, geom, data_name: str, dump_dir: str = "dumps", alt_dir: st
                 f"{_fmt(scene['contact']['r_sh'] * LENGTH)}"
     cracks = fr["energy"] > 0 or fr["critical_stretch"] > 0
     present = set(int(t) for t in np.unique(geom.types))
-    frac = "fix             crack all peri/unsat/fracture sequential {} pair 1 1 {}".format(
-        _fmt(fr["sequential"]), fracture_pair(fr["energy"], fr["critical_stretch"]))
+    frac = "fix             crack all peri/unsat/fracture sequential {}{} pair 1 1 {}".format(
+        _fmt(fr["sequential"]), " select local" if fr["select"] == "local" else "",
+        fracture_pair(fr["energy"], fr["critical_stretch"]))
     frac += " pair 1 3 " + fracture_pair(fr["adhesion_energy"], fr["adhesion_stretch"])
     frac += " pair 1 4 " + fracture_pair(fr["wall_energy"], fr["wall_stretch"])
     frac += " pair 2*4 2*4 energy off stretch off"
     dump = (f"write_dump soil custom {dump_dir}/{name}.$(f_dry[1]:%04.0f).dump {DUMP_COLUMNS} "
             "modify format float %.10g")
     sK, sG = _fmt(K * PRESSURE), _fmt(G * PRESSURE)
+    # keywords whose plugin default is the schema's are written only when set
     maxiter = (f" maxiter {sv['maxiter']}" if sv["maxiter"] != SCHEMA["solver"]["maxiter"][2]
-               else "")           # the plugin's default is the schema's
+               else "")
+    if not sv["warm"]:
+        maxiter += " warm no"
+    if sv["ftol_pass"] > 0 and sv["ftol_pass"] != sv["ftol"]:
+        maxiter += f" ftol/pass {_fmt(sv['ftol_pass'])}"
+    if sv["adapt"] > 0:
+        maxiter += f" adapt {_fmt(sv['adapt'])}"
     read_data = f"read_data       {data_name}"
     if alt_dir:      # runs from its own directory or from the one above (lmp -in inputs/x.in)
         read_data = (f'if "$(is_file({data_name}))" then "read_data {data_name}" '

@@ -90,6 +90,7 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "wall_energy": ("float", "energy/area", 0.0, ">= 0 (0 = off)"),
         "wall_stretch": ("float", None, 1.9e-4, ">= 0 (0 = off)"),
         "sequential": ("float", None, 0.01, "in (0, 1]"),
+        "select": ("choice", ("global", "local"), "global", ""),
     },
     "container": {
         "bed": ("bool", None, True, ""),
@@ -114,6 +115,9 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "dmax_fraction": ("float", None, 0.01, "in (0, 0.5]"),
         "passes": ("int", None, 1000, ">= 1"),
         "maxiter": ("int", None, 20000, ">= 1 (minimizer iterations per relaxation)"),
+        "warm": ("bool", None, True, "start each load step from the extrapolated displacement"),
+        "ftol_pass": ("float", None, 0.0, ">= ftol, or 0 (= ftol): tolerance between break passes"),
+        "adapt": ("float", None, 0.0, ">= 0 (0 = off): sub-step while a bond would pass 1 + adapt"),
         "min_style": ("choice", ("cg", "sd", "fire"), "cg", ""),
         "nprocs": ("int", None, 1, ">= 1"),
     },
@@ -383,6 +387,11 @@ def _check_rules(scene: Scene):
     if not 1 <= lo["steps"] <= MAX_STEPS:
         raise SceneError(f"loading.steps: must be in 1..{MAX_STEPS}, got {lo['steps']}")
     sv = scene["solver"]
+    if sv["ftol_pass"] != 0 and not sv["ftol_pass"] >= sv["ftol"]:
+        raise SceneError(f"solver.ftol_pass: must be >= solver.ftol ({sv['ftol']}) or 0, got "
+                         f"{sv['ftol_pass']}")
+    if not sv["adapt"] >= 0:
+        raise SceneError(f"solver.adapt: must be >= 0, got {sv['adapt']}")
     if not 0 < sv["dmax_fraction"] <= 0.5:
         raise SceneError(f"solver.dmax_fraction: must be in (0, 0.5], got {sv['dmax_fraction']}")
     for f in ("passes", "nprocs", "maxiter"):

@@ -1,0 +1,68 @@
+"""Load-step size against localisation on a 50 mm bonded disc (3,675 points).
+
+    .venv/bin/python benchmarks/disc_load_steps.py [-o DIR] [-j JOBS]
+
+The shipped disc scene shrunk to 50 mm, dried to 200 kPa in single mode:
+coarse steps (10 x 20 kPa; the suction stress jumps 0 -> 14.1 kPa in step 1),
+the same coarse steps with adaptive sub-steps (solver.adapt 0.2 and 0.05),
+and a fine ramp (200 x 1 kPa).  Prints force evaluations (machine-independent),
+wall time, broken bonds and the disc metrics of doc/postprocessing.md, and
+writes the final damage maps side by side to doc/figures/disc50_load_steps.png.
+Runs through the driver's sweep (resumable: DIR keeps the runs).
+"""
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+from pydriver import post, sweep  # noqa: E402
+from pydriver.scene import load  # noqa: E402
+
+BASE = {"scene.name": "disc50", "geometry.diameter": 0.05, "geometry.points": 3675,
+        "loading.suction_end": 200e3, "loading.steps": 10, "solver.nprocs": 1,
+        "output.dump_every": 1, "output.map_steps": [10]}
+VARIANTS = [
+    ("10 x 20 kPa", {}),
+    ("10 x 20 kPa, adapt 0.2", {"solver.adapt": 0.2}),
+    ("10 x 20 kPa, adapt 0.05", {"solver.adapt": 0.05}),
+    ("200 x 1 kPa", {"loading.steps": 200, "output.dump_every": 10,
+                     "output.map_steps": [200]}),
+]
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("-o", "--out", default=str(ROOT / "sweeps" / "disc50_load_steps"))
+    ap.add_argument("-j", "--jobs", type=int, default=2)
+    ap.add_argument("--figure", default=str(ROOT / "doc" / "figures" / "disc50_load_steps.png"))
+    args = ap.parse_args(argv)
+    scene = load(ROOT / "inputs" / "disc.toml").with_params(BASE)
+    points = [p for _, p in VARIANTS]
+    rows = sweep.run_sweep(scene, points, args.out, jobs=args.jobs)
+    by_run = {r["run"]: r for r in rows}
+    resolved, _ = sweep.resolve(scene, points)
+    print(f"{'variant':>24} {'fevals':>8} {'wall s':>7} {'broken':>7} {'CIF':>6} {'cells':>5} "
+          f"{'junctions':>9}")
+    frames, titles, X = [], [], None
+    for (label, _), (_, sc) in zip(VARIANTS, resolved):
+        r = by_run[sweep.point_id(sc)]
+        print(f"{label:>24} {r['force_evaluations']:>8} {r['wall_time_s']:>7.0f} "
+              f"{r['bonds_broken']:>7} {r['final_cif']:>6.3f} {r['final_cells']:>5} "
+              f"{r['final_junctions']:>9}")
+        d = Path(args.out) / sweep.point_id(sc)
+        files = post.dump_files(d, sc.name)
+        ref, last = post.frame(files[0]), post.frame(files[max(files)])
+        X = ref["x"] / 1e6
+        frames.append((last["x"] / 1e6, last["damage"]))
+        titles.append(f"{label}: {r['force_evaluations']} force evaluations")
+    post.strip(args.figure, frames, X, "disc", 5.0, titles)
+    print(f"wrote {args.figure}")
+    print(json.dumps({lab: by_run[sweep.point_id(sc)]["run"]
+                      for (lab, _), (_, sc) in zip(VARIANTS, resolved)}))
+
+
+if __name__ == "__main__":
+    main()
