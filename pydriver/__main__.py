@@ -22,7 +22,7 @@ import json
 import sys
 from pathlib import Path
 
-from .rundir import RunDirError, is_complete, read_marker, scene_hash
+from .rundir import Lock, RunDirError, is_complete, read_marker, scene_hash
 from .scene import Scene, SceneError, load
 
 EXIT_FAILED, EXIT_INPUT, EXIT_UNCONVERGED = 1, 2, 3
@@ -124,9 +124,10 @@ def main(argv=None):
     try:
         if args.cmd == "maps":
             rundir = Path(args.rundir)
-            scene = _run_scene(rundir, args.scene)
-            steps = runner.read_steps(rundir)
-            print(json.dumps(post.summarise(scene, rundir, steps), indent=1, default=float))
+            with Lock(rundir):                    # no run may replace it meanwhile
+                scene = _run_scene(rundir, args.scene)
+                steps = runner.read_steps(rundir)
+                print(json.dumps(post.summarise(scene, rundir, steps), indent=1, default=float))
             return 0
         scene = load(args.scene)
         if args.cmd == "check":

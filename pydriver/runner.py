@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import shutil
 import subprocess
 import time
@@ -69,6 +70,10 @@ def run(scene, rundir, nprocs: int | None = None, progress: bool = True, postpro
     if nprocs is not None and nprocs != scene["solver"]["nprocs"]:
         scene = scene.with_params({"solver.nprocs": nprocs})      # the record is complete
     nprocs = scene["solver"]["nprocs"]
+    cores = os.cpu_count() or 1
+    if nprocs > cores:
+        raise RunDirError(f"solver.nprocs (or -n) = {nprocs} exceeds the {cores} cores of this "
+                          "machine; LAMMPS ranks on shared cores only slow each other down")
     h = scene_hash(scene)
     with Lock(target):
         stage = Staging(target, h)

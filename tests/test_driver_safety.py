@@ -395,3 +395,9 @@ def test_unconverged_run_is_flagged_and_exits_3(tmp_path):
     assert res["bonds_broken"] == 0
     p = cli("run", f, "-o", tmp_path / "run", "--no-progress", "--allow-unconverged")
     assert p.returncode == 0, p.stderr
+
+
+def test_more_ranks_than_cores_is_refused(tmp_path):
+    p = cli("run", TINY, "-o", tmp_path / "run", "-n", (os.cpu_count() or 1) + 1, "--no-progress")
+    assert_input_error(p, "exceeds the", "cores of this machine")
+    assert not (tmp_path / "run").exists()
