@@ -105,6 +105,10 @@ def run_sweep(scene: Scene | str, params: dict[str, list] | list[dict], outdir,
     outdir = Path(outdir)
     if jobs is not None and jobs < 1:
         raise SceneError(f"jobs: must be >= 1, got {jobs}")
+    ranks = max(sc["solver"]["nprocs"] for _, sc in resolved)
+    if ranks > (os.cpu_count() or 1):
+        raise SceneError(f"solver.nprocs (or -n) = {ranks} exceeds the {os.cpu_count()} cores "
+                         "of this machine")
     with Lock(outdir, "sweep directory"):
         _claim_outdir(outdir)
         return _sweep(scene, resolved, dup, outdir, jobs, progress)
@@ -119,9 +123,6 @@ def _sweep(scene, resolved, dup, outdir, jobs, progress):
         print(f"{len(dup)} point(s) resolve to the same scene as another and are run once: "
               + "; ".join(f"{p} = {q}" for p, q in dup))
     ranks = max(sc["solver"]["nprocs"] for _, sc in resolved)
-    if ranks > (os.cpu_count() or 1):
-        raise SceneError(f"solver.nprocs (or -n) = {ranks} exceeds the {os.cpu_count()} cores "
-                         "of this machine")
     jobs = jobs or max(1, (os.cpu_count() or 1) // ranks)
     todo = [(p, sc) for p, sc in resolved if not is_complete(outdir / point_id(sc), point_id(sc))]
     bar = None
