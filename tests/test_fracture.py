@@ -160,7 +160,7 @@ def test_isolated_point_is_held(rundir):
     assert row["passes"] == 2 and row["broken"] == 1 and row["fnorm"] == 0.0
     d = read_dump(rundir / "out.dump")
     assert d["x"][1] - R0 == pytest.approx(e_star, rel=1e-4)
-    assert "isolated" not in p.stdout or "nan" not in p.stdout.lower()
+    assert "nan" not in p.stdout.lower() and "inf " not in p.stdout.lower()
 
 
 # --- a clamped block: every bond's breaking load is known in closed form -----
