@@ -1,7 +1,8 @@
 /* ----------------------------------------------------------------------
    peri-unsat: fix peri/unsat/fracture
 
-   fix ID group peri/unsat/fracture pair I J [energy G0] [stretch s_c] [pair ...]
+   fix ID group peri/unsat/fracture [sequential b] [select global|local] [seed S]
+       pair I J [energy G0] [stretch s_c] [scatter weibull m | normal cov] [pair ...]
 
    The bond force density of bond ij is T = t_ij + t_ji = omega (r0 (A_i + A_j)
    + e (B_i + B_j)) (see pair_peri_unsat.cpp).  Its mechanical extension is
@@ -31,6 +32,7 @@
 #include "peri_unsat_math.h"
 
 #include <cmath>
+#include <cstdint>
 #include <cstring>
 
 using namespace LAMMPS_NS;
@@ -41,7 +43,8 @@ static constexpr double MY_PI = 3.14159265358979323846;
 /* ---------------------------------------------------------------------- */
 
 FixPeriUnsatFracture::FixPeriUnsatFracture(LAMMPS *lmp, int narg, char **arg) :
-    Fix(lmp, narg, arg), g0(nullptr), scrit(nullptr), wcrit(nullptr), ratio(nullptr),
+    Fix(lmp, narg, arg), g0(nullptr), scrit(nullptr), wcrit(nullptr), scatter(nullptr),
+    spar(nullptr), ratio(nullptr),
     nratio_rows(0), nratio_cols(0), mbond(nullptr), mnear(nullptr), commvec(nullptr),
     nmaxatom(0), pair(nullptr), fix_bonds(nullptr)
 {
@@ -56,14 +59,28 @@ FixPeriUnsatFracture::FixPeriUnsatFracture(LAMMPS *lmp, int narg, char **arg) :
   memory->create(g0, n, n, "peri/unsat/fracture:g0");
   memory->create(scrit, n, n, "peri/unsat/fracture:scrit");
   memory->create(wcrit, n, n, "peri/unsat/fracture:wcrit");
+  memory->create(scatter, n, n, "peri/unsat/fracture:scatter");
+  memory->create(spar, n, n, "peri/unsat/fracture:spar");
   for (int i = 0; i < n; i++)
-    for (int j = 0; j < n; j++) g0[i][j] = scrit[i][j] = wcrit[i][j] = 0.0;
+    for (int j = 0; j < n; j++) {
+      g0[i][j] = scrit[i][j] = wcrit[i][j] = spar[i][j] = 0.0;
+      scatter[i][j] = SCATTER_NONE;
+    }
+  seed = 1;
 
   band = 0.01;
   local = 0;
   comm_forward = 1;
   int iarg = 3;
   while (iarg < narg) {
+    if (strcmp(arg[iarg], "seed") == 0) {
+      if (iarg + 2 > narg) utils::missing_cmd_args(FLERR, "fix peri/unsat/fracture seed", error);
+      seed = utils::bnumeric(FLERR, arg[iarg + 1], false, lmp);
+      if (seed < 0)
+        error->all(FLERR, "fix peri/unsat/fracture: seed {} must be >= 0", arg[iarg + 1]);
+      iarg += 2;
+      continue;
+    }
     if (strcmp(arg[iarg], "select") == 0) {
       if (iarg + 2 > narg) utils::missing_cmd_args(FLERR, "fix peri/unsat/fracture select", error);
       if (strcmp(arg[iarg + 1], "global") == 0) local = 0;
@@ -94,8 +111,31 @@ FixPeriUnsatFracture::FixPeriUnsatFracture(LAMMPS *lmp, int narg, char **arg) :
     iarg += 3;
     double gval = 0.0, sval = 0.0;
     int nkey = 0;
+    int skind = SCATTER_NONE;
+    double sp = 0.0;
     while (iarg < narg && strcmp(arg[iarg], "pair") != 0 && strcmp(arg[iarg], "sequential") != 0 &&
-           strcmp(arg[iarg], "select") != 0) {
+           strcmp(arg[iarg], "select") != 0 && strcmp(arg[iarg], "seed") != 0) {
+      if (strcmp(arg[iarg], "scatter") == 0) {
+        if (iarg + 3 > narg) utils::missing_cmd_args(FLERR, "fix peri/unsat/fracture scatter", error);
+        sp = utils::numeric(FLERR, arg[iarg + 2], false, lmp);
+        if (strcmp(arg[iarg + 1], "weibull") == 0) {
+          skind = SCATTER_WEIBULL;
+          if (!(sp >= 1.0) || !std::isfinite(sp))
+            error->all(FLERR, "fix peri/unsat/fracture: Weibull modulus {} must be >= 1 (a "
+                       "larger modulus, less scatter)", arg[iarg + 2]);
+        } else if (strcmp(arg[iarg + 1], "normal") == 0) {
+          skind = SCATTER_NORMAL;
+          if (!(sp > 0.0 && sp <= 0.3))
+            error->all(FLERR, "fix peri/unsat/fracture: coefficient of variation {} must be in "
+                       "(0, 0.3] (the normal factor is truncated at 3 standard deviations and "
+                       "must stay positive)", arg[iarg + 2]);
+        } else {
+          error->all(FLERR, "fix peri/unsat/fracture: scatter '{}' must be weibull or normal",
+                     arg[iarg + 1]);
+        }
+        iarg += 3;
+        continue;
+      }
       if (iarg + 2 > narg) utils::missing_cmd_args(FLERR, "fix peri/unsat/fracture", error);
       const bool off = strcmp(arg[iarg + 1], "off") == 0;
       if (strcmp(arg[iarg], "energy") == 0) {
@@ -130,6 +170,8 @@ FixPeriUnsatFracture::FixPeriUnsatFracture(LAMMPS *lmp, int narg, char **arg) :
       for (int j = jlo; j <= jhi; j++) {
         g0[i][j] = g0[j][i] = gval;
         scrit[i][j] = scrit[j][i] = sval;
+        scatter[i][j] = scatter[j][i] = skind;
+        spar[i][j] = spar[j][i] = sp;
       }
   }
 
@@ -150,6 +192,8 @@ FixPeriUnsatFracture::~FixPeriUnsatFracture()
   memory->destroy(ratio);
   memory->destroy(mbond);
   memory->destroy(mnear);
+  memory->destroy(scatter);
+  memory->destroy(spar);
 }
 
 int FixPeriUnsatFracture::setmask()
@@ -304,8 +348,13 @@ double FixPeriUnsatFracture::scan(int commit)
       j = domain->closest_image(i, j);
       if (!(mask[j] & groupbit)) continue;
       const int jtype = type[j];
-      const double wc = wcrit[itype][jtype], sc = scrit[itype][jtype];
+      double wc = wcrit[itype][jtype], sc = scrit[itype][jtype];
       if (wc <= 0.0 && sc <= 0.0) continue;    // unbreakable
+      if (scatter[itype][jtype] != SCATTER_NONE) {
+        const double f = strength_factor(tag[i], partner[i][k], itype, jtype);
+        wc *= f;
+        sc *= f;
+      }
 
       const double dx = x[j][0] - x[i][0], dy = x[j][1] - x[i][1], dz = x[j][2] - x[i][2];
       const double r = std::sqrt(dx * dx + dy * dy + dz * dz);
@@ -394,6 +443,44 @@ bigint FixPeriUnsatFracture::evaluate(int do_break, int all_at_once)
     if ((mask[i] & groupbit) && vint[i] <= 0.0) niso++;
   MPI_Allreduce(&niso, &nisolated, 1, MPI_LMP_BIGINT, MPI_SUM, world);
   return nball;
+}
+
+/* ----------------------------------------------------------------------
+   per-bond strength factor, mean 1: Weibull with modulus m, scaled by
+   1/Gamma(1 + 1/m), or normal with the coefficient of variation, truncated at
+   3 standard deviations.  Uniform numbers come from a 64-bit mix (splitmix64)
+   of the seed, the lower and the higher tag and a draw counter, so the factor
+   is the same on every rank, for both ends of the bond and after a restart.
+------------------------------------------------------------------------- */
+
+static inline uint64_t mix64(uint64_t z)
+{
+  z += 0x9e3779b97f4a7c15ULL;
+  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
+  z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
+  return z ^ (z >> 31);
+}
+
+static inline double uniform01(uint64_t seed, uint64_t a, uint64_t b, uint64_t draw)
+{
+  const uint64_t h = mix64(mix64(mix64(mix64(seed) ^ a) ^ b) ^ draw);
+  return ((double) (h >> 11) + 0.5) * (1.0 / 9007199254740992.0);    // in (0, 1)
+}
+
+double FixPeriUnsatFracture::strength_factor(tagint ti, tagint tj, int itype, int jtype) const
+{
+  const uint64_t a = (uint64_t) MIN(std::abs(ti), std::abs(tj));
+  const uint64_t b = (uint64_t) MAX(std::abs(ti), std::abs(tj));
+  const double p = spar[itype][jtype];
+  if (scatter[itype][jtype] == SCATTER_WEIBULL) {
+    const double u = uniform01(seed, a, b, 0);
+    return std::pow(-std::log(u), 1.0 / p) / std::tgamma(1.0 + 1.0 / p);
+  }
+  for (uint64_t draw = 0;; draw += 2) {    // Box-Muller, redrawn outside 3 sigma
+    const double u1 = uniform01(seed, a, b, draw), u2 = uniform01(seed, a, b, draw + 1);
+    const double z = std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * MY_PI * u2);
+    if (std::fabs(z) <= 3.0) return 1.0 + p * z;
+  }
 }
 
 /* ----------------------------------------------------------------------

@@ -46,6 +46,9 @@ class FixPeriUnsatFracture : public Fix {
   double **g0;      // fracture energy of I-J bonds (J/m^2); 0 = no energy criterion
   double **scrit;   // critical mechanical stretch of I-J bonds; 0 = no stretch criterion
   double **wcrit;   // 4 G0 / (pi delta_IJ^4), set in init()
+  int **scatter;    // strength scatter of I-J bonds: SCATTER_NONE, _WEIBULL or _NORMAL
+  double **spar;    // its parameter: Weibull modulus m, or coefficient of variation
+  bigint seed;      // seed of the per-bond strength factors
   double band;      // break bonds with ratio >= max(1, (1 - band) * max ratio); 1 = all
   double **ratio;   // scratch: criterion ratio of each bond at this evaluation
   int nratio_rows, nratio_cols;
@@ -62,6 +65,12 @@ class FixPeriUnsatFracture : public Fix {
   void hold_isolated();
   void neighbourhood_max();
   double scan(int commit);
+
+ public:
+  // strength factor of the bond between atoms with tags ti and tj (type pair
+  // I-J): a pure function of the seed and the two tags, mean 1
+  double strength_factor(tagint ti, tagint tj, int itype, int jtype) const;
+  enum { SCATTER_NONE = 0, SCATTER_WEIBULL = 1, SCATTER_NORMAL = 2 };
   bigint count_broken();
 };
 

@@ -77,9 +77,12 @@ def input_text(scene, geom, data_name: str, dump_dir: str = "dumps", alt_dir: st
                 f"{_fmt(scene['contact']['r_sh'] * LENGTH)}"
     cracks = fr["energy"] > 0 or fr["critical_stretch"] > 0
     present = set(int(t) for t in np.unique(geom.types))
-    frac = "fix             crack all peri/unsat/fracture sequential {}{} pair 1 1 {}".format(
+    scatter = (f" scatter {fr['scatter']} {_fmt(fr['scatter_value'])}"
+               if fr["scatter"] != "none" else "")
+    frac = "fix             crack all peri/unsat/fracture sequential {}{}{} pair 1 1 {}{}".format(
         _fmt(fr["sequential"]), " select local" if fr["select"] == "local" else "",
-        fracture_pair(fr["energy"], fr["critical_stretch"]))
+        f" seed {scene['scene']['seed']}" if scatter else "",
+        fracture_pair(fr["energy"], fr["critical_stretch"]), scatter)
     frac += " pair 1 3 " + fracture_pair(fr["adhesion_energy"], fr["adhesion_stretch"])
     frac += " pair 1 4 " + fracture_pair(fr["wall_energy"], fr["wall_stretch"])
     frac += " pair 2*4 2*4 energy off stretch off"

@@ -91,6 +91,9 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "wall_stretch": ("float", None, 1.9e-4, ">= 0 (0 = off)"),
         "sequential": ("float", None, 0.01, "in (0, 1]"),
         "select": ("choice", ("global", "local"), "global", ""),
+        "scatter": ("choice", ("none", "weibull", "normal"), "none",
+                    "per-bond strength factor of soil-soil bonds (seeded by scene.seed)"),
+        "scatter_value": ("float", None, 0.0, "Weibull modulus >= 1, or normal CoV in (0, 0.3]"),
     },
     "container": {
         "bed": ("bool", None, True, ""),
@@ -372,6 +375,12 @@ def _check_rules(scene: Scene):
                          "fracture.adhesion_stretch", "fracture.wall_energy",
                          "fracture.wall_stretch", "loading.suction_start", "container.notches",
                          "container.spacing", "scene.seed"])
+    if fr["scatter"] == "weibull" and not fr["scatter_value"] >= 1:
+        raise SceneError(f"fracture.scatter_value: a Weibull modulus must be >= 1, got "
+                         f"{fr['scatter_value']}")
+    if fr["scatter"] == "normal" and not 0 < fr["scatter_value"] <= 0.3:
+        raise SceneError(f"fracture.scatter_value: a coefficient of variation must be in (0, 0.3], "
+                         f"got {fr['scatter_value']}")
     if not 0 < fr["sequential"] <= 1:
         raise SceneError(f"fracture.sequential: must be in (0, 1], got {fr['sequential']}")
     name = scene["scene"]["name"]
