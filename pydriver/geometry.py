@@ -57,8 +57,17 @@ def bar(scene) -> Geometry:
     vsoil = np.full(len(soil), L * W * T / (nx * ny * nz))
 
     h = c["spacing"] or max(dx, dy, dz)
-    parts = [(soil, vsoil, np.full(len(soil), SOIL))]
-    notch_centres = []
+    tsoil = np.full(len(soil), SOIL)
+    notch_centres = [L * (i + 0.5) / c["notches"] for i in range(c["notches"])] \
+        if c["bed"] and c["notches"] > 0 else []
+    if c["notch_style"] == "ridge":
+        # rigid ridges across the width up to notch_height of the thickness: the
+        # grid cells they occupy become container points bonded to the soil
+        for xc in notch_centres:
+            inside = ((np.abs(soil[:, 0] - xc) <= 0.5 * c["notch_width"] + 1e-12)
+                      & (soil[:, 2] <= c["notch_height"] * T + 1e-12))
+            tsoil[inside] = ANCHOR
+    parts = [(soil, vsoil, tsoil)]
     if c["bed"]:
         nxb = max(1, round((L + 2 * delta) / h))
         xb, hx = _grid(-delta, L + delta, nxb)
@@ -69,7 +78,6 @@ def bar(scene) -> Geometry:
         bed = np.array(np.meshgrid(xb, yb, zb, indexing="ij")).reshape(3, -1).T
         t = np.full(len(bed), BED)
         if c["notches"] > 0:
-            notch_centres = [L * (i + 0.5) / c["notches"] for i in range(c["notches"])]
             for xc in notch_centres:
                 t[np.abs(bed[:, 0] - xc) <= 0.5 * c["notch_width"] + 1e-12] = ANCHOR
         parts.append((bed, np.full(len(bed), hx * hy * h), t))
@@ -90,7 +98,8 @@ def bar(scene) -> Geometry:
     X, V, types = _within_horizon(X, V, types, delta)
     box = _box(X, delta)
     info = {"spacing": [dx, dy, dz], "container_spacing": h, "notch_centres": notch_centres,
-            "soil_volume": L * W * T}
+            "soil_volume": float(vsoil[tsoil == SOIL].sum()),
+            "notch_style": c["notch_style"]}
     return Geometry(X, V, types, box, info)
 
 

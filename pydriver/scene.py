@@ -99,6 +99,11 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "bed": ("bool", None, True, ""),
         "notches": ("int", None, 5, ">= 0"),
         "notch_width": ("float", "length", 0.003, "> 0"),
+        "notch_style": ("choice", ("strip", "ridge"), "strip",
+                        "strip: bed points bonded to the soil's base; ridge: rigid ridges "
+                        "across the width, into the soil"),
+        "notch_height": ("float", None, 1.0, "in (0, 1]: the ridges' height as a fraction of "
+                         "the soil thickness"),
         "walls": ("bool", None, True, ""),
         "spacing": ("float", "length", 0.0, ">= 0 (0 = the soil spacing)"),
     },
@@ -134,7 +139,8 @@ SCHEMA: dict[str, dict[str, tuple]] = {
 # fields that only make sense for one kind
 KIND_FIELDS = {
     "bar": {"geometry": {"length", "width", "thickness", "grid"},
-            "container": {"bed", "notches", "notch_width", "walls", "spacing"}},
+            "container": {"bed", "notches", "notch_width", "notch_style", "notch_height",
+                          "walls", "spacing"}},
     "disc": {"geometry": {"diameter", "thickness", "points", "radius_min", "radius_max"},
              "container": {"bed", "walls", "spacing"}},
 }
@@ -353,6 +359,9 @@ def _check_rules(scene: Scene):
     if scene.kind == "bar":
         _positive(scene, ["geometry.length", "geometry.width", "geometry.thickness",
                           "container.notch_width"])
+        nh = scene["container"]["notch_height"]
+        if not 0 < nh <= 1:
+            raise SceneError(f"container.notch_height: must be in (0, 1], got {nh}")
     else:
         _positive(scene, ["geometry.diameter", "geometry.thickness", "geometry.radius_min",
                           "geometry.radius_max"])

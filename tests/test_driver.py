@@ -111,6 +111,30 @@ def test_bar_geometry_counts_volumes_notches_walls():
     assert d.max() < delta
 
 
+@pytest.mark.parametrize("height", [1.0, 0.5])
+def test_bar_ridges_replace_the_soil_they_occupy(height):
+    """Ridges: the grid cells within half a notch width of each notch centre and
+    below notch_height of the thickness become bonded container points (hand
+    count: 2 columns x 7 x nz cells per ridge, nz = 2 full height, 1 at half)."""
+    s = load(REPO / "inputs" / "bar.toml").with_params(
+        {"container.notch_style": "ridge", "container.notch_height": height})
+    g = geometry.build(s)
+    strip = geometry.build(load(REPO / "inputs" / "bar.toml"))
+    nz = 2 if height == 1.0 else 1
+    ridge = 5 * 2 * 7 * nz
+    assert g.soil.sum() == 2744 - ridge
+    assert (g.types == geometry.ANCHOR).sum() == (strip.types == geometry.ANCHOR).sum() + ridge
+    inside = g.X[(g.types == geometry.ANCHOR) & (g.X[:, 2] > 0)]
+    centres = np.array(g.info["notch_centres"])
+    assert np.abs(inside[:, 0][:, None] - centres[None, :]).min(1).max() <= 1.5e-3 + 1e-12
+    assert inside[:, 2].max() <= height * 3e-3
+    T = s["geometry"]["thickness"]
+    assert g.info["soil_volume"] == pytest.approx(g.V[g.soil].sum())
+    assert g.info["soil_volume"] < 0.295 * 0.012 * T
+    with pytest.raises(SceneError, match="notch_height: must be in"):
+        s.with_params({"container.notch_height": 1.5})
+
+
 def test_disc_geometry_volumes_and_container():
     s = validate({"scene": {"name": "d", "kind": "disc", "seed": 5},
                   "geometry": {"diameter": "30 mm", "points": 2500, "radius_min": "0.4 mm"}})
