@@ -45,14 +45,16 @@ fix crack all peri/unsat/fracture {fracture}
 
 # --- prerequisites: a clear error, never a segfault ------------------------------
 
-def test_relax_needs_atom_style_peri(rundir):
-    text = MICRO_LATTICE.replace("atom_style peri", "atom_style atomic") + """
+@pytest.mark.parametrize("pair", ["pair_style zero 3000.0\npair_coeff * *",
+                                  "pair_style peri/unsat\npair_coeff 1 1 4.9e4 1.88e4 3015.0"])
+def test_relax_needs_atom_style_peri(rundir, pair):
+    """Another pair style, or peri/unsat itself, on atom_style atomic (was a segfault)."""
+    text = MICRO_LATTICE.replace("atom_style peri", "atom_style atomic") + f"""
 region box block -0.5 3.5 -0.5 3.5 -0.5 3.5
 create_box 1 box
 create_atoms 1 box
 mass 1 1.0
-pair_style zero 3000.0
-pair_coeff * *
+{pair}
 peri/unsat/relax 2
 """
     assert_clean_error(run_lmp(text, rundir), "requires atom_style peri")
@@ -61,19 +63,6 @@ peri/unsat/relax 2
 def test_relax_needs_pair_coeff(rundir):
     assert_clean_error(run_lmp(block(coeff="", fracture="pair 1 1 stretch 1e-3"), rundir),
                        "has no pair_coeff")
-
-
-def test_relax_with_atomic_style_and_peri_pair(rundir):
-    text = MICRO_LATTICE.replace("atom_style peri", "atom_style atomic") + """
-region box block -0.5 3.5 -0.5 3.5 -0.5 3.5
-create_box 1 box
-create_atoms 1 box
-mass 1 1.0
-pair_style peri/unsat
-pair_coeff 1 1 4.9e4 1.88e4 3015.0
-peri/unsat/relax 2
-"""
-    assert_clean_error(run_lmp(text, rundir), "requires atom_style peri")
 
 
 # --- the internal bond fix is not the user's ---------------------------------------
