@@ -344,6 +344,7 @@ void RelaxPeriUnsat::command(int narg, char **arg)
                          "{}, {} bonds broken, {} force evaluations\n",
                          kshow, now - t0, passes, broken, st.evals);
           if (screen) fflush(screen);
+          if (logfile) fflush(logfile);
         }
       }
     };
@@ -380,6 +381,7 @@ void RelaxPeriUnsat::command(int narg, char **arg)
                          "{:.6g}, Sr*s {:.6g}, {} bonds broken\n",
                          kshow, nsub, tb, ramps[0]->current_suction(), ramps[0]->compute_vector(3),
                          broken - before);
+        if (comm->me == 0 && logfile) fflush(logfile);
         if (tb >= 1.0) break;
         state->accept(sigall);
         const double dt = tb - ta;
