@@ -109,8 +109,16 @@ def main():
     print(f"speed-up peri/unsat over peri/lps: {ratio:.2f}x without contact, {ratio_c:.2f}x with "
           f"contact (peri/lps always runs its short-range contact loop)")
     cdiff = max(abs(a - b) for i in ids for a, b in zip(res["+contact"][4][i], res["peri/unsat"][4][i]))
-    print(f"contact on this state: max force change {cdiff:.2e} N (inactive, as it must be)")
-    print(f"max |F/V - f_lps| / max |f_lps| on the displaced state: {fdiff:.2e}")
+    print(f"contact on this state: max force change {cdiff:.2e} N (must be 0: no pair is closer "
+          "than the contact distance)")
+    print(f"max |F/V - f_lps| / max |f_lps| on the displaced state: {fdiff:.2e} (must be < 1e-10)")
+    bad = []
+    if cdiff != 0.0:
+        bad.append(f"contact changed the forces by {cdiff:.2e} N on a state where it is inactive")
+    if not fdiff < 1e-10:
+        bad.append(f"forces differ from peri/lps by {fdiff:.2e} (relative), above 1e-10")
+    if bad:
+        raise SystemExit("bench_force: " + "; ".join(bad))
 
 
 if __name__ == "__main__":

@@ -178,13 +178,13 @@ def deformed(X, Y, amp):
     return X + amp * (Y - X)
 
 
-def _marker(ax, P, a, volumes_mm=None):
+def _marker(ax, P, a):
     """Marker area (pt^2) so that points about touch: spacing from the point density."""
     fig = ax.figure
     width_pt = ax.get_position().width * fig.get_figwidth() * 72
     span = max(np.ptp(P[:, a]), 1e-9)
     n_along = max(len(np.unique(np.round(P[:, a] / (span / 4000)))), 1)
-    spacing = span / max(n_along ** (1.0 if volumes_mm is None else 1.0), 1)
+    spacing = span / n_along
     return max((0.9 * spacing * width_pt / span) ** 2, 0.5)
 
 
