@@ -83,6 +83,18 @@ void RelaxPeriUnsat::parse(int narg, char **arg)
       if (w == k) return true;
     return false;
   };
+  // value checks shared by several keywords (the message names keyword, value and rule)
+  auto relative_tol = [&](const std::string &key, const char *val) {
+    const double v = utils::numeric(FLERR, val, false, lmp);
+    if (!(v > 0.0) || !std::isfinite(v))
+      error->all(FLERR, "peri/unsat/relax: relative {} {} must be positive and finite", key, v);
+    return v;
+  };
+  auto count = [&](const std::string &key, const char *val) {
+    const int v = utils::inumeric(FLERR, val, false, lmp);
+    if (v < 1) error->all(FLERR, "peri/unsat/relax: {} {} must be >= 1", key, v);
+    return v;
+  };
   while (iarg < narg) {
     const std::string key = arg[iarg];
     if (iarg + 2 > narg) utils::missing_cmd_args(FLERR, "peri/unsat/relax " + key, error);
@@ -97,21 +109,13 @@ void RelaxPeriUnsat::parse(int narg, char **arg)
       if (max_passes < 1)
         error->all(FLERR, "peri/unsat/relax: passes {} must be at least 1", max_passes);
     } else if (key == "ftol") {
-      ftol_rel = utils::numeric(FLERR, val, false, lmp);
-      if (!(ftol_rel > 0.0) || !std::isfinite(ftol_rel))
-        error->all(FLERR, "peri/unsat/relax: relative ftol {} must be positive and finite",
-                   ftol_rel);
+      ftol_rel = relative_tol(key, val);
     } else if (key == "ftol/pass") {
-      ftol_pass = utils::numeric(FLERR, val, false, lmp);
-      if (!(ftol_pass > 0.0) || !std::isfinite(ftol_pass))
-        error->all(FLERR, "peri/unsat/relax: relative ftol/pass {} must be positive and finite",
-                   ftol_pass);
+      ftol_pass = relative_tol(key, val);
     } else if (key == "maxiter") {
-      maxiter = utils::inumeric(FLERR, val, false, lmp);
-      if (maxiter < 1) error->all(FLERR, "peri/unsat/relax: maxiter {} must be >= 1", maxiter);
+      maxiter = count(key, val);
     } else if (key == "maxeval") {
-      maxeval = utils::inumeric(FLERR, val, false, lmp);
-      if (maxeval < 1) error->all(FLERR, "peri/unsat/relax: maxeval {} must be >= 1", maxeval);
+      maxeval = count(key, val);
     } else if (key == "budget") {
       budget = utils::bnumeric(FLERR, val, false, lmp);
       if (budget < 1)

@@ -43,6 +43,22 @@ fix crack all peri/unsat/fracture {fracture}
 """
 
 
+def placed_points(xs, types, ntypes, xhi):
+    """Input preamble: points at (x, 0, 0) um of the given types, 1 mm^3 each
+    (units micro), in a box from -2 mm to xhi."""
+    atoms = "\n".join(f"create_atoms {t} single {x} 0 0 units box" for x, t in zip(xs, types))
+    return f"""units micro
+boundary m m m
+atom_style peri
+atom_modify map array
+region box block -2000 {xhi} -2000 2000 -2000 2000 units box
+create_box {ntypes} box
+{atoms}
+set group all volume 1.0e9
+set group all density 1.8
+"""
+
+
 # --- prerequisites: a clear error, never a segfault ------------------------------
 
 @pytest.mark.parametrize("pair", ["pair_style zero 3000.0\npair_coeff * *",
@@ -273,18 +289,8 @@ def line_of_points(select):
     x = [0.0]
     for k in range(1, 12):
         x.append(x[-1] + 1000.0 * (1 + stretch.get(k, 0.0) * sc))
-    atoms = "\n".join(f"create_atoms 1 single {1000.0 * k} 0 0 units box" for k in range(12))
     moves = "\n".join(f"set atom {k + 1} x {xk!r}" for k, xk in enumerate(x))
-    return f"""units micro
-boundary m m m
-atom_style peri
-atom_modify map array
-region box block -2000 15000 -2000 2000 -2000 2000 units box
-create_box 1 box
-{atoms}
-set group all volume 1.0e9
-set group all density 1.8
-pair_style peri/unsat
+    return placed_points([1000.0 * k for k in range(12)], [1] * 12, 1, 15000) + f"""pair_style peri/unsat
 pair_coeff 1 1 4.9e4 1.88e4 1200.0
 fix hold all setforce 0.0 0.0 0.0
 fix crack all peri/unsat/fracture select {select} pair 1 1 stretch {sc}
@@ -340,18 +346,7 @@ def held_chain(adapt):
     (hand value), so bond 1-2 must break at S_r s = 3K 1e-4 = 14.7 kPa and 2-3 at
     22.05 kPa, above sa = 20 kPa: with n = 1.5 the suction stress keeps rising
     with s (as s^(2-n)), so both loads are reached."""
-    return f"""units micro
-boundary m m m
-atom_style peri
-atom_modify map array
-region box block -2000 4000 -2000 2000 -2000 2000 units box
-create_box 2 box
-create_atoms 1 single 0 0 0 units box
-create_atoms 1 single 1000 0 0 units box
-create_atoms 2 single 2000 0 0 units box
-set group all volume 1.0e9
-set group all density 1.8
-pair_style peri/unsat
+    return placed_points([0.0, 1000.0, 2000.0], [1, 1, 2], 2, 4000) + f"""pair_style peri/unsat
 pair_coeff 1 1 4.9e4 1.88e4 1200.0 20.0 1.5 0.0 1.0
 pair_coeff 2 2 4.9e4 1.88e4 1200.0 20.0 1.5 0.0 1.0
 pair_coeff 1 2 1200.0
