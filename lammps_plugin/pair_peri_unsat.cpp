@@ -52,6 +52,10 @@ PairPeriUnsat::PairPeriUnsat(LAMMPS *lmp) : Pair(lmp)
   no_virial_fdotr_compute = 1;
   centroidstressflag = CENTROID_NOTAVAIL;
   comm_forward = 3;    // A_i, B_i and sigma_i/3K_i of ghost partners
+  comm_reverse = 1;    // contact stiffness bound of ghost atoms (stiffness_bound)
+  comm_mode = COMM_COEF;
+  nmax_stiff = 0;
+  gstiff = kstiff = sstiff = nullptr;
 
   bulk = shear = vg_sa = vg_n = vg_s1 = vg_s2 = nullptr;
   cut = nullptr;
@@ -101,6 +105,9 @@ PairPeriUnsat::~PairPeriUnsat()
   memory->destroy(bwv);
   memory->destroy(be);
   memory->destroy(brinv);
+  memory->destroy(gstiff);
+  memory->destroy(kstiff);
+  memory->destroy(sstiff);
 }
 
 /* ---------------------------------------------------------------------- */
@@ -780,6 +787,10 @@ int PairPeriUnsat::pack_forward_comm(int n, int *list, double *buf, int /*pbc_fl
                                      int * /*pbc*/)
 {
   int m = 0;
+  if (comm_mode == COMM_STIFF) {
+    for (int k = 0; k < n; k++) buf[m++] = gstiff[list[k]];
+    return m;
+  }
   for (int k = 0; k < n; k++) {
     const int j = list[k];
     buf[m++] = coefA[j];
@@ -793,11 +804,141 @@ void PairPeriUnsat::unpack_forward_comm(int n, int first, double *buf)
 {
   int m = 0;
   const int last = first + n;
+  if (comm_mode == COMM_STIFF) {
+    for (int i = first; i < last; i++) gstiff[i] = buf[m++];
+    return;
+  }
   for (int i = first; i < last; i++) {
     coefA[i] = buf[m++];
     coefB[i] = buf[m++];
     coefP[i] = buf[m++];
   }
+}
+
+int PairPeriUnsat::pack_reverse_comm(int n, int first, double *buf)
+{
+  int m = 0;
+  for (int i = first; i < first + n; i++) buf[m++] = kstiff[i];
+  return m;
+}
+
+void PairPeriUnsat::unpack_reverse_comm(int n, int *list, double *buf)
+{
+  for (int k = 0; k < n; k++) kstiff[list[k]] += buf[k];
+}
+
+/* ----------------------------------------------------------------------
+   upper bound on the stiffness row sums at the current state (block
+   Gershgorin).  Linearising the bond force nu V_i V_j (t_ij + t_ji) n_ij:
+     pairwise: omega nu V_i V_j (B_i + B_j) along n plus |T|/r across it,
+               on the diagonal block and on block ij alike;
+     dilatation: A_i = a_i theta_i + ..., a_i = dA_i/dtheta_i, couples u_i to
+               every u_k of its family through theta_i, and so row i to the
+               families of its partners: 2 omega nu V_i V_j r0 g_j per bond
+               plus 2 |S_i| g_i, with g_i = |a_i| (3/m_i) sum omega nu r0 V_k
+               and S_i = sum_j omega nu V_i V_j r0 n_ij;
+     contact:  c_sh V_i V_j (1/d + max(0, 1/r - 1/d)) for every unbonded pair
+               within 1.1 d (so a pair closing in between two updates counts).
+   Each term is counted on both ends.  See doc/peri_unsat_relax.md.
+------------------------------------------------------------------------- */
+
+void PairPeriUnsat::stiffness_bound(double *kout)
+{
+  const int nlocal = atom->nlocal, nall = nlocal + atom->nghost;
+  if (atom->nmax > nmax_stiff) {
+    nmax_stiff = atom->nmax;
+    memory->destroy(gstiff);
+    memory->destroy(kstiff);
+    memory->destroy(sstiff);
+    memory->create(gstiff, nmax_stiff, "peri/unsat:gstiff");
+    memory->create(kstiff, nmax_stiff, "peri/unsat:kstiff");
+    memory->create(sstiff, 3 * nmax_stiff, "peri/unsat:sstiff");
+  }
+  const int *type = atom->type;
+  const double *vfrac = atom->vfrac;
+  const double *wvolume = fix_bonds->wvolume;
+  const double *xx = atom->x[0];
+
+  for (int i = 0; i < nlocal; i++) gstiff[i] = 0.0;
+  for (int i = 0; i < nlocal; i++)
+    for (int b = bstart[i]; b < bstart[i + 1]; b++) {
+      const int j = bj[b];
+      const double t = bwv[b] * br0[b];
+      gstiff[i] += t * vfrac[j];
+      if (j < nlocal) gstiff[j] += t * vfrac[i];
+    }
+  for (int i = 0; i < nlocal; i++) {
+    const double m = wvolume[i], K = bulk[type[i]], G = shear[type[i]];
+    const double a = (3.0 * K - 5.0 * G * (2.0 * m - mintact[i]) / m) / m;
+    gstiff[i] *= std::fabs(a) * 3.0 / m;
+  }
+  comm_mode = COMM_STIFF;
+  comm->forward_comm(this, 1);
+  comm_mode = COMM_COEF;
+
+  for (int i = 0; i < nall; i++) kstiff[i] = 0.0;
+  for (int i = 0; i < 3 * nlocal; i++) sstiff[i] = 0.0;
+  for (int i = 0; i < nlocal; i++) {
+    const double xi = xx[3 * i], yi = xx[3 * i + 1], zi = xx[3 * i + 2];
+    const double Vi = vfrac[i];
+    for (int b = bstart[i]; b < bstart[i + 1]; b++) {
+      const int j = bj[b];
+      const double wVV = bwv[b] * Vi * vfrac[j], r0b = br0[b];
+      const double T = wVV * (r0b * (coefA[i] + coefA[j]) + be[b] * (coefB[i] + coefB[j]));
+      const double kk = wVV * (coefB[i] + coefB[j]) + std::fabs(T) * brinv[b];
+      const double sr = wVV * r0b * brinv[b];
+      const double nx = (xx[3 * j] - xi) * sr, ny = (xx[3 * j + 1] - yi) * sr,
+                   nz = (xx[3 * j + 2] - zi) * sr;
+      kstiff[i] += 2.0 * (kk + wVV * r0b * gstiff[j]);
+      sstiff[3 * i] += nx;
+      sstiff[3 * i + 1] += ny;
+      sstiff[3 * i + 2] += nz;
+      if (j < nlocal) {
+        kstiff[j] += 2.0 * (kk + wVV * r0b * gstiff[i]);
+        sstiff[3 * j] -= nx;
+        sstiff[3 * j + 1] -= ny;
+        sstiff[3 * j + 2] -= nz;
+      }
+    }
+  }
+  for (int i = 0; i < nlocal; i++) {
+    const double *S = sstiff + 3 * i;
+    kstiff[i] += 2.0 * std::sqrt(S[0] * S[0] + S[1] * S[1] + S[2] * S[2]) * gstiff[i];
+  }
+
+  if (contact_on) {
+    double **x = atom->x, **x0 = atom->x0;
+    const tagint *tag = atom->tag;
+    const int newton_pair = force->newton_pair;
+    const int *npartner = fix_bonds->npartner;
+    tagint **partner = fix_bonds->partner;
+    const int periodic = domain->xperiodic || domain->yperiodic || domain->zperiodic;
+    const double dmax = 2.0 * r_sh;
+    for (int ii = 0; ii < list->inum; ii++) {
+      const int i = list->ilist[ii];
+      const int *jlist = list->firstneigh[i];
+      for (int jj = 0; jj < list->numneigh[i]; jj++) {
+        const int j = jlist[jj] & NEIGHMASK;
+        const double dx = x[i][0] - x[j][0], dy = x[i][1] - x[j][1], dz = x[i][2] - x[j][2];
+        const double rsq = dx * dx + dy * dy + dz * dz;
+        if (rsq >= 1.21 * dmax * dmax) continue;
+        double d0[3] = {x0[i][0] - x0[j][0], x0[i][1] - x0[j][1], x0[i][2] - x0[j][2]};
+        if (periodic) domain->minimum_image(FLERR, d0);
+        const double d = MIN(0.9 * std::sqrt(d0[0] * d0[0] + d0[1] * d0[1] + d0[2] * d0[2]), dmax);
+        if (!(d > 0.0) || rsq >= 1.21 * d * d) continue;
+        bool bonded = false;
+        for (int k = 0; k < npartner[i] && !bonded; k++) bonded = (partner[i][k] == tag[j]);
+        if (bonded) continue;
+        const double r = std::sqrt(rsq);
+        const double kc = 2.0 * c_sh * vfrac[i] * vfrac[j] *
+            (1.0 / d + ((r > 0.0) ? MAX(0.0, 1.0 / r - 1.0 / d) : 1.0e3 / d));
+        kstiff[i] += kc;
+        if (newton_pair || j < nlocal) kstiff[j] += kc;
+      }
+    }
+    if (newton_pair) comm->reverse_comm(this, 1);
+  }
+  for (int i = 0; i < nlocal; i++) kout[i] = kstiff[i];
 }
 
 /* ---------------------------------------------------------------------- */

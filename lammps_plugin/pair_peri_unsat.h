@@ -64,6 +64,14 @@ class PairPeriUnsat : public Pair {
 
   double saturation(int itype, double s) const;    // S_r of type itype at suction s
 
+  // per local atom i, an upper bound k_i on the sum of the norms of the 3x3
+  // blocks of row i of the stiffness matrix at the current state (needs a
+  // compute_state() of the current positions).  By block Gershgorin every
+  // eigenvalue of M^-1 K lies below max_i k_i / M_i.  Collective.
+  void stiffness_bound(double *k);
+  int pack_reverse_comm(int, int, double *) override;
+  void unpack_reverse_comm(int, int *, double *) override;
+
   // per-atom results of the last compute() (local atoms)
   double *theta;     // dilatation theta_i
   double *damage;    // 1 - intact volume / reference volume
@@ -90,6 +98,13 @@ class PairPeriUnsat : public Pair {
   double *be;             // extension e = r - r0 of the current state
   double *brinv;          // 1/r of the current state (0 if r == 0)
   int maxstart;
+
+  enum { COMM_COEF = 0, COMM_STIFF = 1 };
+  int comm_mode;          // what the forward/reverse communication carries (COMM_*)
+  int nmax_stiff;         // allocated length of the stiffness-bound scratch
+  double *gstiff;         // per atom: |dA_i/dtheta_i| (3/m_i) sum omega nu r0 V_j
+  double *kstiff;         // per atom: row bound being accumulated (local + ghost)
+  double *sstiff;         // per atom: sum_j omega nu V_i V_j r0 n_ij (3 per atom)
 
   void allocate();
   void compute_contact();

@@ -9,6 +9,7 @@
 #include "compute_peri_unsat_atom.h"
 #include "fix_peri_unsat_bonds.h"
 #include "fix_peri_unsat_fracture.h"
+#include "fix_peri_unsat_dynamics.h"
 #include "fix_peri_unsat_relax_state.h"
 #include "fix_suction_ramp.h"
 #include "lammps.h"
@@ -63,6 +64,11 @@ extern "C" void lammpsplugin_init(void *lmp, void *handle, void *regfunc)
   p.name = "PERI_UNSAT_RELAX_STATE";
   p.info = "internal load-stepping state of peri/unsat/relax (warm starts)";
   p.creator.v2 = (lammpsplugin_factory2 *) &fix_creator<FixPeriUnsatRelaxState>;
+  (*reg)(&p, lmp);
+
+  p.name = "PERI_UNSAT_DYNAMICS";
+  p.info = "internal damped dynamics of peri/unsat/relax mode dynamic";
+  p.creator.v2 = (lammpsplugin_factory2 *) &fix_creator<FixPeriUnsatDynamics>;
   (*reg)(&p, lmp);
 
   p.name = "suction/ramp";

@@ -3,7 +3,15 @@
 
    peri/unsat/relax N keyword value ...
      N       load steps to run (0: relax and break at the current load only)
-     mode    staggered | single       break-relax until no bond breaks, or one pass
+     mode    staggered | single | dynamic
+                                      break-relax until no bond breaks, or one pass,
+                                      or damped explicit dynamics with bond checks
+                                      during the run until a settled state breaks none
+     check   N                        dynamic: steps between bond checks (10)
+     mass    adr | physical           dynamic: fictitious masses with dt = 1 (adaptive
+                                      dynamic relaxation, default) or rho V with the
+                                      stable time step
+     safety  s                        dynamic: fraction of the stable step (0.9)
      passes  P                        cap on break-relax passes per load step (1000)
      ftol    f                        force tolerance relative to the load (1e-6):
                                       max_i |F_i| < f * Vbar^(2/3) * max(S_r s, 1e-6 K)
@@ -14,6 +22,9 @@
      budget  B                        force evaluations per load step (10 x maxeval)
      unconverged stop | continue      after a load step that cannot reach equilibrium:
                                       end the load stepping (default) or go on
+     dstress ds                       split every load step into equal sub-steps (in
+                                      suction) that raise the suction stress S_r s by at
+                                      most ds (pressure units; at most 4096 sub-steps)
      adapt   eps [levels L]           halve a load step (down to 2^-L of it, L = 6) while
                                       its equilibrium puts a bond past 1 + eps of its
                                       criterion; the table's 'sub' counts the sub-steps
@@ -40,6 +51,7 @@
 #include "error.h"
 #include "exceptions.h"
 #include "fix_peri_unsat_bonds.h"
+#include "fix_peri_unsat_dynamics.h"
 #include "fix_peri_unsat_fracture.h"
 #include "fix_peri_unsat_relax_state.h"
 #include "fix_suction_ramp.h"
@@ -78,7 +90,7 @@ void RelaxPeriUnsat::parse(int narg, char **arg)
 {
   int iarg = 1;
   auto is_keyword = [](const std::string &w) {
-    for (const char *k : {"mode", "passes", "ftol", "ftol/pass", "maxiter", "maxeval", "budget", "unconverged",
+    for (const char *k : {"mode", "check", "mass", "safety", "dstress", "passes", "ftol", "ftol/pass", "maxiter", "maxeval", "budget", "unconverged",
                           "adapt", "warm", "dmax", "verbose", "every", "line"})
       if (w == k) return true;
     return false;
@@ -95,15 +107,41 @@ void RelaxPeriUnsat::parse(int narg, char **arg)
     if (v < 1) error->all(FLERR, "peri/unsat/relax: {} {} must be >= 1", key, v);
     return v;
   };
+  int given_dynamic_key = 0, given_pass_key = 0;
+  std::string dynamic_key, pass_key;
   while (iarg < narg) {
     const std::string key = arg[iarg];
     if (iarg + 2 > narg) utils::missing_cmd_args(FLERR, "peri/unsat/relax " + key, error);
     const char *val = arg[iarg + 1];
     if (key == "mode") {
+      dynamic = 0;
       if (strcmp(val, "staggered") == 0) staggered = 1;
       else if (strcmp(val, "single") == 0) staggered = 0;
+      else if (strcmp(val, "dynamic") == 0) staggered = dynamic = 1;
       else
-        error->all(FLERR, "peri/unsat/relax: mode '{}' must be staggered or single", val);
+        error->all(FLERR, "peri/unsat/relax: mode '{}' must be staggered, single or dynamic", val);
+    } else if (key == "dstress") {
+      dstress = utils::numeric(FLERR, val, false, lmp);
+      if (!(dstress > 0.0) || !std::isfinite(dstress))
+        error->all(FLERR, "peri/unsat/relax: dstress {} must be positive (the largest rise of "
+                   "the suction stress S_r s per sub-step, pressure units)", val);
+    } else if (key == "check") {
+      check = count(key, val);
+      given_dynamic_key = 1;
+      dynamic_key = key;
+    } else if (key == "mass") {
+      if (strcmp(val, "adr") == 0) physical_mass = 0;
+      else if (strcmp(val, "physical") == 0) physical_mass = 1;
+      else error->all(FLERR, "peri/unsat/relax: mass '{}' must be adr or physical", val);
+      given_dynamic_key = 1;
+      dynamic_key = key;
+    } else if (key == "safety") {
+      safety = utils::numeric(FLERR, val, false, lmp);
+      if (!(safety > 0.0 && safety <= 1.0))
+        error->all(FLERR, "peri/unsat/relax: safety {} must be in (0, 1] (the fraction of the "
+                   "stable time step)", val);
+      given_dynamic_key = 1;
+      dynamic_key = key;
     } else if (key == "passes") {
       max_passes = utils::inumeric(FLERR, val, false, lmp);
       if (max_passes < 1)
@@ -112,6 +150,8 @@ void RelaxPeriUnsat::parse(int narg, char **arg)
       ftol_rel = relative_tol(key, val);
     } else if (key == "ftol/pass") {
       ftol_pass = relative_tol(key, val);
+      given_pass_key = 1;
+      pass_key = key;
     } else if (key == "maxiter") {
       maxiter = count(key, val);
     } else if (key == "maxeval") {
@@ -127,6 +167,8 @@ void RelaxPeriUnsat::parse(int narg, char **arg)
       else
         error->all(FLERR, "peri/unsat/relax: unconverged '{}' must be stop or continue", val);
     } else if (key == "adapt") {
+      given_pass_key = 1;
+      pass_key = key;
       adapt = utils::numeric(FLERR, val, false, lmp);
       if (!(adapt > 0.0) || !std::isfinite(adapt))
         error->all(FLERR, "peri/unsat/relax: adapt {} must be positive (the tolerated excess "
@@ -161,12 +203,19 @@ void RelaxPeriUnsat::parse(int narg, char **arg)
       continue;
     } else {
       error->all(FLERR,
-                 "peri/unsat/relax: unknown keyword '{}'; expected mode, passes, ftol, ftol/pass, maxiter, "
+                 "peri/unsat/relax: unknown keyword '{}'; expected mode, check, mass, safety, dstress, passes, ftol, ftol/pass, maxiter, "
                  "maxeval, budget, unconverged, adapt, warm, dmax, line, every or verbose",
                  key);
     }
     iarg += 2;
   }
+  if (given_dynamic_key && !dynamic)
+    error->all(FLERR, "peri/unsat/relax: keyword {} applies to mode dynamic only", dynamic_key);
+  if (given_pass_key && dynamic)
+    error->all(FLERR, "peri/unsat/relax: keyword {} applies to the quasi-static modes (single, "
+               "staggered), not to mode dynamic", pass_key);
+  if (dstress > 0.0 && adapt > 0.0)
+    error->all(FLERR, "peri/unsat/relax: dstress and adapt both sub-step the load; use one");
   if (budget < 0) budget = 10 * (bigint) maxeval;
   if (ftol_pass < 0.0) ftol_pass = ftol_rel;
   if (ftol_pass < ftol_rel)
@@ -220,6 +269,18 @@ void RelaxPeriUnsat::command(int narg, char **arg)
     state = dynamic_cast<FixPeriUnsatRelaxState *>(
         modify->add_fix("PERI_UNSAT_RELAX_STATE all PERI_UNSAT_RELAX_STATE"));
 
+  if (dynamic) {
+    dyn = dynamic_cast<FixPeriUnsatDynamics *>(modify->get_fix_by_id("PERI_UNSAT_DYNAMICS"));
+    if (!dyn)
+      dyn = dynamic_cast<FixPeriUnsatDynamics *>(
+          modify->add_fix("PERI_UNSAT_DYNAMICS all PERI_UNSAT_DYNAMICS"));
+    dyn->configure(physical_mass, safety);
+    for (auto *f : modify->get_fix_list())
+      if (f->time_integrate && f != dyn)
+        error->all(FLERR, "peri/unsat/relax: mode dynamic integrates the atoms itself; fix {} "
+                   "(style {}) integrates them too: unfix it first", f->id, f->style);
+  }
+
   // the styles this command drives
 
   std::vector<FixSuctionRamp *> ramps;
@@ -253,10 +314,18 @@ void RelaxPeriUnsat::command(int narg, char **arg)
                    "peri/unsat/relax: {} load steps, mode {}, at most {} passes and {} force "
                    "evaluations per step, ftol {:g} (between passes {:g}) x {:.4g} x load, dmax "
                    "{:.4g} ({:.3g} of the "
-                   "spacing), line {}, unconverged {}, warm {}, {} ramp(s), {} fracture fix(es)\n",
-                   nsteps, staggered ? "staggered" : "single", staggered ? max_passes : 1, budget,
+                   "spacing), line {}, unconverged {}, warm {}{}, {} ramp(s), {} fracture fix(es)\n",
+                   nsteps,
+                   dynamic ? fmt::format("dynamic (bond checks every {} steps, mass {}, safety "
+                                         "{:g})", check, physical_mass ? "physical" : "adr",
+                                         safety)
+                           : (staggered ? "staggered" : "single"),
+                   staggered ? max_passes : 1, budget,
                    ftol_rel, ftol_pass, std::pow(vbar, 2.0 / 3.0), dmax, dmax / spacing, line,
-                   stop_unconverged ? "stop" : "continue", warm ? "yes" : "no", ramps.size(),
+                   stop_unconverged ? "stop" : "continue", warm ? "yes" : "no",
+                   dstress > 0.0 ? fmt::format(", sub-steps of at most {:g} in Sr*s", dstress)
+                                 : "",
+                   ramps.size(),
                    fractures.size());
     utils::logmesg(lmp,
                    "{:>8} {:>12} {:>12} {:>6} {:>7} {:>9} {:>10} {:>8} {:>8} {:>4}\n", "step",
@@ -353,10 +422,26 @@ void RelaxPeriUnsat::command(int narg, char **arg)
       }
     };
 
-    if (adapt <= 0.0 || fractures.empty() || ramps.empty() || nsteps == 0) {
-      set_load(1.0);
-      break_relax(false);
-      nsub = 1;
+    if (dynamic || adapt <= 0.0 || fractures.empty() || ramps.empty() || nsteps == 0) {
+      // equal sub-steps (one without dstress), each relaxed and broken
+      const int nparts = (nsteps == 0) ? 1 : stress_substeps(ramps, knext);
+      for (int j = 1; j <= nparts; j++) {
+        const bigint before = broken;
+        set_load((double) j / nparts);
+        if (dynamic) dynamic_relax(ftol_abs, fractures, st, broken, passes);
+        else break_relax(false);
+        if (st.stop != CONVERGED || cap) break;
+        nsub++;
+        if (nparts > 1 && comm->me == 0) {
+          utils::logmesg(lmp,
+                         "peri/unsat/relax:   load step {} sub-step {} of {}: suction {:.6g}, "
+                         "Sr*s {:.6g}, {} bonds broken\n",
+                         kshow, j, nparts, ramps[0]->current_suction(),
+                         ramps[0]->compute_vector(3), broken - before);
+          if (logfile) fflush(logfile);
+        }
+        if (j < nparts) state->accept(sigall);
+      }
     } else {
       // sub-steps: a trial load whose equilibrium puts some bond past 1 + adapt
       // of its criterion is halved (down to 2^-levels of the step), so bonds
@@ -450,6 +535,10 @@ void RelaxPeriUnsat::command(int narg, char **arg)
   }
 
   for (auto *r : ramps) r->release();
+  if (dyn) {    // a later run of the user's must not integrate with it
+    modify->delete_fix("PERI_UNSAT_DYNAMICS");
+    dyn = nullptr;
+  }
 
   if (comm->me == 0) {
     utils::logmesg(lmp,
@@ -527,6 +616,111 @@ void RelaxPeriUnsat::minimize(double ftol_abs, const std::string &ls, bigint eva
   else if (evals >= evalcap) st.stop = (evalcap < maxeval) ? BUDGET : MAXEVAL;
   else if (timer->is_timeout()) st.stop = TIMEOUT;
   else st.stop = STALLED;
+}
+
+/* ----------------------------------------------------------------------
+   number of equal sub-steps (in suction) of the load step to knext such that
+   none raises the suction stress of any ramp by more than dstress
+------------------------------------------------------------------------- */
+
+int RelaxPeriUnsat::stress_substeps(const std::vector<FixSuctionRamp *> &ramps,
+                                    const std::vector<int> &knext)
+{
+  if (dstress <= 0.0 || ramps.empty()) return 1;
+  const int MAXPARTS = 4096;
+  auto rise = [&](int parts) {    // largest rise of S_r s of any ramp over one of the parts
+    double worst = 0.0;
+    for (size_t n = 0; n < ramps.size(); n++) {
+      ramps[n]->set_step(knext[n], 0.0);
+      double prev = ramps[n]->compute_vector(3);
+      for (int j = 1; j <= parts; j++) {
+        ramps[n]->set_step(knext[n], (double) j / parts);
+        const double cur = ramps[n]->compute_vector(3);
+        worst = MAX(worst, std::fabs(cur - prev));
+        prev = cur;
+      }
+    }
+    return worst;
+  };
+  int parts = MAX(1, (int) std::ceil(rise(1) / dstress - 1.0e-12));
+  while (parts < MAXPARTS && rise(parts) > dstress * (1.0 + 1.0e-12))
+    parts = MIN(MAXPARTS, (int) std::ceil(parts * 1.25) + 1);
+  return MIN(parts, MAXPARTS);
+}
+
+/* ----------------------------------------------------------------------
+   mode dynamic: damped dynamics from the current positions (a fresh start of
+   the motion), bonds checked every 'check' steps and broken when past their
+   criterion, until a settled state (largest force and largest motion force
+   below the tolerance) breaks no bond, or the budget is spent
+------------------------------------------------------------------------- */
+
+void RelaxPeriUnsat::dynamic_relax(double ftol_abs,
+                                   const std::vector<FixPeriUnsatFracture *> &fractures,
+                                   MinStats &st, bigint &broken, int &passes)
+{
+  const bigint step0 = update->ntimestep, eval0 = pair->neval;
+  const double t0 = platform::walltime();
+  double tnote = t0;
+  int first = 1;
+  st.stop = CONVERGED;
+  st.lines_tried = "none (dynamics)";
+  while (true) {
+    const bigint used = st.evals + (pair->neval - eval0);
+    if (used >= budget) {
+      st.stop = BUDGET;
+      break;
+    }
+    run_dynamics((int) MIN((bigint) check, budget - used), first);
+    first = 0;
+    st.fnorm = force_norm_max();
+    if (!std::isfinite(st.fnorm))
+      error->all(FLERR, "peri/unsat/relax: the force norm is not finite in mode dynamic; the "
+                 "load or the material gives no finite equilibrium");
+    const bool settled = st.fnorm <= ftol_abs && dyn->motion_force() <= ftol_abs;
+    bigint nb = 0;
+    for (auto *fr : fractures) nb += fr->evaluate(1, 1);
+    passes++;
+    if (nb > 0) {
+      broken += nb;
+      dyn->update_mass(1);
+    } else if (settled) {
+      break;
+    }
+    const double now = platform::walltime();
+    if (now - tnote > progress_every && comm->me == 0) {
+      tnote = now;
+      utils::logmesg(lmp,
+                     "peri/unsat/relax:   dynamics after {:.0f} s: {} steps, {} bonds broken, "
+                     "largest force {:.4g} (tolerance {:.4g})\n",
+                     now - t0, update->ntimestep - step0, broken, st.fnorm, ftol_abs);
+      if (screen) fflush(screen);
+      if (logfile) fflush(logfile);
+    }
+  }
+  st.iters += update->ntimestep - step0;
+  st.evals += pair->neval - eval0;
+}
+
+/* ----------------------------------------------------------------------
+   nsteps of LAMMPS' run with the dynamics fix, quiet unless verbose; pre
+   sets the run up (forces of the start state, a fresh start of the motion)
+------------------------------------------------------------------------- */
+
+void RelaxPeriUnsat::run_dynamics(int nsteps, int pre)
+{
+  FILE *scr = lmp->screen, *log = lmp->logfile;
+  if (!verbose) lmp->screen = lmp->logfile = nullptr;
+  try {
+    input->one(fmt::format("run {} pre {} post no", nsteps, pre ? "yes" : "no"));
+  } catch (LAMMPSException &e) {
+    lmp->screen = scr;
+    lmp->logfile = log;
+    if (!verbose && comm->me == 0) utils::logmesg(lmp, "peri/unsat/relax: {}\n", e.what());
+    throw;
+  }
+  lmp->screen = scr;
+  lmp->logfile = log;
 }
 
 /* ---------------------------------------------------------------------- */

@@ -1,9 +1,11 @@
 /* -*- c++ -*- ----------------------------------------------------------
    peri-unsat: command peri/unsat/relax
-   Quasi-static load stepping: advance every fix suction/ramp by one load
-   step, relax with LAMMPS' minimize, evaluate fix peri/unsat/fracture at the
-   converged state, break, relax again, until a converged state breaks no
-   bond (staggered) or once per load step (single).  One line per load step.
+   Load stepping: advance every fix suction/ramp by one load step, relax
+   with LAMMPS' minimize, evaluate fix peri/unsat/fracture at the converged
+   state, break, relax again, until a converged state breaks no bond
+   (staggered) or once per load step (single); or relax by damped explicit
+   dynamics with bond checks during the run until a settled state breaks no
+   bond (dynamic).  One line per load step.
 ------------------------------------------------------------------------- */
 
 #ifndef PERI_UNSAT_RELAX_H
@@ -23,6 +25,11 @@ class RelaxPeriUnsat : public Command {
 
  private:
   int staggered = 1;
+  int dynamic = 0;        // mode dynamic: damped explicit dynamics, bonds checked during the run
+  int check = 10;         // dynamic: steps between bond checks
+  int physical_mass = 0;  // dynamic: 1 = rho V and the stable dt, 0 = fictitious masses (ADR)
+  double safety = 0.9;    // dynamic: fraction of the stable time step
+  double dstress = 0.0;   // > 0: sub-steps raise the suction stress S_r s by at most this
   int max_passes = 1000;
   double ftol_rel = 1.0e-6;
   double ftol_pass = -1.0;    // relative tolerance of passes after a break (< 0: = ftol)
@@ -42,6 +49,7 @@ class RelaxPeriUnsat : public Command {
 
   class PairPeriUnsat *pair = nullptr;
   class FixPeriUnsatRelaxState *state = nullptr;
+  class FixPeriUnsatDynamics *dyn = nullptr;
   double current_load();
   int history_matches();
 
@@ -59,6 +67,10 @@ class RelaxPeriUnsat : public Command {
   void minimize(double ftol_abs, const std::string &ls, bigint evalcap, MinStats &);
   void relax(double ftol_abs, bigint evals_left, MinStats &);
   double force_norm_max();
+  void run_dynamics(int nsteps, int pre);
+  int stress_substeps(const std::vector<class FixSuctionRamp *> &, const std::vector<int> &);
+  void dynamic_relax(double ftol_abs, const std::vector<class FixPeriUnsatFracture *> &,
+                     MinStats &, bigint &broken, int &passes);
 };
 
 }    // namespace LAMMPS_NS

@@ -98,6 +98,12 @@ def input_text(scene, geom, data_name: str, dump_dir: str = "dumps", alt_dir: st
         maxiter += f" ftol/pass {_fmt(sv['ftol_pass'])}"
     if sv["adapt"] > 0:
         maxiter += f" adapt {_fmt(sv['adapt'])}"
+    if sv["dstress"] > 0:
+        maxiter += f" dstress {_fmt(sv['dstress'] * PRESSURE)}"
+    if sv["check"] != SCHEMA["solver"]["check"][2]:
+        maxiter += f" check {sv['check']}"
+    if sv["mass"] != SCHEMA["solver"]["mass"][2]:
+        maxiter += f" mass {sv['mass']}"
     read_data = f"read_data       {data_name}"
     if alt_dir:      # runs from its own directory or from the one above (lmp -in inputs/x.in)
         read_data = (f'if "$(is_file({data_name}))" then "read_data {data_name}" '

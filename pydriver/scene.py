@@ -118,7 +118,11 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "steps": ("int", None, 250, f"in 1..{MAX_STEPS}"),
     },
     "solver": {
-        "mode": ("choice", ("staggered", "single"), "staggered", ""),
+        "mode": ("choice", ("staggered", "single", "dynamic"), "staggered",
+                 "staggered/single: quasi-static minimisation; dynamic: damped explicit dynamics"),
+        "check": ("int", None, 10, ">= 1 (mode dynamic: dynamics steps between bond checks)"),
+        "mass": ("choice", ("adr", "physical"), "adr",
+                 "mode dynamic: fictitious masses (adaptive dynamic relaxation) or rho V"),
         "ftol": ("float", None, 1e-6, "> 0"),
         "dmax_fraction": ("float", None, 0.01, "in (0, 0.5]"),
         "passes": ("int", None, 1000, ">= 1"),
@@ -126,6 +130,8 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "warm": ("bool", None, True, "start each load step from the extrapolated displacement"),
         "ftol_pass": ("float", None, 0.0, ">= ftol, or 0 (= ftol): tolerance between break passes"),
         "adapt": ("float", None, 0.0, ">= 0 (0 = off): sub-step while a bond would pass 1 + adapt"),
+        "dstress": ("float", "pressure", 0.0, ">= 0 (0 = off): equal sub-steps raising the suction "
+                    "stress S_r s by at most this (not with adapt)"),
         "min_style": ("choice", ("cg", "sd", "fire"), "cg", ""),
         "nprocs": ("int", None, 1, ">= 1"),
     },
@@ -410,9 +416,24 @@ def _check_rules(scene: Scene):
                          f"{sv['ftol_pass']}")
     if not sv["adapt"] >= 0:
         raise SceneError(f"solver.adapt: must be >= 0, got {sv['adapt']}")
+    if not sv["dstress"] >= 0:
+        raise SceneError(f"solver.dstress: must be >= 0, got {sv['dstress']}")
+    if sv["dstress"] > 0 and sv["adapt"] > 0:
+        raise SceneError("solver.dstress: dstress and adapt both sub-step the load; set one "
+                         f"of them to 0 (got dstress {sv['dstress']}, adapt {sv['adapt']})")
+    if sv["mode"] == "dynamic":
+        for f in ("adapt", "ftol_pass"):
+            if sv[f] != 0:
+                raise SceneError(f"solver.{f}: applies to the quasi-static modes (staggered, "
+                                 f"single), not to mode dynamic; got {sv[f]}")
+    else:
+        for f in ("check", "mass"):
+            if sv[f] != SCHEMA["solver"][f][2]:
+                raise SceneError(f"solver.{f}: applies to mode dynamic only (mode is "
+                                 f"{sv['mode']}); got {sv[f]!r}")
     if not 0 < sv["dmax_fraction"] <= 0.5:
         raise SceneError(f"solver.dmax_fraction: must be in (0, 0.5], got {sv['dmax_fraction']}")
-    for f in ("passes", "nprocs", "maxiter"):
+    for f in ("passes", "nprocs", "maxiter", "check"):
         if sv[f] < 1:
             raise SceneError(f"solver.{f}: must be >= 1, got {sv[f]}")
     out = scene["output"]

@@ -1,0 +1,62 @@
+/* -*- c++ -*- ----------------------------------------------------------
+   peri-unsat: internal fix PERI_UNSAT_DYNAMICS, created by command
+   peri/unsat/relax for mode dynamic.  Explicit central-difference
+   integration with adaptive damping (dynamic relaxation after Underwood
+   1983 and Kilic and Madenci 2010):
+     v^{n+1/2} = ((2 - c dt) v^{n-1/2} + 2 dt F^n / M) / (2 + c dt)
+     x^{n+1}   = x^n + dt v^{n+1/2}
+   with the damping c = 2 omega from the Rayleigh quotient of the last step,
+     omega^2 = -(du . (F^n - F^{n-1})) / (du . M du),  du = dt v^{n-1/2},
+   and the masses M_i either physical (rho_i V_i, dt from the stability
+   bound) or fictitious (dt = 1, M_i from the stability bound, ADR).  The
+   stability bound is the pair style's stiffness row bound k_i (block
+   Gershgorin): dt = safety x 2 min_i sqrt(M_i / k_i).  Not for users' inputs.
+------------------------------------------------------------------------- */
+
+#ifndef PERI_UNSAT_FIX_DYNAMICS_H
+#define PERI_UNSAT_FIX_DYNAMICS_H
+
+#include "fix.h"
+
+namespace LAMMPS_NS {
+
+class FixPeriUnsatDynamics : public Fix {
+ public:
+  FixPeriUnsatDynamics(class LAMMPS *, int, char **);
+  ~FixPeriUnsatDynamics() override;
+  int setmask() override;
+  void init() override;
+  void setup(int) override;
+  void initial_integrate(int) override;
+  void final_integrate() override;
+  double memory_usage() override;
+
+  // physical 1: M = rho V; 0: fictitious masses with dt = 1.  safety in (0, 1]
+  void configure(int physical, double safety);
+  // masses and time step from the stiffness bound of the current state; after
+  // bonds broke, call with changed = 1 (the next damping estimate is skipped,
+  // as the force jump is not a stiffness).  Collective.
+  void update_mass(int changed = 0);
+  // largest |F| the current motion would carry at its turning point,
+  // max_i M_i omega |v_i| (force units, comparable with the force tolerance).
+  // Collective.
+  double motion_force();
+
+  double dt;          // time step (1 for fictitious masses)
+  double omega;       // last positive frequency estimate of the damped motion
+
+ private:
+  int physical;
+  double safety;
+  double *mass, *kbound;
+  int nmax;
+  int skip;            // 1: the next step keeps the current damping
+  double c;            // damping coefficient
+  double a_prev, b_prev;    // du . F^{n-1} and du . M du of the last step
+  class PairPeriUnsat *pair;
+  void start_motion();
+};
+
+}    // namespace LAMMPS_NS
+
+#endif
