@@ -6,6 +6,7 @@
 #include "compute_peri_unsat_atom.h"
 
 #include "atom.h"
+#include "comm.h"
 #include "error.h"
 #include "fix_peri_unsat_bonds.h"
 #include "force.h"
@@ -15,10 +16,10 @@
 
 using namespace LAMMPS_NS;
 
-static constexpr int NCOL = 6;
+static constexpr int NCOL = 7;
 
 ComputePeriUnsatAtom::ComputePeriUnsatAtom(LAMMPS *lmp, int narg, char **arg) :
-    Compute(lmp, narg, arg), nmax(0), values(nullptr), pair(nullptr)
+    Compute(lmp, narg, arg), nmax(0), values(nullptr), nkb(0), kb(nullptr), pair(nullptr)
 {
   if (narg != 3)
     error->all(FLERR, "compute peri/unsat/atom takes no arguments after the style, got {}",
@@ -30,6 +31,7 @@ ComputePeriUnsatAtom::ComputePeriUnsatAtom(LAMMPS *lmp, int narg, char **arg) :
 ComputePeriUnsatAtom::~ComputePeriUnsatAtom()
 {
   memory->destroy(values);
+  memory->destroy(kb);
 }
 
 void ComputePeriUnsatAtom::init()
@@ -65,6 +67,19 @@ void ComputePeriUnsatAtom::compute_peratom()
       values[i][4] = pair->damage[i];
     }
     values[i][5] = fb->wvolume[i];
+  }
+  // column 7: the stiffness row bound of the current positions (collective)
+  if (have) {
+    comm->forward_comm();
+    pair->compute_state();
+    if (nmax > nkb) {
+      memory->destroy(kb);
+      nkb = nmax;
+      memory->create(kb, nkb, "peri/unsat/atom:kb");
+    }
+    pair->stiffness_bound(kb);
+    for (int i = 0; i < nlocal; i++)
+      if (mask[i] & groupbit) values[i][6] = kb[i];
   }
 }
 

@@ -18,12 +18,14 @@
 using namespace LAMMPS_NS;
 using namespace FixConst;
 
+int FixPeriUnsatDynamics::creating = 0;
+
 /* ---------------------------------------------------------------------- */
 
 FixPeriUnsatDynamics::FixPeriUnsatDynamics(LAMMPS *lmp, int narg, char **arg) :
     Fix(lmp, narg, arg), mass(nullptr), kbound(nullptr), nmax(0), pair(nullptr)
 {
-  if (narg != 3 || strcmp(id, "PERI_UNSAT_DYNAMICS") != 0)
+  if (!creating || narg != 3 || strcmp(id, "PERI_UNSAT_DYNAMICS") != 0)
     error->all(FLERR,
                "fix {} {}: style PERI_UNSAT_DYNAMICS is internal to peri/unsat/relax (mode "
                "dynamic), which creates it; do not define it in an input",

@@ -42,6 +42,8 @@ class FixPeriUnsatDynamics : public Fix {
   // Collective.
   double motion_force();
 
+  static int creating;    // 1 while peri/unsat/relax creates it (the only way to)
+
   double dt;          // time step (1 for fictitious masses)
   double omega;       // last positive frequency estimate of the damped motion
 

@@ -271,9 +271,12 @@ void RelaxPeriUnsat::command(int narg, char **arg)
 
   if (dynamic) {
     dyn = dynamic_cast<FixPeriUnsatDynamics *>(modify->get_fix_by_id("PERI_UNSAT_DYNAMICS"));
-    if (!dyn)
+    if (!dyn) {
+      FixPeriUnsatDynamics::creating = 1;
       dyn = dynamic_cast<FixPeriUnsatDynamics *>(
           modify->add_fix("PERI_UNSAT_DYNAMICS all PERI_UNSAT_DYNAMICS"));
+      FixPeriUnsatDynamics::creating = 0;
+    }
     dyn->configure(physical_mass, safety);
     for (auto *f : modify->get_fix_list())
       if (f->time_integrate && f != dyn)
@@ -642,10 +645,21 @@ int RelaxPeriUnsat::stress_substeps(const std::vector<FixSuctionRamp *> &ramps,
     }
     return worst;
   };
-  int parts = MAX(1, (int) std::ceil(rise(1) / dstress - 1.0e-12));
-  while (parts < MAXPARTS && rise(parts) > dstress * (1.0 + 1.0e-12))
-    parts = MIN(MAXPARTS, (int) std::ceil(parts * 1.25) + 1);
-  return MIN(parts, MAXPARTS);
+  // the fewest parts that keep every rise within dstress (the rise falls as the
+  // parts get more): bracket by doubling, then bisect
+  auto ok = [&](int parts) { return rise(parts) <= dstress * (1.0 + 1.0e-12); };
+  int lo = 0, hi = MAX(1, (int) std::ceil(rise(1) / dstress - 1.0e-12));
+  while (!ok(hi)) {
+    lo = hi;
+    if (hi >= MAXPARTS) return MAXPARTS;
+    hi = MIN(MAXPARTS, 2 * hi);
+  }
+  while (hi - lo > 1) {
+    const int mid = (lo + hi) / 2;
+    if (ok(mid)) hi = mid;
+    else lo = mid;
+  }
+  return hi;
 }
 
 /* ----------------------------------------------------------------------

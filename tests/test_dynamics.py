@@ -1,0 +1,218 @@
+"""peri/unsat/relax mode dynamic (damped explicit dynamics) and dstress
+sub-steps (issue 9): the stiffness bound that sets its time step against a
+finite-difference stiffness matrix, the settled state against the closed-form
+free shrinkage and the minimiser's equilibrium, ranks and restart, sub-step
+counts by hand, and the refusals."""
+
+import numpy as np
+import pytest
+
+from lmp_helpers import PeriSystem, irregular_cloud, read_dump, relax_table, run_lmp
+from refmodel import van_genuchten
+from test_fracture import crack_set, notched_bar_input
+from test_robustness import block
+
+K, G = 4.9e7, 1.88e7
+
+
+def fd_stiffness(sysm, Y, h=1e-9):
+    """K = -dF/dy by central differences (3n x 3n)."""
+    n = len(Y)
+    Kmat = np.zeros((3 * n, 3 * n))
+    for b in range(3 * n):
+        Yp, Ym = Y.copy(), Y.copy()
+        Yp.flat[b] += h
+        Ym.flat[b] -= h
+        sysm.set_positions(Yp)
+        Fp = sysm.evaluate()[1]
+        sysm.set_positions(Ym)
+        Fm = sysm.evaluate()[1]
+        Kmat[:, b] = -(Fp - Fm).ravel() / (2 * h)
+    sysm.set_positions(Y)
+    return Kmat
+
+
+@pytest.mark.parametrize("s,broken", [(0.0, False), (30e3, False), (30e3, True)])
+def test_stiffness_bound_covers_every_row_of_the_fd_stiffness(s, broken):
+    """Column 7 of compute peri/unsat/atom bounds the block row sums
+    sum_l ||K_il||_2 of the stiffness at a deformed state (the property the
+    dynamics' stable time step rests on), also with broken bonds (the
+    dilatation term then carries the 2m - m_intact correction)."""
+    X, V = irregular_cloud(n_side=4, spacing=1e-3, jitter=0.25, seed=3)
+    sysm = PeriSystem(X, V, coeffs=(f"* * {K} {G} 2.6e-3",))
+    try:
+        sysm.command("compute pa all peri/unsat/atom")
+        sysm.evaluate()
+        if broken:   # break bonds by a critical stretch at a stretched, held state
+            sysm.command("fix crack all peri/unsat/fracture pair 1 1 stretch 1.0e-3")
+        rng = np.random.default_rng(1)
+        Y = X + rng.normal(0.0, 2e-6, X.shape)
+        sysm.set_positions(Y)
+        sysm.set_suction(s)
+        if broken:
+            Yb = Y.copy()
+            Yb[0] += [1.5e-5, 0.0, 0.0]
+            sysm.set_positions(Yb)
+            sysm.command("fix hold all setforce 0.0 0.0 0.0", "peri/unsat/relax 0 mode single",
+                         "unfix hold")
+            sysm.set_positions(Y)
+        sysm.evaluate()
+        sysm._order()
+        kb = np.empty(sysm.n)
+        kb[sysm.idx] = sysm.lmp.numpy.extract_compute("pa", 1, 2)[: sysm.n, 6]
+        Kmat = fd_stiffness(sysm, Y)
+    finally:
+        sysm.close()
+    n = len(X)
+    rows = np.array([sum(np.linalg.norm(Kmat[3 * i:3 * i + 3, 3 * l:3 * l + 3], 2)
+                         for l in range(n)) for i in range(n)])
+    assert np.all(kb > 0)
+    assert np.all(rows <= kb * (1 + 1e-6)), (rows / kb).max()
+    # and not uselessly loose: the largest eigenvalue within a factor 10
+    lam = np.linalg.eigvalsh(0.5 * (Kmat + Kmat.T)).max()
+    assert lam <= kb.max() < 10.0 * lam, (kb.max(), lam)
+
+
+@pytest.mark.parametrize("mass", ["adr", "physical"])
+def test_dynamic_free_body_settles_to_the_closed_form_shrinkage(mass):
+    """Irregular free body, uniform suction: the settled state is the uniform
+    contraction eps = -S_r s / (3K) (the same closed form as the minimiser's
+    test, units micro)."""
+    Km, Gm, s = 4.9e4, 1.88e4, 150.0
+    X, V = irregular_cloud(n_side=6, spacing=1e3, jitter=0.3, seed=21)
+    sysm = PeriSystem(X, V, coeffs=(f"* * {Km} {Gm} 2600",), units="micro")
+    try:
+        sysm.command("set group all density 1.8", f"fix ramp all suction/ramp {s} {s} 1",
+                     f"peri/unsat/relax 1 mode dynamic mass {mass} ftol 1e-9")
+        Y = sysm.positions()
+    finally:
+        sysm.close()
+    eps = -van_genuchten(s, sa=20.0) * s / (3.0 * Km)
+    u = (Y - Y.mean(0)) - (X - X.mean(0))
+    R = np.linalg.norm(X - X.mean(0), axis=1).max()
+    err = np.linalg.norm(u - eps * (X - X.mean(0)), axis=1) / (abs(eps) * R)
+    assert err.max() < 1e-5, err.max()
+
+
+def restrained_block(mode, nsteps=6):
+    return block(smax=100.0, nsteps=nsteps, fracture="pair 1 1 stretch 1.0",
+                 relax=f"peri/unsat/relax {nsteps} mode {mode}",
+                 extra_before="region b block -1 6 -1 4 -1 0.5\ngroup base region b\n"
+                 "fix pin base setforce 0.0 0.0 0.0",
+                 extra_after="write_dump all custom out.dump id x y z modify format float %.17g")
+
+
+def test_dynamic_reaches_the_minimisers_equilibrium(rundir):
+    """Block pinned at its base, no breaking: mode dynamic (both masses)
+    settles where CG does, to 1e-5 of the largest displacement; load steps
+    after the first start warm and cost a few tens of force evaluations."""
+    res = {}
+    for mode in ("staggered", "dynamic", "dynamic mass physical"):
+        p = run_lmp(restrained_block(mode), rundir, name="in.blk")
+        assert p.returncode == 0, p.stdout[-2000:]
+        rows = relax_table(p.stdout)
+        assert len(rows) == 6 and all(r["converged"] for r in rows)
+        d = read_dump(rundir / "out.dump")
+        res[mode] = (np.c_[d["x"], d["y"], d["z"]], rows)
+    xs = res["staggered"][0]
+    umax = np.abs(xs - np.round(xs / 1000.0) * 1000.0).max()
+    assert umax > 0
+    for mode in ("dynamic", "dynamic mass physical"):
+        x, rows = res[mode]
+        assert np.abs(x - xs).max() < 1e-5 * umax, (mode, np.abs(x - xs).max() / umax)
+        assert max(r["fevals"] for r in rows[2:]) <= 50, rows
+
+
+def dynamic_bar(relax_steps=20, **kw):
+    """The notched bar of test_fracture in mode dynamic."""
+    text = notched_bar_input(relax_steps=relax_steps, **kw)
+    old = f"peri/unsat/relax {relax_steps}\n"
+    assert old in text
+    return text.replace(old, f"peri/unsat/relax {relax_steps} mode dynamic check 5\n")
+
+
+@pytest.mark.mpi
+def test_dynamic_cracks_on_one_and_two_ranks_and_across_a_restart(rundir):
+    runs = {}
+    for np_ in (1, 2):
+        p = run_lmp(dynamic_bar(dump=f"out{np_}.dump"), rundir, nprocs=np_, name=f"in.np{np_}")
+        assert p.returncode == 0, p.stdout[-2000:]
+        assert "mode dynamic" in p.stdout
+        runs[np_] = (relax_table(p.stdout), crack_set(rundir / f"out{np_}.dump"))
+    assert runs[1][0][-1]["total"] > 0 and all(r["converged"] for r in runs[1][0])
+    assert runs[1][0][-1]["total"] == runs[2][0][-1]["total"]
+    np.testing.assert_allclose(runs[1][1], runs[2][1], atol=1e-12)
+
+    first = dynamic_bar(relax_steps=4, extra_after="write_restart half.restart\n", dump="half.dump")
+    p = run_lmp(first, rundir, name="in.half")
+    assert p.returncode == 0, p.stdout[-2000:]
+    second = """units micro
+atom_style peri
+atom_modify map array
+read_restart half.restart
+neighbor 300.0 bin
+fix wallfix wall setforce 0.0 0.0 0.0
+fix dry soil suction/ramp 0.0 100.0 20
+fix crack all peri/unsat/fracture pair 1 1 energy 8.0 pair 1 2 energy off stretch off
+compute pa all peri/unsat/atom
+peri/unsat/relax 16 mode dynamic check 5
+write_dump soil custom rest.dump id x y z c_pa[5] modify format float %.17g
+"""
+    p = run_lmp(second, rundir, nprocs=2, name="in.rest")
+    assert p.returncode == 0, p.stdout[-2000:]
+    table = relax_table(p.stdout)
+    assert table[0]["step"] == 5 and table[-1]["step"] == 20
+    assert table[-1]["total"] == runs[1][0][-1]["total"]
+    np.testing.assert_allclose(crack_set(rundir / "rest.dump"), runs[1][1], atol=1e-12)
+
+
+def test_dstress_sub_steps_by_hand(rundir):
+    """One load step 0 -> 20 kPa, van Genuchten sa 20 kPa, n 2:
+    S_r s = 20 t / sqrt(1 + t^2) kPa at t = s / 20 kPa.  The fewest equal
+    parts with no rise above 5 kPa is 4 (3 parts: 6.32 kPa in the first);
+    the sub-step lines show S_r s = 4.851, 8.944, 12.0, 14.142 kPa."""
+    p = run_lmp(block(smax=20.0, nsteps=1, relax="peri/unsat/relax 1 mode single dstress 5.0"),
+                rundir)
+    assert p.returncode == 0, p.stdout[-2000:]
+    lines = [ln for ln in p.stdout.splitlines() if "load step 1 sub-step" in ln]
+    assert len(lines) == 4 and all("of 4" in ln for ln in lines), lines
+    sig = [float(ln.split("Sr*s ")[1].split(",")[0]) for ln in lines]
+    t = np.arange(1, 5) / 4.0
+    np.testing.assert_allclose(sig, 20.0 * t / np.sqrt(1 + t * t), rtol=1e-5)
+    assert relax_table(p.stdout)[0]["sub"] == 4
+
+
+@pytest.mark.parametrize("relax,msg", [
+    ("mode single check 5", "keyword check applies to mode dynamic only"),
+    ("mode staggered mass physical", "keyword mass applies to mode dynamic only"),
+    ("mode dynamic adapt 0.1", "keyword adapt applies to the quasi-static modes"),
+    ("mode dynamic ftol/pass 1e-4", "keyword ftol/pass applies to the quasi-static modes"),
+    ("mode dynamic safety 1.5", "safety 1.5 must be in (0, 1]"),
+    ("mode dynamic mass heavy", "mass 'heavy' must be adr or physical"),
+    ("dstress -1", "dstress -1 must be positive"),
+    ("dstress 2 adapt 0.1", "dstress and adapt both sub-step the load"),
+    ("mode wobbly", "must be staggered, single or dynamic"),
+])
+def test_dynamic_keyword_refusals(rundir, relax, msg):
+    p = run_lmp(block(relax=f"peri/unsat/relax 2 {relax}"), rundir)
+    assert p.returncode != 0 and msg in p.stdout, p.stdout[-1500:]
+
+
+def test_dynamic_refuses_a_second_integrator_and_a_user_defined_fix(rundir):
+    p = run_lmp(block(relax="fix move all nve\nperi/unsat/relax 2 mode dynamic"), rundir)
+    assert p.returncode != 0 and "fix move (style nve) integrates them too" in p.stdout
+    p = run_lmp(block(relax="fix PERI_UNSAT_DYNAMICS all PERI_UNSAT_DYNAMICS"), rundir)
+    assert p.returncode != 0 and "internal to peri/unsat/relax" in p.stdout
+
+
+def test_dynamic_fix_is_gone_after_the_command(rundir):
+    """A later run of the user's must not integrate with the relax command's
+    dynamics: after it, 'run 5' moves no atom (no integrator defined)."""
+    p = run_lmp(block(relax="peri/unsat/relax 2 mode dynamic\n"
+                      "write_dump all custom a.dump id x y z modify format float %.17g\n"
+                      "run 5\n"
+                      "write_dump all custom b.dump id x y z modify format float %.17g"),
+                rundir)
+    assert p.returncode == 0, p.stdout[-2000:]
+    a, b = read_dump(rundir / "a.dump"), read_dump(rundir / "b.dump")
+    assert np.array_equal(a["x"], b["x"]) and np.array_equal(a["z"], b["z"])
