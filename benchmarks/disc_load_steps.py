@@ -2,10 +2,11 @@
 
     .venv/bin/python benchmarks/disc_load_steps.py [-o DIR] [-j JOBS]
 
-The shipped disc scene shrunk to 50 mm, dried to 200 kPa in single mode:
-coarse steps (10 x 20 kPa; the suction stress jumps 0 -> 14.1 kPa in step 1),
-the same coarse steps with adaptive sub-steps (solver.adapt 0.2 and 0.05),
-and a fine ramp (200 x 1 kPa).  Prints force evaluations (machine-independent),
+The shipped disc scene shrunk to 50 mm, dried to 200 kPa, in single mode
+(quasi-static, one break pass per load step) and in mode dynamic: coarse steps
+(10 x 20 kPa; the suction stress jumps 0 -> 14.1 kPa in step 1), the same
+coarse steps with adaptive sub-steps (solver.adapt 0.2 and 0.05) or sub-steps
+by suction stress (solver.dstress), and a fine ramp (200 x 1 kPa).  Prints force evaluations (machine-independent),
 wall time, broken bonds and the disc metrics of doc/postprocessing.md, and
 writes the final damage maps side by side to doc/figures/disc50_load_steps.png.
 Runs through the driver's sweep (resumable: DIR keeps the runs).
@@ -21,15 +22,23 @@ sys.path.insert(0, str(ROOT))
 from pydriver import post, sweep  # noqa: E402
 from pydriver.scene import load  # noqa: E402
 
-BASE = {"scene.name": "disc50", "geometry.diameter": 0.05, "geometry.points": 3675,
+BASE = {"scene.name": "disc50", "solver.mode": "single", "solver.adapt": 0.0, "solver.dstress": 0.0,
+        "geometry.diameter": 0.05, "geometry.points": 3675,
         "loading.suction_end": 200e3, "loading.steps": 10, "solver.nprocs": 1,
         "output.dump_every": 1, "output.map_steps": [10]}
 VARIANTS = [
     ("10 x 20 kPa", {}),
     ("10 x 20 kPa, adapt 0.2", {"solver.adapt": 0.2}),
     ("10 x 20 kPa, adapt 0.05", {"solver.adapt": 0.05}),
+    ("10 x 20 kPa, dstress 2 kPa", {"solver.dstress": 2e3}),
     ("200 x 1 kPa", {"loading.steps": 200, "output.dump_every": 10,
                      "output.map_steps": [200]}),
+    ("dynamic, 10 x 20 kPa", {"solver.mode": "dynamic"}),
+    ("dynamic, 10 x 20 kPa, dstress 2 kPa", {"solver.mode": "dynamic", "solver.dstress": 2e3}),
+    ("dynamic, 10 x 20 kPa, dstress 0.5 kPa", {"solver.mode": "dynamic",
+                                               "solver.dstress": 0.5e3}),
+    ("dynamic, 200 x 1 kPa", {"solver.mode": "dynamic", "loading.steps": 200,
+                              "output.dump_every": 10, "output.map_steps": [200]}),
 ]
 
 
@@ -44,12 +53,12 @@ def main(argv=None):
     rows = sweep.run_sweep(scene, points, args.out, jobs=args.jobs)
     by_run = {r["run"]: r for r in rows}
     resolved, _ = sweep.resolve(scene, points)
-    print(f"{'variant':>24} {'fevals':>8} {'wall s':>7} {'broken':>7} {'CIF':>6} {'cells':>5} "
+    print(f"{'variant':>38} {'fevals':>8} {'wall s':>7} {'broken':>7} {'CIF':>6} {'cells':>5} "
           f"{'junctions':>9}")
     frames, titles, X = [], [], None
     for (label, _), (_, sc) in zip(VARIANTS, resolved):
         r = by_run[sweep.point_id(sc)]
-        print(f"{label:>24} {r['force_evaluations']:>8} {r['wall_time_s']:>7.0f} "
+        print(f"{label:>38} {r['force_evaluations']:>8} {r['wall_time_s']:>7.0f} "
               f"{r['bonds_broken']:>7} {r['final_cif']:>6.3f} {r['final_cells']:>5} "
               f"{r['final_junctions']:>9}")
         d = Path(args.out) / sweep.point_id(sc)
