@@ -118,6 +118,9 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "steps": ("int", None, 250, f"in 1..{MAX_STEPS}"),
     },
     "solver": {
+        "preset": ("choice", ("none", "fast", "balanced", "accurate"), "none",
+                   "fills the solver fields the scene does not set (PRESETS; measured cost "
+                   "and error in doc/peri_unsat_relax.md)"),
         "mode": ("choice", ("staggered", "single", "dynamic"), "staggered",
                  "staggered/single: quasi-static minimisation; dynamic: damped explicit dynamics"),
         "check": ("int", None, 10, ">= 1 (mode dynamic: dynamics steps between bond checks)"),
@@ -156,6 +159,14 @@ DISC_DEFAULTS = {
     "material": {"youngs_modulus": 30e6, "poisson_ratio": 0.3, "horizon": 0.003},
     "loading": {"suction_end": 4e6, "steps": 200},
     "output": {"amplification": 5.0},
+}
+
+# solver presets: the fields each sets unless the scene sets them; dstress is
+# given as a fraction of the soil's air-entry suction vg_sa (the scale of S_r s)
+PRESETS = {
+    "fast": {"mode": "dynamic", "check": 10, "ftol": 1e-5, "dstress_sa": 0.1},
+    "balanced": {"mode": "dynamic", "check": 5, "ftol": 1e-6, "dstress_sa": 0.05},
+    "accurate": {"mode": "staggered", "ftol": 1e-6, "ftol_pass": 0.0, "dstress_sa": 0.05},
 }
 
 BYTES_PER_BOND = 64      # partner tag, r0, work, e_m, T and the pair's cache
@@ -240,6 +251,7 @@ class Scene:
 
     data: dict
     source: str = "<dict>"
+    raw: dict | None = None     # the scene as given (before defaults and presets)
 
     def __getitem__(self, section):
         return self.data[section]
@@ -254,7 +266,7 @@ class Scene:
 
     def with_params(self, params: dict) -> "Scene":
         """A copy with dotted parameters replaced, e.g. {"material.horizon": 0.0022}."""
-        raw = copy.deepcopy(self.data)
+        raw = copy.deepcopy(self.raw if self.raw is not None else self.data)
         for key, value in params.items():
             section, _, field = key.partition(".")
             if not field:
@@ -341,7 +353,15 @@ def validate(raw: dict, source: str = "<dict>") -> Scene:
                 out[key] = copy.deepcopy(default)
         data[section] = out
 
-    scene = Scene(data, source)
+    preset = data["solver"]["preset"]
+    if preset != "none":
+        given = raw.get("solver", {})
+        for key, value in PRESETS[preset].items():
+            if key == "dstress_sa":
+                key, value = "dstress", value * data["material"]["vg_sa"]
+            if key not in given:
+                data["solver"][key] = value
+    scene = Scene(data, source, copy.deepcopy(raw))
     _check_rules(scene)
     return scene
 

@@ -58,6 +58,14 @@ BAD = {
                      "geometry.radius_max: must be >= radius_min"),
     "dmax": (bar(solver={"dmax_fraction": 0.9}), "solver.dmax_fraction: must be in (0, 0.5]"),
     "bool": (bar(contact={"enabled": "yes"}), "contact.enabled: expected true or false"),
+    "preset": (bar(solver={"preset": "quick"}), "solver.preset: must be one of none, fast"),
+    "dynamic_with_adapt": (bar(solver={"mode": "dynamic", "adapt": 0.1}),
+                           "solver.adapt: applies to the quasi-static modes"),
+    "check_without_dynamic": (bar(solver={"check": 5}),
+                              "solver.check: applies to mode dynamic only"),
+    "dstress_with_adapt": (bar(solver={"dstress": "2 kPa", "adapt": 0.1}),
+                           "solver.dstress: dstress and adapt both sub-step the load"),
+    "dstress_unit": (bar(solver={"dstress": "2 mm"}), "solver.dstress: needs a pressure"),
 }
 
 
@@ -75,6 +83,19 @@ def test_units_convert_to_si():
     assert s["geometry"]["length"] == pytest.approx(0.295)
     assert s["material"]["youngs_modulus"] == 50e6
     assert s["fracture"]["energy"] == pytest.approx(4e-3)
+
+
+def test_presets_fill_only_the_solver_fields_a_scene_leaves_unset():
+    fast = validate(bar(solver={"preset": "fast"}, material={"vg_sa": "30 kPa"}))["solver"]
+    assert (fast["mode"], fast["check"], fast["ftol"]) == ("dynamic", 10, 1e-5)
+    assert fast["dstress"] == pytest.approx(3e3)           # 0.1 vg_sa
+    acc = validate(bar(solver={"preset": "accurate", "ftol": 1e-7}))["solver"]
+    assert (acc["mode"], acc["ftol"], acc["dstress"]) == ("staggered", 1e-7, pytest.approx(1e3))
+    # a sweep over presets starts from the scene as given, not from its resolved fields
+    base = validate(bar(loading={"steps": 20}))
+    assert base["solver"]["mode"] == "staggered"
+    assert base.with_params({"solver.preset": "balanced"})["solver"]["mode"] == "dynamic"
+    assert validate(bar())["solver"]["dstress"] == 0.0
 
 
 def test_shipped_scenes_are_valid():
