@@ -6,7 +6,8 @@
 The bar (480 soil points on a bonded bed, 0 -> 100 kPa) is run with each
 variant of: load steps (50, 25), mode (staggered / single), sequential band
 (0.01 / 1 = all at once), warm starts (no / yes), the tolerance of the passes
-between breaks (ftol/pass) and the selection rule (global / local).  For each:
+between breaks (ftol/pass), the selection rule (global / local) and mode
+dynamic (damped dynamics, bonds checked every 10 steps).  For each:
 force evaluations (total and per load step; machine-independent), their ratio
 to the reference run in the same command, passes, bonds broken, wall time, and
 how many points' final damage differs from the reference (staggered, band
@@ -39,6 +40,8 @@ VARIANTS = [
     ("single", 50, "single", 1.0, "yes", 1e-6, "global"),
     ("25 steps, warm", 25, "staggered", 0.01, "yes", 1e-6, "global"),
     ("25 steps, single", 25, "single", 1.0, "yes", 1e-6, "global"),
+    ("dynamic", 50, "dynamic", 1.0, "yes", None, "global"),
+    ("25 steps, dynamic", 25, "dynamic", 1.0, "yes", None, "global"),
 ]
 
 
@@ -47,7 +50,8 @@ def variant(steps, mode, band, warm, ftol_pass, select, smax=100.0):
     t = t.replace("peri/unsat/fracture pair",
                   f"peri/unsat/fracture sequential {band} select {select} pair")
     t = re.sub(r"peri/unsat/relax 50 every .*",
-               f"peri/unsat/relax {steps} mode {mode} warm {warm} ftol/pass {ftol_pass}", t)
+               f"peri/unsat/relax {steps} mode {mode} warm {warm}"
+               + (f" ftol/pass {ftol_pass}" if ftol_pass else ""), t)
     return t + "write_dump soil custom final.dump id x y z c_pa[5] modify format float %.17g\n"
 
 

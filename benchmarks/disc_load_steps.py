@@ -28,14 +28,14 @@ BASE = {"scene.name": "disc50", "solver.mode": "single", "solver.adapt": 0.0, "s
         "output.dump_every": 1, "output.map_steps": [10]}
 VARIANTS = [
     ("10 x 20 kPa", {}),
-    ("10 x 20 kPa, adapt 0.2", {"solver.adapt": 0.2}),
-    ("10 x 20 kPa, adapt 0.05", {"solver.adapt": 0.05}),
-    ("10 x 20 kPa, dstress 2 kPa", {"solver.dstress": 2e3}),
+    ("adapt 0.2", {"solver.adapt": 0.2}),
+    ("adapt 0.05", {"solver.adapt": 0.05}),
+    ("dstress 2 kPa", {"solver.dstress": 2e3}),
     ("200 x 1 kPa", {"loading.steps": 200, "output.dump_every": 10,
                      "output.map_steps": [200]}),
-    ("dynamic, 10 x 20 kPa", {"solver.mode": "dynamic"}),
-    ("dynamic, 10 x 20 kPa, dstress 2 kPa", {"solver.mode": "dynamic", "solver.dstress": 2e3}),
-    ("dynamic, 10 x 20 kPa, dstress 0.5 kPa", {"solver.mode": "dynamic",
+    ("dynamic", {"solver.mode": "dynamic"}),
+    ("dynamic, dstress 2 kPa", {"solver.mode": "dynamic", "solver.dstress": 2e3}),
+    ("dynamic, dstress 0.5 kPa", {"solver.mode": "dynamic",
                                                "solver.dstress": 0.5e3}),
     ("dynamic, 200 x 1 kPa", {"solver.mode": "dynamic", "loading.steps": 200,
                               "output.dump_every": 10, "output.map_steps": [200]}),
@@ -66,7 +66,7 @@ def main(argv=None):
         ref, last = post.frame(files[0]), post.frame(files[max(files)])
         X = ref["x"] / 1e6
         frames.append((last["x"] / 1e6, last["damage"]))
-        titles.append(f"{label}: {r['force_evaluations']} force evaluations")
+        titles.append(f"{label}: {r['force_evaluations']} evaluations")
     post.strip(args.figure, frames, X, "disc", 5.0, titles)
     print(f"wrote {args.figure}")
     print(json.dumps({lab: by_run[sweep.point_id(sc)]["run"]
