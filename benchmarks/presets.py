@@ -74,10 +74,11 @@ def main(argv=None):
         for preset in PRESETS:
             r, _, _, dmg = res[preset]
             dd = np.abs(dmg - acc[3])
-            if scene.kind == "disc":
-                c1, c2 = r["final_cells"], r["final_junctions"]
-            else:
-                c1, c2 = r["final_primary"], r["final_secondary"]
+            keys = ("final_cells", "final_junctions") if scene.kind == "disc" else \
+                ("final_primary", "final_secondary")
+            c1, c2 = (r.get(k, "-") for k in keys)
+            if r.get("stopped_at_step"):
+                c2 = f"{c2} (stopped at step {r['stopped_at_step']}: not converged)"
             first = r["suction_first_break_Pa"]
             print(f"{preset:>9} {r['force_evaluations']:>8} "
                   f"{r['force_evaluations'] / acc[0]['force_evaluations']:>7.3f} "

@@ -7,6 +7,7 @@
 #include "plugin_api.h"
 
 #include "compute_peri_unsat_atom.h"
+#include "compute_peri_unsat_bond_local.h"
 #include "fix_peri_unsat_bonds.h"
 #include "fix_peri_unsat_fracture.h"
 #include "fix_peri_unsat_dynamics.h"
@@ -33,9 +34,9 @@ static Command *relax_creator(LAMMPS *lmp)
   return new RelaxPeriUnsat(lmp);
 }
 
-static Compute *compute_atom_creator(LAMMPS *lmp, int argc, char **argv)
+template <class T> static Compute *compute_creator(LAMMPS *lmp, int argc, char **argv)
 {
-  return new ComputePeriUnsatAtom(lmp, argc, argv);
+  return new T(lmp, argc, argv);
 }
 
 extern "C" void lammpsplugin_init(void *lmp, void *handle, void *regfunc)
@@ -83,13 +84,18 @@ extern "C" void lammpsplugin_init(void *lmp, void *handle, void *regfunc)
 
   p.style = "command";
   p.name = "peri/unsat/relax";
-  p.info = "quasi-static load stepping with staggered break-relax passes";
+  p.info = "load stepping: quasi-static break-relax passes or damped dynamics";
   p.creator.v1 = (lammpsplugin_factory1 *) &relax_creator;
   (*reg)(&p, lmp);
 
   p.style = "compute";
   p.name = "peri/unsat/atom";
   p.info = "per-atom suction, saturation, dilatation and damage of peri/unsat";
-  p.creator.v2 = (lammpsplugin_factory2 *) &compute_atom_creator;
+  p.creator.v2 = (lammpsplugin_factory2 *) &compute_creator<ComputePeriUnsatAtom>;
+  (*reg)(&p, lmp);
+
+  p.name = "peri/unsat/bond/local";
+  p.info = "every bond of peri/unsat: tags, intact, stretch, work, lengths (dump local)";
+  p.creator.v2 = (lammpsplugin_factory2 *) &compute_creator<ComputePeriUnsatBondLocal>;
   (*reg)(&p, lmp);
 }

@@ -143,17 +143,27 @@ neighbor        {_fmt(0.1 * delta)} bin
 """
     if cracks:
         text += frac + "\n"
+    # bonds: the soil-soil reference list once, the broken ones with every dump
+    bonds = (f"write_dump soil local {dump_dir}/{name}.bonds.dump index c_bonds[1] c_bonds[2] "
+             "c_bonds[6] modify format float %.10g")
+    broken = (f"write_dump soil local {dump_dir}/{name}.broken.$(f_dry[1]:%04.0f).dump index "
+              "c_broken[1] c_broken[2] c_broken[4] c_broken[5] c_broken[7] modify format float "
+              "%.10g")
     text += f"""compute         pa all peri/unsat/atom
+compute         bonds soil peri/unsat/bond/local
+compute         broken soil peri/unsat/bond/local broken
 min_style       {sv['min_style']}
 
 shell           mkdir {dump_dir}
 thermo_style    custom step f_dry[1] f_dry[4] pe
-run             0 post no                          # families, load step 0, reference dump
+run             0 post no                          # families, load step 0, reference dumps
 {dump.replace('$(f_dry[1]:%04.0f)', '0000')}
-peri/unsat/relax {lo['steps']} mode {sv['mode']} ftol {_fmt(sv['ftol'])} passes {sv['passes']} dmax {_fmt(sv['dmax_fraction'] * spacing)}{maxiter} every {out['dump_every']} "{dump}"
+{bonds}
+peri/unsat/relax {lo['steps']} mode {sv['mode']} ftol {_fmt(sv['ftol'])} passes {sv['passes']} dmax {_fmt(sv['dmax_fraction'] * spacing)}{maxiter} every {out['dump_every']} "{dump}" "{broken}"
 """
     if lo["steps"] % out["dump_every"]:
-        text += dump.replace("$(f_dry[1]:%04.0f)", f"{lo['steps']:04d}") + "\n"
+        for d in (dump, broken):
+            text += d.replace("$(f_dry[1]:%04.0f)", f"{lo['steps']:04d}") + "\n"
     return text
 
 

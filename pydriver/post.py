@@ -30,6 +30,29 @@ def read_dump(path):
     return {c: data[:, k] for k, c in enumerate(cols)}
 
 
+def read_local(path):
+    """Entries of the last frame of a LAMMPS local dump (write_dump local), without
+    the index column: an (n, k) array (n may be 0)."""
+    lines = Path(path).read_text().splitlines()
+    start = max(i for i, ln in enumerate(lines) if ln.startswith("ITEM: ENTRIES"))
+    k = len(lines[start].split()) - 3
+    body = [ln for ln in lines[start + 1:] if ln.strip()]
+    if not body:
+        return np.zeros((0, k))
+    return np.loadtxt(body, ndmin=2)[:, 1:]
+
+
+def bond_files(rundir, name):
+    """{load step: path} of the broken-bond dumps of a run, and the reference bond list."""
+    out = {}
+    for p in Path(rundir, "dumps").glob(f"{name}.broken.*.dump"):
+        m = re.fullmatch(rf"{re.escape(name)}\.broken\.(\d+)\.dump", p.name)
+        if m:
+            out[int(m.group(1))] = p
+    ref = Path(rundir, "dumps", f"{name}.bonds.dump")
+    return dict(sorted(out.items())), (ref if ref.exists() else None)
+
+
 def dump_files(rundir, name):
     """{load step: path} of the soil dumps of a run."""
     out = {}
@@ -44,6 +67,54 @@ def frame(path):
     d = read_dump(path)
     return {"id": d["id"].astype(int), "x": np.c_[d["x"], d["y"], d["z"]],
             "damage": d["c_pa[5]"], "suction": d.get("c_pa[1]")}
+
+
+# --- metrics from bonds --------------------------------------------------------------
+
+MIN_FRAGMENT_POINTS = 20    # a fragment (cell) has at least this many points
+
+
+def bond_metrics(ids, bonds, broken, min_points=MIN_FRAGMENT_POINTS):
+    """Fragments and localisation from the soil-soil bond graph.
+
+    ids: atom ids of the soil points (sorted); bonds: (n, 2) tags of every
+    reference bond; broken: (m, 2) tags of the broken ones.  Fragments are the
+    connected components of the graph of intact bonds (scipy csgraph) with at
+    least min_points points: a through crack separates two of them, a damage
+    band with intact bonds across it does not.  Localisation: the share of the
+    points that holds 90 % of the broken-bond ends when points are taken in
+    order of their broken-bond count (small for thin bands, large for diffuse
+    damage; 0 without broken bonds).
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    ids = np.asarray(ids, int)
+    n = len(ids)
+    def rows(tags):          # tags -> point indices (ids are sorted)
+        tags = np.asarray(tags, int).reshape(-1, 2)
+        k = np.searchsorted(ids, tags)
+        if tags.size and (k.max() >= n or np.any(ids[np.minimum(k, n - 1)] != tags)):
+            raise ValueError("bond_metrics: a bond names an atom that is not a soil point")
+        return k
+    all_b, brk = rows(bonds), rows(broken)
+    key = lambda e: e[:, 0].astype(np.int64) * n + e[:, 1]
+    a = np.sort(all_b, axis=1)
+    b = np.sort(brk, axis=1)
+    intact = a[~np.isin(key(a), key(b))]
+    g = coo_matrix((np.ones(len(intact)), (intact[:, 0], intact[:, 1])), shape=(n, n))
+    ncomp, label = connected_components(g, directed=False)
+    sizes = np.bincount(label, minlength=ncomp)
+    big = sizes[sizes >= min_points]
+    deg = np.bincount(np.r_[intact[:, 0], intact[:, 1]], minlength=n)
+    ends = np.bincount(np.r_[b[:, 0], b[:, 1]], minlength=n).astype(float)
+    if ends.sum() > 0:
+        c = np.cumsum(np.sort(ends)[::-1])
+        share90 = float((np.searchsorted(c, 0.9 * c[-1] - 1e-9) + 1) / n)
+    else:
+        share90 = 0.0
+    return {"fragments": int(len(big)), "fragment_points": sorted(big.tolist(), reverse=True),
+            "isolated_points": int(np.sum(deg == 0)), "broken_share90": share90}
 
 
 # --- bar metrics -----------------------------------------------------------------
@@ -302,6 +373,8 @@ def summarise(scene, rundir, steps):
     sig = {r["step"]: (r["suction"] * 1e3, r["sigma"] * 1e3) for r in steps}
     rows = []
     frames = {}
+    bfiles, bref = bond_files(rundir, scene.name)
+    ref_bonds = read_local(bref)[:, :2] if bref is not None else None
     for k, path in files.items():
         if k == 0:
             continue
@@ -313,6 +386,10 @@ def summarise(scene, rundir, steps):
                "bonds_broken": next((r["total"] for r in steps if r["step"] == k), None),
                "mean_damage": float(fr["damage"].mean()), "max_damage": float(fr["damage"].max())}
         row.update(crack_metrics(scene, X, fr["damage"]))
+        if ref_bonds is not None and k in bfiles:
+            bm = bond_metrics(fr["id"], ref_bonds, read_local(bfiles[k])[:, :2])
+            bm.pop("fragment_points")
+            row.update(bm)
         rows.append(row)
     if rows:
         keys = list(rows[0])
@@ -348,7 +425,7 @@ def summarise(scene, rundir, steps):
     if rows:
         last = rows[-1]
         for k in ("primary", "secondary", "cracks", "cif", "cells", "junctions",
-                  "mean_cell_area"):
+                  "mean_cell_area", "fragments", "isolated_points", "broken_share90"):
             if k in last:
                 summary[f"final_{k}"] = last[k] if not isinstance(last[k], list) else len(last[k])
     return summary

@@ -166,7 +166,8 @@ DISC_DEFAULTS = {
 PRESETS = {
     "fast": {"mode": "dynamic", "check": 10, "ftol": 1e-5, "dstress_sa": 0.1},
     "balanced": {"mode": "dynamic", "check": 5, "ftol": 1e-6, "dstress_sa": 0.05},
-    "accurate": {"mode": "staggered", "ftol": 1e-6, "ftol_pass": 0.0, "dstress_sa": 0.05},
+    # 1e-5: at 1e-6 the line searches stall on bonded layers (the 50 mm disc, step 1)
+    "accurate": {"mode": "staggered", "ftol": 1e-5, "ftol_pass": 0.0, "dstress_sa": 0.05},
 }
 
 BYTES_PER_BOND = 64      # partner tag, r0, work, e_m, T and the pair's cache

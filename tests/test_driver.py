@@ -1,5 +1,6 @@
 """Issue 4: scenes, geometry, input writer, runs, sweeps and post-processing."""
 
+import csv
 import json
 import struct
 import subprocess
@@ -207,6 +208,12 @@ def test_run_writes_results_maps_and_vtk(tiny_run):
     vtk = (rundir / "tiny.0010.vtk").read_text().splitlines()
     assert vtk[0].startswith("# vtk DataFile") and vtk[4] == f"POINTS {res['points']} double"
     assert "SCALARS damage double 1" in vtk and "VECTORS displacement double" in vtk
+    # bond metrics at every dumped step, from the bond dumps
+    rows = list(csv.DictReader(open(rundir / "metrics.csv")))
+    assert all(int(r["fragments"]) >= 1 and 0 <= float(r["broken_share90"]) <= 1 for r in rows)
+    assert res["final_fragments"] == int(rows[-1]["fragments"])
+    assert (rundir / "dumps" / "tiny.bonds.dump").exists()
+    assert len(post.bond_files(rundir, "tiny")[0]) == 5
 
 
 def test_written_input_runs_with_plain_lmp(tiny_run, tmp_path):
@@ -342,3 +349,66 @@ def test_cli_reports_scene_errors(tmp_path):
     p = subprocess.run([sys.executable, "-m", "pydriver", "check", str(REPO / "inputs" / "bar.toml")],
                        cwd=REPO, capture_output=True, text=True)
     assert p.returncode == 0 and "2744 soil points" in p.stdout
+
+
+# --- metrics from bonds (issue 10) ----------------------------------------------------
+
+def two_blocks():
+    """Two 5 x 5 point blocks side by side (ids 1-25 left, 26-50 right) with
+    nearest-neighbour bonds inside each and 5 bonds across the interface."""
+    ids = np.arange(1, 51)
+    def tag(b, i, j):
+        return 1 + 25 * b + 5 * i + j
+    bonds = []
+    for b in (0, 1):
+        for i in range(5):
+            for j in range(5):
+                if i < 4:
+                    bonds.append((tag(b, i, j), tag(b, i + 1, j)))
+                if j < 4:
+                    bonds.append((tag(b, i, j), tag(b, i, j + 1)))
+    across = [(tag(0, i, 4), tag(1, i, 0)) for i in range(5)]
+    return ids, np.array(bonds + across), np.array(across)
+
+
+def test_fragments_are_the_components_of_the_intact_bond_graph():
+    ids, bonds, across = two_blocks()
+    m = post.bond_metrics(ids, bonds, across)        # a through crack between the blocks
+    assert m["fragments"] == 2 and m["fragment_points"] == [25, 25]
+    assert m["isolated_points"] == 0
+    # 5 broken bonds, 10 ends on 10 points: 90 % of the ends on 9 of the 50 points
+    assert m["broken_share90"] == pytest.approx(9 / 50)
+    m = post.bond_metrics(ids, bonds, across[:4])    # one bond left across: one fragment
+    assert m["fragments"] == 1 and m["fragment_points"] == [50]
+    # 20 points is the smallest fragment counted
+    assert post.bond_metrics(ids, bonds, across, min_points=26)["fragments"] == 0
+    # a point whose bonds are all broken is isolated
+    own = bonds[(bonds == 1).any(axis=1)]
+    m = post.bond_metrics(ids, bonds, np.r_[across, own])
+    assert m["isolated_points"] == 1 and m["fragment_points"] == [25, 24]
+
+
+def test_localisation_tells_a_band_from_diffuse_damage():
+    """The same number of broken bonds (5) in a band (ends on 10 points) or
+    spread (ends on 10 points too, but then 25 bonds spread over all 50
+    points): 0.18 for the band, 0.9 for 25 bonds without a shared end."""
+    ids, bonds, across = two_blocks()
+    band = post.bond_metrics(ids, bonds, across)["broken_share90"]
+    # 25 bonds, no two sharing a point: a perfect matching of the grid
+    inside = bonds[:-5]
+    used, spread = set(), []
+    for a, b in inside:
+        if a not in used and b not in used:
+            spread.append((a, b))
+            used |= {a, b}
+    spread = np.array(spread)
+    share = post.bond_metrics(ids, bonds, spread)["broken_share90"]
+    k = 2 * len(spread)
+    assert share == pytest.approx(np.ceil(0.9 * k - 1e-9) / 50)
+    assert band < 0.2 < 0.7 < share
+
+
+def test_bond_metrics_refuse_an_unknown_atom():
+    ids, bonds, across = two_blocks()
+    with pytest.raises(ValueError, match="not a soil point"):
+        post.bond_metrics(ids[:-1], bonds, across)

@@ -216,3 +216,39 @@ def test_dynamic_fix_is_gone_after_the_command(rundir):
     assert p.returncode == 0, p.stdout[-2000:]
     a, b = read_dump(rundir / "a.dump"), read_dump(rundir / "b.dump")
     assert np.array_equal(a["x"], b["x"]) and np.array_equal(a["z"], b["z"])
+
+
+# --- compute peri/unsat/bond/local (issue 10: crack metrics from bonds) ----------------
+
+def test_bond_local_lists_every_bond_once_with_its_state(rundir):
+    """Four points on a line 1 mm apart, nearest-neighbour bonds, held; point 4
+    then moved 3 um out: bond 3-4 at stretch 3e-3 > s_c = 1e-3 breaks.  Rows
+    (each bond once, lower tag first): 1-2 and 2-3 intact at zero stretch and
+    work, 3-4 broken at mechanical stretch 3e-3 with positive work, reference
+    length 1000 um and current length 1003 um; 'broken' lists 3-4 only."""
+    from test_robustness import placed_points
+    text = placed_points([0.0, 1000.0, 2000.0, 3000.0], [1] * 4, 1, 6000) + """pair_style peri/unsat
+pair_coeff 1 1 4.9e4 1.88e4 1200.0
+fix hold all setforce 0.0 0.0 0.0
+fix crack all peri/unsat/fracture pair 1 1 stretch 1e-3
+compute bl all peri/unsat/bond/local
+compute bb all peri/unsat/bond/local broken
+run 0 post no
+set atom 4 x 3003.0
+peri/unsat/relax 0
+write_dump all local all.dump index c_bl[1] c_bl[2] c_bl[3] c_bl[4] c_bl[5] c_bl[6] c_bl[7]
+write_dump all local broken.dump index c_bb[1] c_bb[2] c_bb[3] c_bb[4] c_bb[5] c_bb[6] c_bb[7]
+"""
+    p = run_lmp(text, rundir)
+    assert p.returncode == 0, p.stdout[-2000:]
+    from pydriver.post import read_local
+    rows = read_local(rundir / "all.dump")
+    order = np.argsort(rows[:, 0])
+    rows = rows[order]
+    np.testing.assert_array_equal(rows[:, :3], [[1, 2, 1], [2, 3, 1], [3, 4, 0]])
+    np.testing.assert_allclose(rows[:2, 3:5], 0.0, atol=1e-15)
+    assert rows[2, 3] == pytest.approx(3e-3, rel=1e-12) and rows[2, 4] > 0
+    np.testing.assert_allclose(rows[:, 5], 1000.0)
+    np.testing.assert_allclose(rows[:, 6], [1000.0, 1000.0, 1003.0])
+    broken = read_local(rundir / "broken.dump")
+    np.testing.assert_array_equal(broken[:, :3], [[3, 4, 0]])
