@@ -79,13 +79,26 @@ void FixPeriUnsatDynamics::setup(int)
 
 void FixPeriUnsatDynamics::start_motion()
 {
+  velocity_update(0.0, 0.5 * dt);    // v^{1/2} = dt F^0 / (2M)
+  c = 0.0;
+  omega = 0.0;
+  skip = 0;
+}
+
+/* ----------------------------------------------------------------------
+   v = c1 v + c2 F / M, then du . F and du . M du of the step du = dt v
+------------------------------------------------------------------------- */
+
+void FixPeriUnsatDynamics::velocity_update(double c1, double c2)
+{
   double **v = atom->v, **f = atom->f;
   const int *mask = atom->mask;
   double ab[2] = {0.0, 0.0}, all[2];
   for (int i = 0; i < atom->nlocal; i++) {
     if (!(mask[i] & groupbit)) continue;
+    const double im = c2 / mass[i];
     for (int k = 0; k < 3; k++) {
-      v[i][k] = 0.5 * dt * f[i][k] / mass[i];
+      v[i][k] = c1 * v[i][k] + im * f[i][k];
       const double du = dt * v[i][k];
       ab[0] += du * f[i][k];
       ab[1] += mass[i] * du * du;
@@ -94,9 +107,6 @@ void FixPeriUnsatDynamics::start_motion()
   MPI_Allreduce(ab, all, 2, MPI_DOUBLE, MPI_SUM, world);
   a_prev = all[0];
   b_prev = all[1];
-  c = 0.0;
-  omega = 0.0;
-  skip = 0;
 }
 
 /* ---------------------------------------------------------------------- */
@@ -194,21 +204,7 @@ void FixPeriUnsatDynamics::final_integrate()
   }
   skip = 0;
 
-  const double c1 = (2.0 - c * dt) / (2.0 + c * dt), c2 = 2.0 * dt / (2.0 + c * dt);
-  double ab[2] = {0.0, 0.0}, all[2];
-  for (int i = 0; i < nlocal; i++) {
-    if (!(mask[i] & groupbit)) continue;
-    const double im = c2 / mass[i];
-    for (int k = 0; k < 3; k++) {
-      v[i][k] = c1 * v[i][k] + im * f[i][k];
-      const double du = dt * v[i][k];
-      ab[0] += du * f[i][k];
-      ab[1] += mass[i] * du * du;
-    }
-  }
-  MPI_Allreduce(ab, all, 2, MPI_DOUBLE, MPI_SUM, world);
-  a_prev = all[0];
-  b_prev = all[1];
+  velocity_update((2.0 - c * dt) / (2.0 + c * dt), 2.0 * dt / (2.0 + c * dt));
 }
 
 /* ---------------------------------------------------------------------- */

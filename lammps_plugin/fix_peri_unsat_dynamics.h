@@ -57,6 +57,7 @@ class FixPeriUnsatDynamics : public Fix {
   double a_prev, b_prev;    // du . F^{n-1} and du . M du of the last step
   class PairPeriUnsat *pair;
   void start_motion();
+  void velocity_update(double c1, double c2);
 };
 
 }    // namespace LAMMPS_NS

@@ -412,16 +412,11 @@ void RelaxPeriUnsat::command(int narg, char **arg)
                            passes >= max_passes ? "passes" : "budget");
           return;
         }
-        const double now = platform::walltime();
-        if (now - tnote > progress_every && comm->me == 0) {
-          tnote = now;
-          utils::logmesg(lmp,
-                         "peri/unsat/relax:   load step {} still breaking after {:.0f} s: pass "
-                         "{}, {} bonds broken, {} force evaluations\n",
-                         kshow, now - t0, passes, broken, st.evals);
-          if (screen) fflush(screen);
-          if (logfile) fflush(logfile);
-        }
+        progress_note(tnote, [&](double now) {
+          return fmt::format("load step {} still breaking after {:.0f} s: pass {}, {} bonds "
+                             "broken, {} force evaluations", kshow, now - t0, passes, broken,
+                             st.evals);
+        });
       }
     };
 
@@ -701,19 +696,29 @@ void RelaxPeriUnsat::dynamic_relax(double ftol_abs,
     } else if (settled) {
       break;
     }
-    const double now = platform::walltime();
-    if (now - tnote > progress_every && comm->me == 0) {
-      tnote = now;
-      utils::logmesg(lmp,
-                     "peri/unsat/relax:   dynamics after {:.0f} s: {} steps, {} bonds broken, "
-                     "largest force {:.4g} (tolerance {:.4g})\n",
-                     now - t0, update->ntimestep - step0, broken, st.fnorm, ftol_abs);
-      if (screen) fflush(screen);
-      if (logfile) fflush(logfile);
-    }
+    progress_note(tnote, [&](double now) {
+      return fmt::format("dynamics after {:.0f} s: {} steps, {} bonds broken, largest force "
+                         "{:.4g} (tolerance {:.4g})", now - t0, update->ntimestep - step0,
+                         broken, st.fnorm, ftol_abs);
+    });
   }
   st.iters += update->ntimestep - step0;
   st.evals += pair->neval - eval0;
+}
+
+/* ----------------------------------------------------------------------
+   a progress line within a long load step, at most every progress_every
+   seconds (text(now) makes it), flushed at once
+------------------------------------------------------------------------- */
+
+void RelaxPeriUnsat::progress_note(double &tlast, const std::function<std::string(double)> &text)
+{
+  const double now = platform::walltime();
+  if (now - tlast <= progress_every || comm->me != 0) return;
+  tlast = now;
+  utils::logmesg(lmp, "peri/unsat/relax:   {}\n", text(now));
+  if (screen) fflush(screen);
+  if (logfile) fflush(logfile);
 }
 
 /* ----------------------------------------------------------------------

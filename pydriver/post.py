@@ -42,25 +42,25 @@ def read_local(path):
     return np.loadtxt(body, ndmin=2)[:, 1:]
 
 
-def bond_files(rundir, name):
-    """{load step: path} of the broken-bond dumps of a run, and the reference bond list."""
+def _numbered(rundir, prefix):
+    """{load step: path} of dumps/<prefix>.<step>.dump of a run."""
     out = {}
-    for p in Path(rundir, "dumps").glob(f"{name}.broken.*.dump"):
-        m = re.fullmatch(rf"{re.escape(name)}\.broken\.(\d+)\.dump", p.name)
+    for p in Path(rundir, "dumps").glob(f"{prefix}.*.dump"):
+        m = re.fullmatch(rf"{re.escape(prefix)}\.(\d+)\.dump", p.name)
         if m:
             out[int(m.group(1))] = p
+    return dict(sorted(out.items()))
+
+
+def bond_files(rundir, name):
+    """{load step: path} of the broken-bond dumps of a run, and the reference bond list."""
     ref = Path(rundir, "dumps", f"{name}.bonds.dump")
-    return dict(sorted(out.items())), (ref if ref.exists() else None)
+    return _numbered(rundir, f"{name}.broken"), (ref if ref.exists() else None)
 
 
 def dump_files(rundir, name):
     """{load step: path} of the soil dumps of a run."""
-    out = {}
-    for p in Path(rundir, "dumps").glob(f"{name}.*.dump"):
-        m = re.fullmatch(rf"{re.escape(name)}\.(\d+)\.dump", p.name)
-        if m:
-            out[int(m.group(1))] = p
-    return dict(sorted(out.items()))
+    return _numbered(rundir, name)
 
 
 def frame(path):
