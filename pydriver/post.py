@@ -273,9 +273,34 @@ def _disc_marker(ax, P):
     return max((spacing * width_pt / span) ** 2, 0.3)
 
 
-def damage_map(path, X, Y, damage, kind, amp, title="", field="damage", dpi=100):
+def _outline_network(ax, X, damage):
+    """Draw the disc's crack network over a top-view map (reference
+    coordinates, mm): the skeleton of the crack image in black and the outline
+    of every cell (intact region counted by image_metrics) in white."""
+    from skimage.measure import find_contours, label
+    from skimage.morphology import skeletonize
+
+    R = float(np.hypot(X[:, 0], X[:, 1]).max())
+    crack, domain, pixel = disc_crack_image(X, damage, R)
+    skel = skeletonize(crack)
+    ys, xs = np.nonzero(skel)
+    to_mm = lambda k: (-R + (k + 0.5) * pixel) * 1e3
+    ax.scatter(to_mm(xs), to_mm(ys), s=1.0, c="k", linewidths=0, zorder=3)
+    lab = label(domain & ~crack, connectivity=1)
+    areas = np.bincount(lab.ravel()) * pixel * pixel
+    for k in np.flatnonzero(areas >= DISC_MIN_CELL_AREA):
+        if k == 0:
+            continue
+        for c in find_contours((lab == k).astype(float), 0.5):
+            ax.plot(to_mm(c[:, 1]), to_mm(c[:, 0]), color="w", lw=0.6, zorder=4)
+
+
+def damage_map(path, X, Y, damage, kind, amp, title="", field="damage", dpi=100,
+               outline=True):
     """PNG of points coloured by damage (or displacement magnitude) on the
-    deformed configuration amplified by amp; bar: side and top views, disc: top."""
+    deformed configuration amplified by amp; bar: side and top views, disc: top
+    view with its crack network outlined (skeleton black, cells white; on the
+    reference positions)."""
     plt = _plt()
     P = deformed(X, Y, amp) * 1e3                                 # mm
     val = damage if field == "damage" else np.linalg.norm(Y - X, axis=1) * 1e6   # um
@@ -296,6 +321,8 @@ def damage_map(path, X, Y, damage, kind, amp, title="", field="damage", dpi=100)
         order = np.argsort(P[:, 2])
         sc = ax.scatter(P[order, 0], P[order, 1], c=val[order], s=_disc_marker(ax, P), cmap=cmap,
                         vmin=0, vmax=vmax, linewidths=0)
+        if field == "damage" and outline:
+            _outline_network(ax, X, damage)
         ax.set_aspect("equal")
         ax.set_xlabel("x (mm)")
         ax.set_ylabel("y (mm)")
@@ -431,6 +458,24 @@ def summarise(scene, rundir, steps):
     return summary
 
 
+DISC_PIXEL = 0.25e-3          # m, edge of the top-view pixels
+DISC_POINT_RADIUS = 0.8e-3    # m, a pixel takes the largest damage of points this close
+DISC_MIN_CELL_AREA = 4e-6     # m^2, smallest intact region counted as a cell
+
+
+def disc_crack_image(X, damage, R):
+    """Top-view crack image of a disc of radius R: (crack, domain, pixel);
+    image row k is y = -R + (k + 0.5) pixel."""
+    pixel = DISC_PIXEL
+    img = rasterise(X[:, :2], damage, DISC_POINT_RADIUS, ((-R, R), (-R, R)), pixel)
+    ys, xs = np.mgrid[0:img.shape[0], 0:img.shape[1]]
+    cx = -R + (xs + 0.5) * pixel
+    cy = -R + (ys + 0.5) * pixel
+    domain = (cx**2 + cy**2 < R * R) & np.isfinite(img)
+    crack = (np.nan_to_num(img) >= D_CRACK) & domain
+    return crack, domain, pixel
+
+
 def crack_metrics(scene, X, damage):
     if scene.kind == "bar":
         g = scene["geometry"]
@@ -440,15 +485,8 @@ def crack_metrics(scene, X, damage):
                 "cracks": len(c["primary"]) + len(c["secondary"]),
                 "primary_x_mm": [x * 1e3 for x in c["primary"]],
                 "secondary_x_mm": [x * 1e3 for x in c["secondary"]], "end_zones": c["end_zones"]}
-    R = scene["geometry"]["diameter"] / 2
-    pixel = 0.25e-3
-    img = rasterise(X[:, :2], damage, 0.8e-3, ((-R, R), (-R, R)), pixel)
-    ys, xs = np.mgrid[0:img.shape[0], 0:img.shape[1]]
-    cx = -R + (xs + 0.5) * pixel
-    cy = -R + (ys + 0.5) * pixel
-    domain = (cx**2 + cy**2 < R * R) & np.isfinite(img)
-    crack = np.nan_to_num(img) >= D_CRACK
-    m = image_metrics(crack, domain, pixel, ring=8, min_cell_area=4e-6)
+    crack, domain, pixel = disc_crack_image(X, damage, scene["geometry"]["diameter"] / 2)
+    m = image_metrics(crack, domain, pixel, ring=8, min_cell_area=DISC_MIN_CELL_AREA)
     angles = m.pop("junction_angles")
     m["junction_angle_mean"] = float(np.mean(angles)) if angles else None
     m["junction_angles_deg"] = [round(a, 1) for a in angles]
