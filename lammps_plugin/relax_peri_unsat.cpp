@@ -314,7 +314,7 @@ void RelaxPeriUnsat::command(int narg, char **arg)
 
   if (comm->me == 0) {
     utils::logmesg(lmp,
-                   "peri/unsat/relax: {} load steps, mode {}, at most {} passes and {} force "
+                   "peri/unsat/relax: {} load steps, mode {}, at most {}{} force "
                    "evaluations per step, ftol {:g} (between passes {:g}) x {:.4g} x load, dmax "
                    "{:.4g} ({:.3g} of the "
                    "spacing), line {}, unconverged {}, warm {}{}, {} ramp(s), {} fracture fix(es)\n",
@@ -323,7 +323,8 @@ void RelaxPeriUnsat::command(int narg, char **arg)
                                          "{:g})", check, physical_mass ? "physical" : "adr",
                                          safety)
                            : (staggered ? "staggered" : "single"),
-                   staggered ? max_passes : 1, budget,
+                   dynamic ? "" : fmt::format("{} passes and ", staggered ? max_passes : 1),
+                   budget,
                    ftol_rel, ftol_pass, std::pow(vbar, 2.0 / 3.0), dmax, dmax / spacing, line,
                    stop_unconverged ? "stop" : "continue", warm ? "yes" : "no",
                    dstress > 0.0 ? fmt::format(", sub-steps of at most {:g} in Sr*s", dstress)
