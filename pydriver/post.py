@@ -332,6 +332,53 @@ def damage_map(path, X, Y, damage, kind, amp, title="", field="damage", dpi=100,
     plt.close(fig)
 
 
+def crack_windows(path, X, Y, damage, ids, broken, centres, half_width, amp, title="",
+                  labels=None, dpi=100):
+    """PNG of windows around the cracks of a bar: for each centre x (m), the
+    points within half_width of it, side view (x-z) over top view (x-y),
+    coloured by damage on the deformed configuration amplified by amp, with
+    the broken bonds (tags in broken, (m, 2)) drawn as grey segments."""
+    from matplotlib.collections import LineCollection
+
+    plt = _plt()
+    n = max(len(centres), 1)
+    fig, axes = plt.subplots(2, n, figsize=(3.2 * n + 1.2, 4.2), dpi=dpi, squeeze=False,
+                             constrained_layout=True)
+    P = deformed(X, Y, amp) * 1e3
+    idx = np.searchsorted(ids, np.asarray(broken, int).reshape(-1, 2))
+    sc = None
+    for k in range(n):
+        if not len(centres):
+            for ax in axes[:, k]:
+                ax.text(0.5, 0.5, "no crack", ha="center", va="center", transform=ax.transAxes)
+                ax.axis("off")
+            break
+        xc = centres[k]
+        sel = np.abs(X[:, 0] - xc) <= half_width
+        mid = 0.5 * (X[idx[:, 0], 0] + X[idx[:, 1], 0]) if len(idx) else np.zeros(0)
+        bsel = idx[np.abs(mid - xc) <= half_width] if len(idx) else idx
+        for row, (a, b, name) in enumerate(((0, 2, "side x-z"), (0, 1, "top x-y"))):
+            ax = axes[row, k]
+            if len(bsel):
+                segs = np.stack([P[bsel[:, 0]][:, [a, b]], P[bsel[:, 1]][:, [a, b]]], axis=1)
+                ax.add_collection(LineCollection(segs, colors="0.45", linewidths=0.4, zorder=1))
+            sc = ax.scatter(P[sel, a], P[sel, b], c=damage[sel], s=9, cmap="turbo", vmin=0,
+                            vmax=1, linewidths=0, zorder=2)
+            ax.set_aspect("equal")
+            ax.set_xlim((xc - half_width) * 1e3, (xc + half_width) * 1e3)
+            if k == 0:
+                ax.set_ylabel(f"{name} (mm)")
+            if row == 0:
+                ax.set_title(labels[k] if labels else f"x = {xc * 1e3:.1f} mm", fontsize=9)
+            else:
+                ax.set_xlabel("x (mm)")
+    if sc is not None:
+        fig.colorbar(sc, ax=axes, label="damage", shrink=0.8)
+    fig.suptitle(f"{title}  (deformation x{amp:g}; grey: broken bonds)")
+    fig.savefig(path)
+    plt.close(fig)
+
+
 def strip(path, frames, X, kind, amp, titles, dpi=100):
     """One figure, one row (bar: side view) or panel (disc) per chosen load step."""
     plt = _plt()
@@ -439,6 +486,17 @@ def summarise(scene, rundir, steps):
     if frames:
         last = max(frames)
         Y, dmg = frames[last]
+        if kind == "bar" and last in bfiles:
+            g = scene["geometry"]
+            c = bar_cracks(X, dmg, g["length"] / g["grid"][0], g["length"],
+                           scene["material"]["horizon"])
+            centres = sorted(c["primary"] + c["secondary"])
+            labels = [f"{'through' if x in c['primary'] else 'partial'} crack, x = "
+                      f"{x * 1e3:.1f} mm" for x in centres]
+            crack_windows(maps / f"cracks_{last:04d}.png", X, Y, dmg, ref["id"],
+                          read_local(bfiles[last])[:, :2], centres,
+                          4 * scene["material"]["horizon"], amp,
+                          f"{scene.name}: cracks at load step {last}", labels)
         damage_map(maps / f"displacement_{last:04d}.png", X, Y, dmg, kind, amp,
                    f"{scene.name}: displacement at load step {last}", field="displacement")
         strip(maps / "damage_strip.png", [frames[k] for k in chosen], X, kind, amp,

@@ -214,6 +214,8 @@ def test_run_writes_results_maps_and_vtk(tiny_run):
     assert res["final_fragments"] == int(rows[-1]["fragments"])
     assert (rundir / "dumps" / "tiny.bonds.dump").exists()
     assert len(post.bond_files(rundir, "tiny")[0]) == 5
+    w, h = png_size(rundir / "maps" / "cracks_0010.png")     # windows around the cracks
+    assert w > 300 and h > 300
 
 
 def test_written_input_runs_with_plain_lmp(tiny_run, tmp_path):
