@@ -19,6 +19,8 @@ import argparse
 import sys
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 from pydriver import post, sweep  # noqa: E402
@@ -71,8 +73,9 @@ def main(argv=None):
     fig, axes = plt.subplots(2, 3, figsize=(12.6, 8), dpi=100, constrained_layout=True)
     for ax, (X, Y, dmg), t in zip(axes.ravel(), frames, titles):
         P = post.deformed(X, Y, 5.0) * 1e3
-        sc = ax.scatter(P[:, 0], P[:, 1], c=dmg, s=2, cmap="turbo", vmin=0, vmax=1,
-                        linewidths=0)
+        order = np.argsort(P[:, 2])      # top layer drawn last, as in the driver's maps
+        sc = ax.scatter(P[order, 0], P[order, 1], c=dmg[order], s=post._disc_marker(ax, P),
+                        cmap="turbo", vmin=0, vmax=1, linewidths=0)
         ax.set_aspect("equal")
         ax.set_title(t, fontsize=9)
         ax.set_xticks([])

@@ -51,10 +51,14 @@ def _one(scene_data, source, rundir):
 
 
 def parse_values(text: str):
-    """'0.002,0.003' -> [0.002, 0.003] (numbers where possible)."""
+    """'0.002,0.003' -> [0.002, 0.003] (numbers where possible); a value in
+    brackets with ';' between its items is a list: '[10;20],[30]' -> [[10, 20], [30]]."""
     out = []
     for w in text.split(","):
         w = w.strip()
+        if w.startswith("[") and w.endswith("]"):
+            out.append([parse_values(v)[0] for v in w[1:-1].split(";") if v.strip()])
+            continue
         try:
             out.append(int(w))
         except ValueError:

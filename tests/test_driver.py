@@ -414,3 +414,9 @@ def test_bond_metrics_refuse_an_unknown_atom():
     ids, bonds, across = two_blocks()
     with pytest.raises(ValueError, match="not a soil point"):
         post.bond_metrics(ids[:-1], bonds, across)
+
+
+def test_sweep_values_parse_numbers_words_and_bracketed_lists():
+    from pydriver import sweep
+    assert sweep.parse_values("0.002,3,true,ridge") == [0.002, 3, True, "ridge"]
+    assert sweep.parse_values("[10;20],[30]") == [[10, 20], [30]]
