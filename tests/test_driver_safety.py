@@ -102,11 +102,12 @@ def test_empty_directory_is_taken_over(tmp_path):
 def test_rerun_replaces_the_old_run_completely(tmp_path):
     out = tmp_path / "run"
     r4 = runner.run(tiny(**{"loading.steps": 4}), out, progress=False)
-    assert sorted(p.name for p in (out / "dumps").iterdir())[-1] == "tiny.0004.dump"
+    assert sorted(p.name for p in (out / "dumps").glob("tiny.[0-9]*.dump"))[-1] == "tiny.0004.dump"
     (out / "dumps" / "stray.txt").write_text("left by hand")      # inside our directory
     r2 = runner.run(tiny(), out, progress=False)
     dumps = sorted(p.name for p in (out / "dumps").iterdir())
-    assert dumps == ["tiny.0000.dump", "tiny.0001.dump", "tiny.0002.dump"]    # none of the old
+    assert dumps == ["tiny.0000.dump", "tiny.0001.dump", "tiny.0002.dump", "tiny.bonds.dump",
+                     "tiny.broken.0001.dump", "tiny.broken.0002.dump"]    # none of the old
     res = json.loads((out / "result.json").read_text())
     assert res["scene_hash"] == r2["scene_hash"] != r4["scene_hash"]
     assert res["load_steps"] == 2
