@@ -5,7 +5,15 @@
 #
 # The wheel's own LAMMPSConfig.cmake computes its prefix one directory too
 # high, so we declare the headers ourselves from the installed package.
+#
+# Installing copies the plugin to <prefix>/lib/lammps/plugins, a directory to
+# put on LAMMPS_PLUGIN_PATH:  cmake --install build --prefix ~/.local
 cmake_minimum_required(VERSION 3.16)
+
+if(CMAKE_SOURCE_DIR STREQUAL CMAKE_BINARY_DIR)
+  message(FATAL_ERROR "peri-unsat: in-source builds are refused (they would mix build files "
+                      "with the sources); use a build directory: cmake -S . -B build")
+endif()
 
 set(PERI_UNSAT_VENV "${CMAKE_CURRENT_SOURCE_DIR}/.venv" CACHE PATH "virtual environment with lammps[mpi]")
 # the plugin must use the wheel's MPICH: Debian's OpenMPI loads but aborts
@@ -54,3 +62,4 @@ target_link_libraries(peri_unsatplugin PRIVATE lammps_headers)
 target_compile_options(peri_unsatplugin PRIVATE -Wall -Wextra -Wno-unused-parameter)
 set_target_properties(peri_unsatplugin PROPERTIES PREFIX "" SUFFIX ".so"
   LIBRARY_OUTPUT_DIRECTORY "${CMAKE_BINARY_DIR}/plugins")
+install(TARGETS peri_unsatplugin LIBRARY DESTINATION lib/lammps/plugins)
