@@ -589,18 +589,7 @@ void RelaxPeriUnsat::minimize(double ftol_abs, const std::string &ls, bigint eva
   const bigint step0 = update->ntimestep;
   const bigint eval0 = pair->neval;
 
-  FILE *scr = lmp->screen, *log = lmp->logfile;
-  if (!verbose) lmp->screen = lmp->logfile = nullptr;
-  try {
-    input->one(fmt::format("minimize 0.0 {:.17g} {} {}", ftol_abs, maxiter, evalcap));
-  } catch (LAMMPSException &e) {
-    lmp->screen = scr;
-    lmp->logfile = log;
-    if (!verbose && comm->me == 0) utils::logmesg(lmp, "peri/unsat/relax: {}\n", e.what());
-    throw;
-  }
-  lmp->screen = scr;
-  lmp->logfile = log;
+  quietly(fmt::format("minimize 0.0 {:.17g} {} {}", ftol_abs, maxiter, evalcap));
 
   const double fn = force_norm_max();
   if (!std::isfinite(fn))
@@ -729,10 +718,20 @@ void RelaxPeriUnsat::progress_note(double &tlast, const std::function<std::strin
 
 void RelaxPeriUnsat::run_dynamics(int nsteps, int pre)
 {
+  quietly(fmt::format("run {} pre {} post no", nsteps, pre ? "yes" : "no"));
+}
+
+/* ----------------------------------------------------------------------
+   one LAMMPS command with its output suppressed unless verbose; an error in
+   it is shown and passed on
+------------------------------------------------------------------------- */
+
+void RelaxPeriUnsat::quietly(const std::string &cmd)
+{
   FILE *scr = lmp->screen, *log = lmp->logfile;
   if (!verbose) lmp->screen = lmp->logfile = nullptr;
   try {
-    input->one(fmt::format("run {} pre {} post no", nsteps, pre ? "yes" : "no"));
+    input->one(cmd);
   } catch (LAMMPSException &e) {
     lmp->screen = scr;
     lmp->logfile = log;

@@ -9,7 +9,7 @@ import pytest
 
 from lmp_helpers import PeriSystem, irregular_cloud, read_dump, relax_table, run_lmp
 from refmodel import van_genuchten
-from test_fracture import crack_set, notched_bar_input
+from test_fracture import crack_set, notched_bar_continuation, notched_bar_input
 from test_robustness import block
 
 K, G = 4.9e7, 1.88e7
@@ -146,19 +146,8 @@ def test_dynamic_cracks_on_one_and_two_ranks_and_across_a_restart(rundir):
     first = dynamic_bar(relax_steps=4, extra_after="write_restart half.restart\n", dump="half.dump")
     p = run_lmp(first, rundir, name="in.half")
     assert p.returncode == 0, p.stdout[-2000:]
-    second = """units micro
-atom_style peri
-atom_modify map array
-read_restart half.restart
-neighbor 300.0 bin
-fix wallfix wall setforce 0.0 0.0 0.0
-fix dry soil suction/ramp 0.0 100.0 20
-fix crack all peri/unsat/fracture pair 1 1 energy 8.0 pair 1 2 energy off stretch off
-compute pa all peri/unsat/atom
-peri/unsat/relax 16 mode dynamic check 5
-write_dump soil custom rest.dump id x y z c_pa[5] modify format float %.17g
-"""
-    p = run_lmp(second, rundir, nprocs=2, name="in.rest")
+    p = run_lmp(notched_bar_continuation("peri/unsat/relax 16 mode dynamic check 5"), rundir,
+                nprocs=2, name="in.rest")
     assert p.returncode == 0, p.stdout[-2000:]
     table = relax_table(p.stdout)
     assert table[0]["step"] == 5 and table[-1]["step"] == 20

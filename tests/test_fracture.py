@@ -270,6 +270,22 @@ peri/unsat/relax {relax_steps}
 """
 
 
+def notched_bar_continuation(relax="peri/unsat/relax 16"):
+    """Continue the notched bar from half.restart (written after load step 4)."""
+    return f"""units micro
+atom_style peri
+atom_modify map array
+read_restart half.restart
+neighbor 300.0 bin
+fix wallfix wall setforce 0.0 0.0 0.0
+fix dry soil suction/ramp 0.0 100.0 20
+fix crack all peri/unsat/fracture pair 1 1 energy 8.0 pair 1 2 energy off stretch off
+compute pa all peri/unsat/atom
+{relax}
+write_dump soil custom rest.dump id x y z c_pa[5] modify format float %.17g
+"""
+
+
 def test_rate_independence_staggered(rundir):
     """Halving (and quartering) the load increment moves the suction of first
     break by less than one coarse increment and leaves the final crack set, bond
@@ -304,19 +320,7 @@ def test_ranks_and_restart_give_the_same_cracks(rundir):
                               dump="half.dump")
     p = run_lmp(first, rundir, name="in.half")
     assert p.returncode == 0, p.stdout[-2000:]
-    second = f"""units micro
-atom_style peri
-atom_modify map array
-read_restart half.restart
-neighbor 300.0 bin
-fix wallfix wall setforce 0.0 0.0 0.0
-fix dry soil suction/ramp 0.0 100.0 20
-fix crack all peri/unsat/fracture pair 1 1 energy 8.0 pair 1 2 energy off stretch off
-compute pa all peri/unsat/atom
-peri/unsat/relax 16
-write_dump soil custom rest.dump id x y z c_pa[5] modify format float %.17g
-"""
-    p = run_lmp(second, rundir, nprocs=2, name="in.rest")
+    p = run_lmp(notched_bar_continuation(), rundir, nprocs=2, name="in.rest")
     assert p.returncode == 0, p.stdout[-2000:]
     table = relax_table(p.stdout)
     assert table[0]["step"] == 5 and table[-1]["step"] == 20
