@@ -89,6 +89,8 @@ def input_text(scene, geom, data_name: str, dump_dir: str = "dumps", alt_dir: st
     dump = (f"write_dump soil custom {dump_dir}/{name}.$(f_dry[1]:%04.0f).dump {DUMP_COLUMNS} "
             "modify format float %.10g")
     sK, sG = _fmt(K * PRESSURE), _fmt(G * PRESSURE)
+    ah = scene["container"]["adhesion_horizon"]
+    adh_delta = ah * LENGTH if ah > 0 else delta
     # keywords whose plugin default is the schema's are written only when set
     maxiter = (f" maxiter {sv['maxiter']}" if sv["maxiter"] != SCHEMA["solver"]["maxiter"][2]
                else "")
@@ -130,7 +132,7 @@ group           container type 2 3 4
 pair_coeff      1 1 {sK} {sG} {_fmt(delta)} {_fmt(m['vg_sa'] * PRESSURE)} {_fmt(m['vg_n'])} {_fmt(m['vg_s1'])} {_fmt(m['vg_s2'])}
 pair_coeff      2*4 2*4 {sK} {sG} {_fmt(delta)}
 pair_coeff      1 2 0.0
-pair_coeff      1 3 {_fmt(delta)}
+pair_coeff      1 3 {_fmt(adh_delta)}
 pair_coeff      1 4 {_fmt(delta)}
 pair_coeff      2 3 0.0
 pair_coeff      2 4 0.0

@@ -106,6 +106,8 @@ SCHEMA: dict[str, dict[str, tuple]] = {
                          "the soil thickness"),
         "walls": ("bool", None, True, ""),
         "spacing": ("float", "length", 0.0, ">= 0 (0 = the soil spacing)"),
+        "adhesion_horizon": ("float", "length", 0.0, ">= 0 and <= material.horizon (0 = the "
+                             "soil's horizon): reach of the soil-base adhesion bonds"),
     },
     "contact": {
         "enabled": ("bool", None, True, ""),
@@ -149,9 +151,9 @@ SCHEMA: dict[str, dict[str, tuple]] = {
 KIND_FIELDS = {
     "bar": {"geometry": {"length", "width", "thickness", "grid"},
             "container": {"bed", "notches", "notch_width", "notch_style", "notch_height",
-                          "walls", "spacing"}},
+                          "walls", "spacing", "adhesion_horizon"}},
     "disc": {"geometry": {"diameter", "thickness", "points", "radius_min", "radius_max"},
-             "container": {"bed", "walls", "spacing"}},
+             "container": {"bed", "walls", "spacing", "adhesion_horizon"}},
 }
 
 DISC_DEFAULTS = {
@@ -431,6 +433,10 @@ def _check_rules(scene: Scene):
                          f"got {lo['suction_end']}")
     if not 1 <= lo["steps"] <= MAX_STEPS:
         raise SceneError(f"loading.steps: must be in 1..{MAX_STEPS}, got {lo['steps']}")
+    ah = scene["container"]["adhesion_horizon"]
+    if not 0 <= ah <= m["horizon"]:
+        raise SceneError(f"container.adhesion_horizon: must be in [0, material.horizon = "
+                         f"{m['horizon']}], got {ah}")
     sv = scene["solver"]
     if sv["ftol_pass"] != 0 and not sv["ftol_pass"] >= sv["ftol"]:
         raise SceneError(f"solver.ftol_pass: must be >= solver.ftol ({sv['ftol']}) or 0, got "

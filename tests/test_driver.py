@@ -67,6 +67,8 @@ BAD = {
     "dstress_with_adapt": (bar(solver={"dstress": "2 kPa", "adapt": 0.1}),
                            "solver.dstress: dstress and adapt both sub-step the load"),
     "dstress_unit": (bar(solver={"dstress": "2 mm"}), "solver.dstress: needs a pressure"),
+    "adhesion_horizon": (bar(container={"adhesion_horizon": "4 mm"}),
+                         "container.adhesion_horizon: must be in [0, material.horizon"),
 }
 
 
@@ -97,6 +99,15 @@ def test_presets_fill_only_the_solver_fields_a_scene_leaves_unset():
     assert base["solver"]["mode"] == "staggered"
     assert base.with_params({"solver.preset": "balanced"})["solver"]["mode"] == "dynamic"
     assert validate(bar())["solver"]["dstress"] == 0.0
+
+
+def test_adhesion_horizon_sets_the_reach_of_soil_base_bonds(tmp_path):
+    from pydriver import geometry as geo
+    sc = validate(bar(container={"adhesion_horizon": "1.5 mm"}))
+    text = inputs.input_text(sc, geo.build(sc), "b.data")
+    assert "pair_coeff      1 3 1500\n" in text
+    text = inputs.input_text(validate(bar()), geo.build(validate(bar())), "b.data")
+    assert f"pair_coeff      1 3 {validate(bar())['material']['horizon'] * 1e6:g}\n" in text
 
 
 def test_shipped_scenes_are_valid():
