@@ -36,8 +36,7 @@ ComputePeriUnsatAtom::~ComputePeriUnsatAtom()
 
 void ComputePeriUnsatAtom::init()
 {
-  pair = dynamic_cast<PairPeriUnsat *>(force->pair_match("peri/unsat", 1));
-  if (!pair) error->all(FLERR, "compute peri/unsat/atom requires pair_style peri/unsat");
+  pair = PairPeriUnsat::require(lmp, "compute peri/unsat/atom");
 }
 
 void ComputePeriUnsatAtom::compute_peratom()

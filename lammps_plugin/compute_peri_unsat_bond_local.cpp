@@ -40,10 +40,7 @@ ComputePeriUnsatBondLocal::~ComputePeriUnsatBondLocal()
 
 void ComputePeriUnsatBondLocal::init()
 {
-  pair = dynamic_cast<PairPeriUnsat *>(force->pair_match("peri/unsat", 1));
-  if (!pair)
-    error->all(FLERR, "compute peri/unsat/bond/local requires pair_style peri/unsat; the "
-               "current pair style is {}", force->pair_style ? force->pair_style : "none");
+  pair = PairPeriUnsat::require(lmp, "compute peri/unsat/bond/local");
 }
 
 /* ----------------------------------------------------------------------

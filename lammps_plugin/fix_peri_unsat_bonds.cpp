@@ -95,8 +95,7 @@ int FixPeriUnsatBonds::setmask()
 
 void FixPeriUnsatBonds::init()
 {
-  pair = dynamic_cast<PairPeriUnsat *>(force->pair_match("peri/unsat", 1));
-  if (!pair) error->all(FLERR, "fix PERI_UNSAT_BONDS requires pair_style peri/unsat");
+  pair = PairPeriUnsat::require(lmp, "fix PERI_UNSAT_BONDS");
   if (built) pair->families_built = 1;
   if (!built) neighbor->add_request(this, NeighConst::REQ_FULL | NeighConst::REQ_OCCASIONAL);
 }

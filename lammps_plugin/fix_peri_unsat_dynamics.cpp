@@ -61,10 +61,7 @@ void FixPeriUnsatDynamics::configure(int phys, double s)
 
 void FixPeriUnsatDynamics::init()
 {
-  pair = dynamic_cast<PairPeriUnsat *>(force->pair_match("peri/unsat", 1));
-  if (!pair)
-    error->all(FLERR, "fix {}: mode dynamic of peri/unsat/relax requires pair_style peri/unsat",
-               id);
+  pair = PairPeriUnsat::require(lmp, "mode dynamic of peri/unsat/relax");
 }
 
 /* ----------------------------------------------------------------------

@@ -205,12 +205,7 @@ int FixPeriUnsatFracture::setmask()
 
 void FixPeriUnsatFracture::init()
 {
-  pair = dynamic_cast<PairPeriUnsat *>(force->pair_match("peri/unsat", 1));
-  if (!pair)
-    error->all(FLERR,
-               "fix peri/unsat/fracture requires pair_style peri/unsat; the current pair style "
-               "is {}",
-               force->pair_style ? force->pair_style : "none");
+  pair = PairPeriUnsat::require(lmp, "fix peri/unsat/fracture");
   fix_bonds = pair->fix_bonds;
   if (!fix_bonds) error->all(FLERR, "fix peri/unsat/fracture: pair_style peri/unsat is not set up");
 

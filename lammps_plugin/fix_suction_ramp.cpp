@@ -95,8 +95,7 @@ int FixSuctionRamp::setmask()
 
 void FixSuctionRamp::init()
 {
-  pair = dynamic_cast<PairPeriUnsat *>(force->pair_match("peri/unsat", 1));
-  if (!pair) error->all(FLERR, "fix suction/ramp requires pair_style peri/unsat");
+  pair = PairPeriUnsat::require(lmp, "fix suction/ramp");
   fix_bonds = pair->fix_bonds;
   if (!fix_bonds) error->all(FLERR, "fix suction/ramp: pair_style peri/unsat is not initialised");
 

@@ -112,6 +112,17 @@ PairPeriUnsat::~PairPeriUnsat()
 
 /* ---------------------------------------------------------------------- */
 
+PairPeriUnsat *PairPeriUnsat::require(LAMMPS *lmp, const std::string &who)
+{
+  auto *pair = dynamic_cast<PairPeriUnsat *>(lmp->force->pair_match("peri/unsat", 1));
+  if (!pair)
+    lmp->error->all(FLERR, "{} requires pair_style peri/unsat; the current pair style is {}", who,
+                    lmp->force->pair_style ? lmp->force->pair_style : "none");
+  return pair;
+}
+
+/* ---------------------------------------------------------------------- */
+
 double PairPeriUnsat::saturation(int itype, double s) const
 {
   return van_genuchten(s, vg_sa[itype], vg_n[itype], vg_s1[itype], vg_s2[itype]);

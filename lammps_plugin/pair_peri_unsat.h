@@ -11,6 +11,8 @@
 
 #include "pair.h"
 
+#include <string>
+
 namespace LAMMPS_NS {
 
 class PairPeriUnsat : public Pair {
@@ -63,6 +65,10 @@ class PairPeriUnsat : public Pair {
   const double *intact_volume() const { return vintact; }    // local atoms
 
   double saturation(int itype, double s) const;    // S_r of type itype at suction s
+
+  // the peri/unsat pair style of this LAMMPS instance, or an error naming who
+  // needs it and the current pair style (one message for every style)
+  static PairPeriUnsat *require(class LAMMPS *lmp, const std::string &who);
 
   // per local atom i, an upper bound k_i on the sum of the norms of the 3x3
   // blocks of row i of the stiffness matrix at the current state (needs a

@@ -235,11 +235,7 @@ void RelaxPeriUnsat::check_system()
                "peri/unsat/relax requires atom_style peri (point volumes and reference "
                "positions); the current atom style is {}",
                atom->atom_style);
-  pair = dynamic_cast<PairPeriUnsat *>(force->pair_match("peri/unsat", 1));
-  if (!pair)
-    error->all(FLERR, "peri/unsat/relax requires pair_style peri/unsat; the current pair style "
-               "is {}",
-               force->pair_style ? force->pair_style : "none");
+  pair = PairPeriUnsat::require(lmp, "peri/unsat/relax");
   if (!pair->allocated)
     error->all(FLERR, "peri/unsat/relax: pair_style peri/unsat has no pair_coeff yet; set the "
                "material of every atom type first");
