@@ -19,6 +19,7 @@
 #include "pair_peri_unsat.h"
 
 #include "atom.h"
+#include "citeme.h"
 #include "comm.h"
 #include "domain.h"
 #include "error.h"
@@ -41,10 +42,25 @@ using namespace PeriUnsat;
 
 static constexpr char FIX_BONDS_ID[] = "PERI_UNSAT_BONDS";
 
+static const char cite_peri_unsat[] =
+    "pair_style peri/unsat (peri-unsat plugin): the linear peridynamic solid of\n\n"
+    "@Article{Silling2007,\n"
+    " author = {S. A. Silling and M. Epton and O. Weckner and J. Xu and E. Askari},\n"
+    " title = {Peridynamic States and Constitutive Modeling},\n"
+    " journal = {J.~Elasticity},\n"
+    " year = 2007,\n"
+    " volume = 88,\n"
+    " pages = {151--184}\n"
+    "}\n\n"
+    "with the suction stress of the desiccation model in: Coupled Analysis of Desiccation\n"
+    "Cracking in Unsaturated Soils through a Non-Local Mathematical Formulation\n"
+    "(see the plugin's doc/model.md for where it departs from that paper)\n\n";
+
 /* ---------------------------------------------------------------------- */
 
 PairPeriUnsat::PairPeriUnsat(LAMMPS *lmp) : Pair(lmp)
 {
+  if (lmp->citeme) lmp->citeme->add(cite_peri_unsat);
   single_enable = 0;
   restartinfo = 1;
   one_coeff = 0;

@@ -22,3 +22,17 @@ def test_install_puts_the_plugin_in_lib_lammps_plugins(tmp_path):
                        capture_output=True, text=True)
     assert p.returncode == 0, p.stderr[-1000:]
     assert (tmp_path / "lib" / "lammps" / "plugins" / "peri_unsatplugin.so").is_file()
+
+
+def test_pair_style_asks_lammps_to_cite_the_lps_model(tmp_path):
+    """With -cite FILE LAMMPS writes the registered citations to FILE."""
+    from pydriver import lammps_env, lmp_command
+    (tmp_path / "in.cite").write_text(
+        "units micro\natom_style peri\nregion b block 0 1 0 1 0 1\ncreate_box 1 b\n"
+        "pair_style peri/unsat\n")
+    p = subprocess.run(lmp_command(1) + ["-in", "in.cite", "-cite", "log.cite"], cwd=tmp_path,
+                       env=lammps_env(),
+                       capture_output=True, text=True)
+    assert p.returncode == 0, p.stdout[-1000:]
+    cite = (tmp_path / "log.cite").read_text()
+    assert "pair_style peri/unsat" in cite and "Peridynamic States and Constitutive" in cite
