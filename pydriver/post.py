@@ -416,7 +416,8 @@ def strip(path, frames, X, kind, amp, titles, dpi=100):
 # --- VTK -------------------------------------------------------------------------
 
 def write_vtk(path, Y, X, damage, suction=None):
-    """Legacy VTK polydata (ParaView, OVITO, VisIt): points, damage, displacement."""
+    """Legacy VTK polydata (ParaView, OVITO, VisIt): points, damage, displacement
+    and, if given, suction (Pa)."""
     n = len(Y)
     lines = ["# vtk DataFile Version 3.0", "peri-unsat points", "ASCII", "DATASET POLYDATA",
              f"POINTS {n} double"]
@@ -501,7 +502,9 @@ def summarise(scene, rundir, steps):
                    f"{scene.name}: displacement at load step {last}", field="displacement")
         strip(maps / "damage_strip.png", [frames[k] for k in chosen], X, kind, amp,
               [f"step {k}, s = {sig.get(k, (np.nan,))[0] / 1e3:.4g} kPa" for k in chosen])
-        write_vtk(rundir / f"{scene.name}.{last:04d}.vtk", Y, X, dmg)
+        suction = frame(files[last])["suction"]             # kPa in the dump
+        write_vtk(rundir / f"{scene.name}.{last:04d}.vtk", Y, X, dmg,
+                  None if suction is None else suction * 1e3)
 
     first = next((r for r in steps if r["total"] > 0), None)
     summary = {"suction_first_break_Pa": first["suction"] * 1e3 if first else None}

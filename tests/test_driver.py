@@ -219,6 +219,7 @@ def test_run_writes_results_maps_and_vtk(tiny_run):
     vtk = (rundir / "tiny.0010.vtk").read_text().splitlines()
     assert vtk[0].startswith("# vtk DataFile") and vtk[4] == f"POINTS {res['points']} double"
     assert "SCALARS damage double 1" in vtk and "VECTORS displacement double" in vtk
+    assert "SCALARS suction double 1" in vtk
     # bond metrics at every dumped step, from the bond dumps
     rows = list(csv.DictReader(open(rundir / "metrics.csv")))
     assert all(int(r["fragments"]) >= 1 and 0 <= float(r["broken_share90"]) <= 1 for r in rows)
@@ -337,7 +338,11 @@ def test_writer_models_only_what_the_scene_needs():
     tq = inputs.input_text(quiet, gq, "x.data")
     assert "contact" not in tq.split("pair_style")[1].splitlines()[0]
     assert "peri/unsat/fracture" not in tq
-    assert "flow" not in text and "flow" not in tq          # uniform suction: no flow fix
+    # uniform suction: the only fixes are the restraint, the ramp and the fracture (no flow)
+    for t in (text, tq):
+        styles = {ln.split()[3] for ln in t.splitlines() if ln.startswith("fix ")}
+        assert styles <= {"setforce", "suction/ramp", "peri/unsat/fracture"}, styles
+        assert "suction/ramp" in styles
 
 
 def test_cli_maps_redoes_postprocessing(tiny_run):
