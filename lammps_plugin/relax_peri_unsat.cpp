@@ -668,6 +668,10 @@ void RelaxPeriUnsat::dynamic_relax(double ftol_abs,
     }
     run_dynamics((int) MIN((bigint) check, budget - used), first);
     first = 0;
+    if (timed_out()) {
+      st.stop = TIMEOUT;
+      break;
+    }
     st.fnorm = force_norm_max();
     if (!std::isfinite(st.fnorm))
       error->all(FLERR, "peri/unsat/relax: the force norm is not finite in mode dynamic; the "
@@ -705,6 +709,21 @@ void RelaxPeriUnsat::progress_note(double &tlast, const std::function<std::strin
   utils::logmesg(lmp, "peri/unsat/relax:   {}\n", text(now));
   if (screen) fflush(screen);
   if (logfile) fflush(logfile);
+}
+
+/* ----------------------------------------------------------------------
+   1 once LAMMPS' `timer timeout` has expired (then LAMMPS skips further
+   runs): a run checks it only every `timer every` steps of its own, which the
+   short runs of mode dynamic may never reach.  Rank 0 decides.
+------------------------------------------------------------------------- */
+
+int RelaxPeriUnsat::timed_out()
+{
+  if (!timer->has_timeout()) return 0;
+  int out = timer->is_timeout() || timer->get_timeout_remain() <= 0.0;
+  MPI_Bcast(&out, 1, MPI_INT, 0, world);
+  if (out) timer->force_timeout();
+  return out;
 }
 
 /* ----------------------------------------------------------------------

@@ -70,6 +70,7 @@ class RelaxPeriUnsat : public Command {
   double force_norm_max();
   void run_dynamics(int nsteps, int pre);
   void quietly(const std::string &cmd);
+  int timed_out();
   void progress_note(double &tlast, const std::function<std::string(double)> &text);
   int stress_substeps(const std::vector<class FixSuctionRamp *> &, const std::vector<int> &);
   void dynamic_relax(double ftol_abs, const std::vector<class FixPeriUnsatFracture *> &,

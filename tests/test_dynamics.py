@@ -241,3 +241,18 @@ write_dump all local broken.dump index c_bb[1] c_bb[2] c_bb[3] c_bb[4] c_bb[5] c
     np.testing.assert_allclose(rows[:, 6], [1000.0, 1000.0, 1003.0])
     broken = read_local(rundir / "broken.dump")
     np.testing.assert_array_equal(broken[:, :3], [[3, 4, 0]])
+
+
+def test_dynamic_stops_at_the_timer_timeout(rundir):
+    """LAMMPS' `timer timeout` ends a dynamic relaxation that cannot settle
+    (tolerance below round-off): the row says timeout and the stepping stops,
+    within seconds, not after the whole budget."""
+    import time
+    t0 = time.time()
+    p = run_lmp(block(relax="timer timeout 0:00:02 every 10\n"
+                      "peri/unsat/relax 2 mode dynamic ftol 1e-16 budget 100000000"), rundir,
+                timeout=120)
+    assert p.returncode == 0, p.stdout[-2000:]
+    rows = relax_table(p.stdout)
+    assert len(rows) == 1 and not rows[0]["converged"] and rows[0]["reason"] == "timeout", rows
+    assert time.time() - t0 < 60
