@@ -1,0 +1,82 @@
+"""The shipped disc over three seeds of its point sampling: spread of cost and pattern.
+
+    .venv/bin/python benchmarks/disc_seeds.py [-o DIR] [--seeds 2024,2025,2026]
+
+Runs `inputs/disc.toml` (2 ranks per run, one run at a time; about 7 minutes
+each) through the driver's sweep (resumable: DIR keeps the runs; the same
+points as `python -m pydriver sweep inputs/disc.toml -p scene.seed=... -n 2`),
+prints force evaluations, wall time, broken bonds, cells, junctions, mean
+junction angle, fragments, the localisation share and the suction of the
+first crack for each seed with their mean and spread (max - min), and writes
+the three final damage maps side by side to doc/figures/disc_seeds.png.
+"""
+
+import argparse
+import csv
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+from pydriver import post, sweep  # noqa: E402
+from pydriver.scene import load  # noqa: E402
+
+COLUMNS = [("force_evaluations", "fevals", "{:.0f}"), ("wall_time_s", "wall s", "{:.0f}"),
+           ("bonds_broken", "broken", "{:.0f}"), ("final_cells", "cells", "{:.0f}"),
+           ("final_junctions", "junctions", "{:.0f}"), ("angle", "mean angle", "{:.1f}"),
+           ("final_fragments", "fragments", "{:.0f}"), ("final_broken_share90", "share90", "{:.3f}"),
+           ("suction_first_crack_Pa", "1st crack kPa", "{:.0f}")]
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("-o", "--out", default=str(ROOT / "sweeps" / "disc_seeds"))
+    ap.add_argument("--seeds", default="2024,2025,2026")
+    ap.add_argument("--figure", default=str(ROOT / "doc" / "figures" / "disc_seeds.png"))
+    args = ap.parse_args(argv)
+    seeds = [int(s) for s in args.seeds.split(",")]
+    scene = load(ROOT / "inputs" / "disc.toml")
+    points = [{"scene.seed": s} for s in seeds]
+    rows = sweep.run_sweep(scene, points, args.out, jobs=1)
+    by_run = {r["run"]: r for r in rows}
+    resolved, _ = sweep.resolve(scene, points)
+    table, frames = [], []
+    for seed, (_, sc) in zip(seeds, resolved):
+        r = dict(by_run[sweep.point_id(sc)])
+        d = Path(args.out) / sweep.point_id(sc)
+        last = list(csv.DictReader(open(d / "metrics.csv")))[-1]
+        r["angle"] = float(last["junction_angle_mean"])
+        r["suction_first_crack_Pa"] = float(r["suction_first_crack_Pa"]) / 1e3
+        table.append((seed, [float(r[k]) for k, _, _ in COLUMNS]))
+        files = post.dump_files(d, sc.name)
+        ref, fin = post.frame(files[0]), post.frame(files[max(files)])
+        frames.append((ref["x"] / 1e6, fin["x"] / 1e6, fin["damage"], seed, r))
+    print(f"{'seed':>6} " + " ".join(f"{h:>13}" for _, h, _ in COLUMNS))
+    for seed, vals in table:
+        print(f"{seed:>6} " + " ".join(f"{f.format(v):>13}" for v, (_, _, f) in zip(vals, COLUMNS)))
+    arr = np.array([v for _, v in table])
+    print(f"{'mean':>6} " + " ".join(f"{f.format(v):>13}" for v, (_, _, f) in zip(arr.mean(0), COLUMNS)))
+    print(f"{'spread':>6} " + " ".join(f"{f.format(v):>13}" for v, (_, _, f) in
+                                        zip(arr.max(0) - arr.min(0), COLUMNS)))
+    plt = post._plt()
+    fig, axes = plt.subplots(1, len(frames), figsize=(5.2 * len(frames) + 1, 5), dpi=100,
+                             constrained_layout=True, squeeze=False)
+    for ax, (X, Y, dmg, seed, r) in zip(axes[0], frames):
+        P = post.deformed(X, Y, scene["output"]["amplification"]) * 1e3
+        order = np.argsort(P[:, 2])
+        sc = ax.scatter(P[order, 0], P[order, 1], c=dmg[order], s=post._disc_marker(ax, P),
+                        cmap="turbo", vmin=0, vmax=1, linewidths=0)
+        ax.set_aspect("equal")
+        ax.set_xticks([])
+        ax.set_yticks([])
+        ax.set_title(f"seed {seed}: {r['final_cells']} cells, {r['bonds_broken']} broken bonds",
+                     fontsize=10)
+    fig.colorbar(sc, ax=axes, label="damage", shrink=0.7)
+    fig.savefig(args.figure)
+    print(f"wrote {args.figure}")
+
+
+if __name__ == "__main__":
+    main()
