@@ -49,19 +49,14 @@ def main(argv=None):
     ap.add_argument("--figure", default=str(ROOT / "doc" / "figures" / "disc50_load_steps.png"))
     args = ap.parse_args(argv)
     scene = load(ROOT / "inputs" / "disc.toml").with_params(BASE)
-    points = [p for _, p in VARIANTS]
-    rows = sweep.run_sweep(scene, points, args.out, jobs=args.jobs)
-    by_run = {r["run"]: r for r in rows}
-    resolved, _ = sweep.resolve(scene, points)
+    runs = sweep.run_points(scene, [p for _, p in VARIANTS], args.out, jobs=args.jobs)
     print(f"{'variant':>38} {'fevals':>8} {'wall s':>7} {'broken':>7} {'CIF':>6} {'cells':>5} "
           f"{'junctions':>9}")
     frames, titles, X = [], [], None
-    for (label, _), (_, sc) in zip(VARIANTS, resolved):
-        r = by_run[sweep.point_id(sc)]
+    for (label, _), (sc, r, d) in zip(VARIANTS, runs):
         print(f"{label:>38} {r['force_evaluations']:>8} {r['wall_time_s']:>7.0f} "
               f"{r['bonds_broken']:>7} {r['final_cif']:>6.3f} {r['final_cells']:>5} "
               f"{r['final_junctions']:>9}")
-        d = Path(args.out) / sweep.point_id(sc)
         files = post.dump_files(d, sc.name)
         ref, last = post.frame(files[0]), post.frame(files[max(files)])
         X = ref["x"] / 1e6
@@ -69,8 +64,7 @@ def main(argv=None):
         titles.append(f"{label}: {r['force_evaluations']} evaluations")
     post.strip(args.figure, frames, X, "disc", 5.0, titles)
     print(f"wrote {args.figure}")
-    print(json.dumps({lab: by_run[sweep.point_id(sc)]["run"]
-                      for (lab, _), (_, sc) in zip(VARIANTS, resolved)}))
+    print(json.dumps({lab: r["run"] for (lab, _), (_, r, _) in zip(VARIANTS, runs)}))
 
 
 if __name__ == "__main__":

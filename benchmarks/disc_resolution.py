@@ -48,16 +48,11 @@ def main(argv=None):
     ap.add_argument("--figure", default=str(ROOT / "doc" / "figures" / "disc50_resolution.png"))
     args = ap.parse_args(argv)
     scene = load(ROOT / "inputs" / "disc.toml").with_params(BASE)
-    points = [p for _, p in VARIANTS]
-    rows = sweep.run_sweep(scene, points, args.out, jobs=args.jobs)
-    by_run = {r["run"]: r for r in rows}
-    resolved, _ = sweep.resolve(scene, points)
+    runs = sweep.run_points(scene, [p for _, p in VARIANTS], args.out, jobs=args.jobs)
     print(f"{'variant':>26} {'points':>6} {'fevals':>7} {'wall s':>6} {'bonds/pt':>8} "
           f"{'broken':>7} {'cells':>5} {'fragments':>9} {'share90':>7} {'1st break kPa':>13}")
     frames, titles = [], []
-    for (label, _), (_, sc) in zip(VARIANTS, resolved):
-        r = by_run[sweep.point_id(sc)]
-        d = Path(args.out) / sweep.point_id(sc)
+    for (label, _), (sc, r, d) in zip(VARIANTS, runs):
         files = post.dump_files(d, sc.name)
         ref, last = post.frame(files[0]), post.frame(files[max(files)])
         bonds, _ = post.read_local(post.bond_files(d, sc.name)[1]).shape

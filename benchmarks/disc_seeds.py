@@ -39,13 +39,9 @@ def main(argv=None):
     seeds = [int(s) for s in args.seeds.split(",")]
     scene = load(ROOT / "inputs" / "disc.toml")
     points = [{"scene.seed": s} for s in seeds]
-    rows = sweep.run_sweep(scene, points, args.out, jobs=1)
-    by_run = {r["run"]: r for r in rows}
-    resolved, _ = sweep.resolve(scene, points)
     table, frames = [], []
-    for seed, (_, sc) in zip(seeds, resolved):
-        r = dict(by_run[sweep.point_id(sc)])
-        d = Path(args.out) / sweep.point_id(sc)
+    for seed, (sc, row, d) in zip(seeds, sweep.run_points(scene, points, args.out, jobs=1)):
+        r = dict(row)
         last = list(csv.DictReader(open(d / "metrics.csv")))[-1]
         r["angle"] = float(last["junction_angle_mean"])
         r["suction_first_crack_Pa"] = float(r["suction_first_crack_Pa"]) / 1e3

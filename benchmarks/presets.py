@@ -56,13 +56,10 @@ def main(argv=None):
         scene = base_scene(toml, params)
         points = [{"solver.preset": p} for p in PRESETS]
         out = Path(args.out) / name
-        rows = sweep.run_sweep(scene, points, out, jobs=args.jobs)
-        by_run = {r["run"]: r for r in rows}
-        resolved, _ = sweep.resolve(scene, points)
         res = {}
-        for preset, (_, sc) in zip(PRESETS, resolved):
-            r = by_run[sweep.point_id(sc)]
-            files = post.dump_files(out / sweep.point_id(sc), sc.name)
+        for preset, (sc, r, d) in zip(PRESETS, sweep.run_points(scene, points, out,
+                                                               jobs=args.jobs)):
+            files = post.dump_files(d, sc.name)
             ref, last = post.frame(files[0]), post.frame(files[max(files)])
             res[preset] = (r, ref["x"] / 1e6, last["x"] / 1e6, last["damage"])
         acc = res["accurate"]

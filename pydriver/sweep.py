@@ -87,6 +87,23 @@ def resolve(scene: Scene, points: list[dict], nprocs: int | None = None):
     return out, dup
 
 
+def run_points(scene: Scene, points: list[dict], outdir, jobs: int | None = None,
+               nprocs: int | None = None, progress: bool = True):
+    """Run the points (resumable, as run_sweep) and return, in the order of the
+    points, (resolved scene, results row, run directory) for each (a point equal
+    to an earlier one shares its run)."""
+    rows = run_sweep(scene, points, outdir, jobs=jobs, nprocs=nprocs, progress=progress)
+    by_run = {r["run"]: r for r in rows}
+    out = []
+    for p in points:
+        q = dict(p)
+        if nprocs is not None:
+            q.setdefault("solver.nprocs", nprocs)
+        sc = scene.with_params(q)
+        out.append((sc, by_run[point_id(sc)], Path(outdir) / point_id(sc)))
+    return out
+
+
 def _claim_outdir(outdir: Path):
     if outdir.exists():
         if not outdir.is_dir():

@@ -269,7 +269,6 @@ def test_hexagonal_crack_grid_metrics():
     n, a = 400, 30.0
     crack = np.zeros((n, n), bool)
     # honeycomb: vertices of hexagons with edge a; draw every edge
-    verts = []
     for i in range(-2, 12):
         for j in range(-2, 12):
             cx = i * 1.5 * a
@@ -316,7 +315,7 @@ def test_committed_disc_input_matches_its_scene():
     rec = json.loads((REPO / "inputs" / "disc.json").read_text())
     scene = load(REPO / "inputs" / "disc.toml")
     assert rec["scene"] == json.loads(json.dumps(scene.data))
-    assert f"suction/ramp 0 4000 200" in text
+    assert "suction/ramp 0 4000 200" in text
     n = int((REPO / "inputs" / "disc.data").read_text().splitlines()[2].split()[0])
     assert n == sum(rec["counts"].values()) and abs(rec["counts"]["soil"] - 23000) < 0.05 * 23000
 
