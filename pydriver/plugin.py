@@ -42,13 +42,15 @@ def _mpich_libdir() -> Path | None:
 
 def lammps_env(base: dict | None = None) -> dict:
     """Environment for an `lmp` subprocess: the MPICH library path, the plugin
-    directory on LAMMPS_PLUGIN_PATH, one OpenMP thread."""
+    directory on LAMMPS_PLUGIN_PATH, one OpenMP thread.  A missing plugin is an
+    error naming the file and `make build`."""
     env = dict(os.environ if base is None else base)
     libdir = _mpich_libdir()
     if libdir is not None:
         ld = [str(libdir)] + [p for p in env.get("LD_LIBRARY_PATH", "").split(":") if p]
         env["LD_LIBRARY_PATH"] = ":".join(dict.fromkeys(ld))
-    paths = [plugin_dir()] + [p for p in env.get("LAMMPS_PLUGIN_PATH", "").split(":") if p]
+    paths = [str(plugin_path().parent)] + [p for p in env.get("LAMMPS_PLUGIN_PATH", "").split(":")
+                                           if p]
     env["LAMMPS_PLUGIN_PATH"] = ":".join(dict.fromkeys(paths))
     env.setdefault("OMP_NUM_THREADS", "1")
     return env
@@ -85,7 +87,8 @@ def open_lammps(args: list[str] | None = None):
     libdir = _mpich_libdir()
     if libdir is not None:
         ctypes.CDLL(str(libdir / "libmpi.so.12"), mode=ctypes.RTLD_GLOBAL)
-    paths = [plugin_dir()] + [p for p in os.environ.get("LAMMPS_PLUGIN_PATH", "").split(":") if p]
+    paths = [str(plugin_path().parent)] + [p for p in os.environ.get("LAMMPS_PLUGIN_PATH",
+                                                                   "").split(":") if p]
     os.environ["LAMMPS_PLUGIN_PATH"] = ":".join(dict.fromkeys(paths))
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     from lammps import lammps

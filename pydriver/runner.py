@@ -89,6 +89,10 @@ def _run_in(scene, d: Path, h: str, nprocs: int, progress, postprocess, position
     geom = inputs.write(scene, d)
     _check_disk(scene, geom, d)
     cmd = lmp_command(nprocs) + ["-in", f"{name}.in", "-log", "log.lammps", "-nocite"]
+    try:
+        env = lammps_env()
+    except FileNotFoundError as exc:          # the plugin is not built
+        raise RunError(str(exc)) from None
     bar = None
     total = scene["loading"]["steps"]
     if progress:
@@ -97,7 +101,7 @@ def _run_in(scene, d: Path, h: str, nprocs: int, progress, postprocess, position
     table = relax_table.TableReader()
     tail: list[str] = []
     stopped = None
-    with subprocess.Popen(cmd, cwd=d, env=lammps_env(), stdout=subprocess.PIPE,
+    with subprocess.Popen(cmd, cwd=d, env=env, stdout=subprocess.PIPE,
                           stderr=subprocess.STDOUT, text=True, errors="replace",
                           preexec_fn=die_with_parent) as proc:
         for line in proc.stdout:

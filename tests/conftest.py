@@ -5,13 +5,10 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-from pydriver import plugin_path  # noqa: E402
-
-
-@pytest.fixture(scope="session", autouse=True)
-def built_plugin():
-    """The suite runs against the built plugin; fail loudly if it is missing."""
-    return plugin_path()
+# Tests that drive LAMMPS reach the plugin through pydriver.lammps_env /
+# open_lammps, which raise FileNotFoundError naming the missing plugin and
+# `make build`; the pure-Python tests (scene, geometry, metrics) run without it:
+#   PERI_UNSAT_PLUGIN_DIR=/nonexistent pytest tests/test_driver.py -k "rule or metrics"
 
 
 @pytest.fixture

@@ -376,7 +376,8 @@ def test_maps_refuses_another_scene_and_defaults_to_its_own(tmp_path):
 
 def test_lammps_failure_reaches_the_user_as_its_error_line(tmp_path):
     env = {k: v for k, v in os.environ.items() if k != "LAMMPS_PLUGIN_PATH"}
-    env["PERI_UNSAT_PLUGIN_DIR"] = str(tmp_path)                  # no plugin there
+    env["PERI_UNSAT_PLUGIN_DIR"] = str(tmp_path)                  # a broken plugin there
+    (tmp_path / "peri_unsatplugin.so").write_bytes(b"not a shared object")
     p = cli("run", TINY, "-o", tmp_path / "run", "--no-progress", env=env)
     assert p.returncode == 1, p.stderr
     assert "ERROR: Unrecognized pair style 'peri/unsat'" in p.stderr and "Traceback" not in p.stderr
@@ -402,3 +403,15 @@ def test_more_ranks_than_cores_is_refused(tmp_path):
     p = cli("run", TINY, "-o", tmp_path / "run", "-n", (os.cpu_count() or 1) + 1, "--no-progress")
     assert_input_error(p, "exceeds the", "cores of this machine")
     assert not (tmp_path / "run").exists()
+
+
+def test_missing_plugin_is_a_clear_run_error(tmp_path, monkeypatch):
+    """Without the built plugin a run stops before LAMMPS with the file it
+    needs and how to build it (exit 1, no traceback)."""
+    env = dict(os.environ, PERI_UNSAT_PLUGIN_DIR=str(tmp_path / "nowhere"))
+    p = subprocess.run([sys.executable, "-m", "pydriver", "run", str(TINY), "-o",
+                        str(tmp_path / "run"), "--no-progress"], env=env, capture_output=True,
+                       text=True, cwd=REPO)
+    assert p.returncode == 1, p.stderr[-1500:]
+    assert "peri_unsatplugin.so does not exist: build the plugin with `make build`" in p.stderr
+    assert "Traceback" not in p.stderr and not (tmp_path / "run").exists()
