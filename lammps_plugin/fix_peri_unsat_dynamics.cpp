@@ -3,12 +3,14 @@
 ------------------------------------------------------------------------- */
 
 #include "fix_peri_unsat_dynamics.h"
+#include "fix_peri_unsat_friction.h"
 
 #include "atom.h"
 #include "comm.h"
 #include "error.h"
 #include "force.h"
 #include "memory.h"
+#include "modify.h"
 #include "neighbor.h"
 #include "pair_peri_unsat.h"
 
@@ -120,6 +122,8 @@ void FixPeriUnsatDynamics::update_mass(int changed)
   }
   if (changed) pair->compute_state();    // bonds broke: the pair's bond cache is rebuilt
   pair->stiffness_bound(kbound);
+  for (auto *f : modify->get_fix_by_style("^peri/unsat/friction$"))
+    dynamic_cast<FixPeriUnsatFriction *>(f)->add_stiffness(kbound);
   if (changed) {
     // points left without an intact bond are held in place: stop them
     const double *vint = pair->intact_volume();

@@ -10,6 +10,7 @@
 #include "compute_peri_unsat_bond_local.h"
 #include "fix_peri_unsat_bonds.h"
 #include "fix_peri_unsat_fracture.h"
+#include "fix_peri_unsat_friction.h"
 #include "fix_peri_unsat_dynamics.h"
 #include "fix_peri_unsat_relax_state.h"
 #include "fix_suction_ramp.h"
@@ -80,6 +81,11 @@ extern "C" void lammpsplugin_init(void *lmp, void *handle, void *regfunc)
   p.name = "peri/unsat/fracture";
   p.info = "energy and critical-stretch bond breaking at converged states";
   p.creator.v2 = (lammpsplugin_factory2 *) &fix_creator<FixPeriUnsatFracture>;
+  (*reg)(&p, lmp);
+
+  p.name = "peri/unsat/friction";
+  p.info = "frictional base: elastic-plastic tangential traction, slip at converged states";
+  p.creator.v2 = (lammpsplugin_factory2 *) &fix_creator<FixPeriUnsatFriction>;
   (*reg)(&p, lmp);
 
   p.style = "command";

@@ -53,6 +53,7 @@
 #include "fix_peri_unsat_bonds.h"
 #include "fix_peri_unsat_dynamics.h"
 #include "fix_peri_unsat_fracture.h"
+#include "fix_peri_unsat_friction.h"
 #include "fix_peri_unsat_relax_state.h"
 #include "fix_suction_ramp.h"
 #include "force.h"
@@ -288,6 +289,9 @@ void RelaxPeriUnsat::command(int narg, char **arg)
   std::vector<FixPeriUnsatFracture *> fractures;
   for (auto *f : modify->get_fix_by_style("^peri/unsat/fracture$"))
     fractures.push_back(dynamic_cast<FixPeriUnsatFracture *>(f));
+  frictions.clear();
+  for (auto *f : modify->get_fix_by_style("^peri/unsat/friction$"))
+    frictions.push_back(dynamic_cast<FixPeriUnsatFriction *>(f));
 
   // scales: mean point volume and spacing, largest bulk modulus
 
@@ -389,6 +393,7 @@ void RelaxPeriUnsat::command(int narg, char **arg)
         bigint nb = 0;
         for (auto *fr : fractures) nb += fr->evaluate(1, !staggered);
         broken += nb;
+        base_slip();
         if (!staggered) return;
         if (nb == 0) {
           if (tol <= ftol_abs) return;
@@ -535,6 +540,18 @@ void RelaxPeriUnsat::command(int narg, char **arg)
     dyn = nullptr;
   }
 
+  if (!frictions.empty()) {    // collective sums, printed by rank 0
+    double w = 0.0;
+    bigint nsl = 0, nlayer = 0;
+    for (auto *fx : frictions) {
+      nlayer += (bigint) fx->compute_vector(0);
+      nsl += (bigint) fx->compute_vector(1);
+      w += fx->compute_vector(2);
+    }
+    if (comm->me == 0)
+      utils::logmesg(lmp, "peri/unsat/relax: base friction: {} of {} interface points at the slip "
+                     "limit, slip work {:.6g}\n", nsl, nlayer, w);
+  }
   if (comm->me == 0) {
     utils::logmesg(lmp,
                    "peri/unsat/relax: {} load steps, {} passes, {} minimizer iterations, {} force "
@@ -684,6 +701,7 @@ void RelaxPeriUnsat::dynamic_relax(double ftol_abs,
       broken += nb;
       dyn->update_mass(1);
     } else if (settled) {
+      base_slip();
       break;
     }
     progress_note(tnote, [&](double now) {
@@ -801,4 +819,14 @@ int RelaxPeriUnsat::history_matches()
       if (x[i][k] != state->last_position(i)[k]) bad = 1;
   MPI_Allreduce(&bad, &all, 1, MPI_INT, MPI_MAX, world);
   return !all;
+}
+
+/* ----------------------------------------------------------------------
+   commit the slip of the frictional bases at an accepted state (the forces
+   there are unchanged by it).  Collective.
+------------------------------------------------------------------------- */
+
+void RelaxPeriUnsat::base_slip()
+{
+  for (auto *fx : frictions) fx->commit();
 }

@@ -51,6 +51,7 @@ class RelaxPeriUnsat : public Command {
   class PairPeriUnsat *pair = nullptr;
   class FixPeriUnsatRelaxState *state = nullptr;
   class FixPeriUnsatDynamics *dyn = nullptr;
+  std::vector<class FixPeriUnsatFriction *> frictions;
   double current_load();
   int history_matches();
 
@@ -72,6 +73,7 @@ class RelaxPeriUnsat : public Command {
   void quietly(const std::string &cmd);
   int timed_out();
   void progress_note(double &tlast, const std::function<std::string(double)> &text);
+  void base_slip();
   int stress_substeps(const std::vector<class FixSuctionRamp *> &, const std::vector<int> &);
   void dynamic_relax(double ftol_abs, const std::vector<class FixPeriUnsatFracture *> &,
                      MinStats &, bigint &broken, int &passes);

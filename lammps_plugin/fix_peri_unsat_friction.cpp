@@ -1,0 +1,315 @@
+/* ----------------------------------------------------------------------
+   peri-unsat: fix peri/unsat/friction (see the header)
+------------------------------------------------------------------------- */
+
+#include "fix_peri_unsat_friction.h"
+
+#include "atom.h"
+#include "comm.h"
+#include "domain.h"
+#include "error.h"
+#include "memory.h"
+#include "update.h"
+
+#include <cmath>
+#include <cstring>
+
+using namespace LAMMPS_NS;
+using namespace FixConst;
+
+/* ---------------------------------------------------------------------- */
+
+FixPeriUnsatFriction::FixPeriUnsatFriction(LAMMPS *lmp, int narg, char **arg) :
+    Fix(lmp, narg, arg), sl(nullptr)
+{
+  if (!atom->peri_flag || !atom->x0 || !atom->vfrac)
+    error->all(FLERR, "fix {} peri/unsat/friction needs atom_style peri (reference positions "
+               "and volumes)", id);
+  int have[4] = {0, 0, 0, 0};
+  z0 = layer = kt = cohesion = mu = normal = 0.0;
+  int iarg = 3;
+  while (iarg < narg) {
+    if (iarg + 1 >= narg)
+      error->all(FLERR, "fix {} peri/unsat/friction: keyword '{}' needs a value", id, arg[iarg]);
+    const std::string key = arg[iarg];
+    const double val = utils::numeric(FLERR, arg[iarg + 1], false, lmp);
+    if (key == "base") {
+      z0 = val;
+      have[0] = 1;
+    } else if (key == "layer") {
+      layer = val;
+      have[1] = 1;
+      if (!(layer > 0.0))
+        error->all(FLERR, "fix {} peri/unsat/friction: layer {} must be positive (a thickness "
+                   "above the base)", id, val);
+    } else if (key == "stiffness") {
+      kt = val;
+      have[2] = 1;
+      if (!(kt > 0.0))
+        error->all(FLERR, "fix {} peri/unsat/friction: stiffness {} must be positive (shear "
+                   "stiffness of the interface, pressure per length)", id, val);
+    } else if (key == "cohesion") {
+      cohesion = val;
+      have[3] = 1;
+      if (!(cohesion >= 0.0))
+        error->all(FLERR, "fix {} peri/unsat/friction: cohesion {} must be >= 0 (a shear "
+                   "strength, pressure)", id, val);
+    } else if (key == "friction") {
+      mu = val;
+      if (!(mu >= 0.0))
+        error->all(FLERR, "fix {} peri/unsat/friction: friction {} must be >= 0 (a friction "
+                   "coefficient)", id, val);
+    } else if (key == "normal") {
+      normal = val;
+      if (!(normal >= 0.0))
+        error->all(FLERR, "fix {} peri/unsat/friction: normal {} must be >= 0 (the normal "
+                   "stress on the base, pressure, compression positive)", id, val);
+    } else {
+      error->all(FLERR, "fix {} peri/unsat/friction: unknown keyword '{}'; expected base, "
+                 "layer, stiffness, cohesion, friction or normal", id, key);
+    }
+    iarg += 2;
+  }
+  const char *names[4] = {"base", "layer", "stiffness", "cohesion"};
+  for (int k = 0; k < 4; k++)
+    if (!have[k])
+      error->all(FLERR, "fix {} peri/unsat/friction: keyword '{}' is required (base Z0 layer d "
+                 "stiffness kt cohesion c)", id, names[k]);
+  tau = cohesion + mu * normal;
+
+  scalar_flag = 1;
+  vector_flag = 1;
+  size_vector = 3;
+  global_freq = 1;
+  extscalar = 1;
+  extvector = 0;
+  energy_global_flag = 1;
+  thermo_energy = 1;    // the spring energy is part of pe (minimizers need it)
+  restart_global = 1;
+  restart_peratom = 1;
+  create_attribute = 1;
+  dynamic_group_allow = 0;
+  work_local = 0.0;
+  eflag_energy = 0.0;
+
+  grow_arrays(atom->nmax);
+  atom->add_callback(Atom::GROW);
+  atom->add_callback(Atom::RESTART);
+  for (int i = 0; i < atom->nlocal; i++) set_arrays(i);
+}
+
+FixPeriUnsatFriction::~FixPeriUnsatFriction()
+{
+  atom->delete_callback(id, Atom::GROW);
+  atom->delete_callback(id, Atom::RESTART);
+  memory->destroy(sl);
+}
+
+int FixPeriUnsatFriction::setmask()
+{
+  return POST_FORCE | MIN_POST_FORCE;
+}
+
+void FixPeriUnsatFriction::init()
+{
+  if (domain->xperiodic || domain->yperiodic)
+    error->all(FLERR, "fix {} peri/unsat/friction: the base must not be periodic in x or y",
+               id);
+}
+
+void FixPeriUnsatFriction::setup(int vflag)
+{
+  post_force(vflag);
+}
+
+void FixPeriUnsatFriction::min_setup(int vflag)
+{
+  post_force(vflag);
+}
+
+void FixPeriUnsatFriction::min_post_force(int vflag)
+{
+  post_force(vflag);
+}
+
+/* ---------------------------------------------------------------------- */
+
+int FixPeriUnsatFriction::in_layer(int i) const
+{
+  if (!(atom->mask[i] & groupbit)) return 0;
+  const double h = atom->x0[i][2] - z0;
+  return h > -1.0e-9 * layer && h < layer;
+}
+
+// e = u - s (in-plane displacement from the committed slip)
+void FixPeriUnsatFriction::elastic(int i, double *d) const
+{
+  d[0] = atom->x[i][0] - atom->x0[i][0] - sl[i][0];
+  d[1] = atom->x[i][1] - atom->x0[i][1] - sl[i][1];
+}
+
+// traction and energy of point i from the committed slip: f = -k e within
+// the limit, -cap e/|e| beyond it (the return-mapped traction); energy the
+// Huber function of e (its potential), so force and energy agree
+double FixPeriUnsatFriction::traction(int i, double *t) const
+{
+  double e[2];
+  elastic(i, e);
+  const double a = atom->vfrac[i] / layer;
+  const double k = kt * a, cap = tau * a;
+  const double en = std::sqrt(e[0] * e[0] + e[1] * e[1]);
+  if (k * en <= cap) {
+    t[0] = -k * e[0];
+    t[1] = -k * e[1];
+    return 0.5 * k * en * en;
+  }
+  t[0] = -cap * e[0] / en;
+  t[1] = -cap * e[1] / en;
+  return cap * (en - 0.5 * cap / k);
+}
+
+void FixPeriUnsatFriction::post_force(int)
+{
+  double **f = atom->f;
+  double energy = 0.0;
+  for (int i = 0; i < atom->nlocal; i++) {
+    if (!in_layer(i)) continue;
+    double t[2];
+    energy += traction(i, t);
+    f[i][0] += t[0];
+    f[i][1] += t[1];
+  }
+  eflag_energy = energy;
+}
+
+double FixPeriUnsatFriction::compute_scalar()
+{
+  double all;
+  MPI_Allreduce(&eflag_energy, &all, 1, MPI_DOUBLE, MPI_SUM, world);
+  return all;
+}
+
+// 1: interface points; 2: points at the slip limit now; 3: slip work of the
+// committed slip.  Collective.
+double FixPeriUnsatFriction::compute_vector(int n)
+{
+  if (n == 2) {
+    double all;
+    MPI_Allreduce(&work_local, &all, 1, MPI_DOUBLE, MPI_SUM, world);
+    return all;
+  }
+  bigint mine = 0, all;
+  for (int i = 0; i < atom->nlocal; i++) {
+    if (!in_layer(i)) continue;
+    if (n == 0 || at_limit(i)) mine++;
+  }
+  MPI_Allreduce(&mine, &all, 1, MPI_LMP_BIGINT, MPI_SUM, world);
+  return (double) all;
+}
+
+/* ---------------------------------------------------------------------- */
+
+int FixPeriUnsatFriction::at_limit(int i) const
+{
+  double e[2];
+  elastic(i, e);
+  const double a = atom->vfrac[i] / layer;
+  return tau > 0.0 && kt * a * std::sqrt(e[0] * e[0] + e[1] * e[1]) >= tau * a * (1.0 - 1.0e-9);
+}
+
+bigint FixPeriUnsatFriction::commit()
+{
+  bigint mine = 0, all;
+  double work = 0.0;
+  for (int i = 0; i < atom->nlocal; i++) {
+    if (!in_layer(i)) continue;
+    double e[2];
+    elastic(i, e);
+    const double en = std::sqrt(e[0] * e[0] + e[1] * e[1]);
+    const double a = atom->vfrac[i] / layer;
+    const double k = kt * a, cap = tau * a;
+    if (k * en <= cap) continue;
+    // the slip takes up the displacement beyond the elastic limit cap / k:
+    // the traction at this state is unchanged by the commit
+    const double ds = en - cap / k;
+    sl[i][0] += ds * e[0] / en;
+    sl[i][1] += ds * e[1] / en;
+    work += cap * ds;
+    mine++;
+  }
+  work_local += work;
+  MPI_Allreduce(&mine, &all, 1, MPI_LMP_BIGINT, MPI_SUM, world);
+  return all;
+}
+
+void FixPeriUnsatFriction::add_stiffness(double *k) const
+{
+  const double *vfrac = atom->vfrac;
+  for (int i = 0; i < atom->nlocal; i++)
+    if (in_layer(i)) k[i] += kt * vfrac[i] / layer;
+}
+
+/* ---------------------------------------------------------------------- */
+
+void FixPeriUnsatFriction::grow_arrays(int n)
+{
+  memory->grow(sl, n, 2, "peri/unsat/friction:slip");
+}
+
+void FixPeriUnsatFriction::copy_arrays(int i, int j, int)
+{
+  sl[j][0] = sl[i][0];
+  sl[j][1] = sl[i][1];
+}
+
+void FixPeriUnsatFriction::set_arrays(int i)
+{
+  sl[i][0] = sl[i][1] = 0.0;
+}
+
+int FixPeriUnsatFriction::pack_exchange(int i, double *buf)
+{
+  buf[0] = sl[i][0];
+  buf[1] = sl[i][1];
+  return 2;
+}
+
+int FixPeriUnsatFriction::unpack_exchange(int nlocal, double *buf)
+{
+  sl[nlocal][0] = buf[0];
+  sl[nlocal][1] = buf[1];
+  return 2;
+}
+
+void FixPeriUnsatFriction::write_restart(FILE *fp)
+{
+  double w = compute_vector(2);
+  if (comm->me != 0) return;
+  int size = sizeof(double);
+  fwrite(&size, sizeof(int), 1, fp);
+  fwrite(&w, sizeof(double), 1, fp);
+}
+
+void FixPeriUnsatFriction::restart(char *buf)
+{
+  work_local = (comm->me == 0) ? ((double *) buf)[0] : 0.0;
+}
+
+int FixPeriUnsatFriction::pack_restart(int i, double *buf)
+{
+  buf[0] = 3;
+  return pack_exchange(i, &buf[1]) + 1;
+}
+
+void FixPeriUnsatFriction::unpack_restart(int nlocal, int nth)
+{
+  double **extra = atom->extra;
+  int m = 0;
+  for (int i = 0; i < nth; i++) m += static_cast<int>(extra[nlocal][m]);
+  unpack_exchange(nlocal, &extra[nlocal][m + 1]);
+}
+
+double FixPeriUnsatFriction::memory_usage()
+{
+  return 2.0 * atom->nmax * sizeof(double);
+}
