@@ -97,7 +97,7 @@ def bar(scene) -> Geometry:
     types = np.concatenate([p[2] for p in parts]).astype(int)
     X, V, types = _within_horizon(X, V, types, delta)
     box = _box(X, delta)
-    info = {"spacing": [dx, dy, dz], "container_spacing": h, "notch_centres": notch_centres,
+    info = {"spacing": [dx, dy, dz], "layer": dz, "container_spacing": h, "notch_centres": notch_centres,
             "soil_volume": float(vsoil[tsoil == SOIL].sum()),
             "notch_style": c["notch_style"]}
     return Geometry(X, V, types, box, info)
@@ -179,7 +179,8 @@ def voronoi_volumes(P, inside, lo, hi, voxel, chunk=2_000_000):
 
 def disc(scene) -> Geometry:
     """Soil disc of irregular points (Poisson-disc sampling, Voronoi volumes),
-    on a base plate (adhesion) inside a ring wall (adhesion)."""
+    on a base plate (adhesion, or contact only under a frictional base) inside
+    a ring wall (adhesion)."""
     g, c, m = scene["geometry"], scene["container"], scene["material"]
     R, T = 0.5 * g["diameter"], g["thickness"]
     delta = m["horizon"]
@@ -213,7 +214,8 @@ def disc(scene) -> Geometry:
         nzb = max(1, math.ceil(delta / h))
         base = np.concatenate([np.c_[gx[sel], gy[sel], np.full(sel.sum(), -(k + 0.5) * h)]
                                for k in range(nzb)])
-        parts.append((base, np.full(len(base), h**3), np.full(len(base), ANCHOR)))
+        tbase = ANCHOR if c["base"] == "bonded" else BED    # frictional: contact only
+        parts.append((base, np.full(len(base), h**3), np.full(len(base), tbase)))
     if c["walls"]:
         nzw = max(1, round(T / h))
         zw = (np.arange(nzw) + 0.5) * (T / nzw)
@@ -232,7 +234,7 @@ def disc(scene) -> Geometry:
     types = np.concatenate([p[2] for p in parts]).astype(int)
     X, V, types = _within_horizon(X, V, types, delta)
     eq_r = (3 * Vs / (4 * math.pi)) ** (1 / 3)
-    info = {"rmin": rmin, "container_spacing": h, "soil_volume": vol,
+    info = {"rmin": rmin, "layer": rmin, "container_spacing": h, "soil_volume": vol,
             "voronoi_volume_ratio": raw_ratio,
             "voxel": voxel, "cell_radius_median": float(np.median(eq_r)),
             "cell_radius_range": [float(eq_r.min()), float(eq_r.max())]}

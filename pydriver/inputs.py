@@ -21,6 +21,7 @@ VOLUME = 1e18         # m^3 -> um^3
 PRESSURE = 1e-3       # Pa -> kPa
 ENERGY_AREA = 1e3     # J/m^2 -> 1e-15 J / um^2
 FORCE_VOL2 = 1e-27    # N/m^6 -> nN / um^6
+STIFF_AREA = 1e-9     # Pa/m -> kPa / um
 DENSITY = 1e-3        # kg/m^3 -> pg/um^3
 
 DUMP_COLUMNS = "id type x y z c_pa[5] c_pa[1]"
@@ -145,6 +146,15 @@ neighbor        {_fmt(0.1 * delta)} bin
 """
     if cracks:
         text += frac + "\n"
+    if scene["container"]["base"] == "frictional":
+        bf = scene.base_friction()
+        text += (f"# frictional base: shear stiffness {bf['stiffness']:.4g} Pa/m, strength "
+                 f"{bf['cohesion']:.4g} + {bf['friction']:.4g} x {bf['normal']:.4g} Pa "
+                 "(self-weight), on the soil's bottom layer\n"
+                 f"fix             base soil peri/unsat/friction base 0 layer "
+                 f"{_fmt(geom.info['layer'] * LENGTH)} stiffness "
+                 f"{_fmt(bf['stiffness'] * STIFF_AREA)} cohesion {_fmt(bf['cohesion'] * PRESSURE)}"
+                 f" friction {_fmt(bf['friction'])} normal {_fmt(bf['normal'] * PRESSURE)}\n")
     # bonds: the soil-soil reference list once, the broken ones with every dump
     bonds = (f"write_dump soil local {dump_dir}/{name}.bonds.dump index c_bonds[1] c_bonds[2] "
              "c_bonds[6] modify format float %.10g")

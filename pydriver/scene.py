@@ -31,10 +31,13 @@ UNITS = {
     "N/m^6": ("force/volume^2", 1.0),
     "kg/m^3": ("density", 1.0),
     "Pa*m^0.5": ("toughness", 1.0), "kPa*m^0.5": ("toughness", 1e3),
+    "Pa/m": ("pressure/length", 1.0), "kPa/mm": ("pressure/length", 1e6),
+    "MPa/m": ("pressure/length", 1e6), "GPa/m": ("pressure/length", 1e9),
 }
 
 
 MAX_STEPS = 1_000_000
+GRAVITY = 9.81                  # m/s^2: the self-weight normal stress of a frictional base
 MAX_SHRINKAGE_STRAIN = 0.05     # the model is small-strain
 # names the driver gives its own files in a run directory
 RESERVED_NAMES = {"result", "results", "steps", "metrics", "log", "sweep", "maps", "dumps"}
@@ -108,6 +111,17 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "spacing": ("float", "length", 0.0, ">= 0 (0 = the soil spacing)"),
         "adhesion_horizon": ("float", "length", 0.0, ">= 0 and <= material.horizon (0 = the "
                              "soil's horizon): reach of the soil-base adhesion bonds"),
+        "base": ("choice", ("bonded", "frictional"), "bonded",
+                 "bonded: the disc's base plate bonded to the soil (adhesion bonds; the bar's "
+                 "bed as its notches say); frictional: the base plate in contact only and the "
+                 "soil's bottom layer sliding on the base (fix peri/unsat/friction)"),
+        "base_stiffness": ("float", "pressure/length", 0.0,
+                           ">= 0 (0 = G / the soil's spacing): shear stiffness of a frictional "
+                           "base"),
+        "base_cohesion": ("float", "pressure", 0.0, ">= 0: shear strength of a frictional base "
+                          "(interface cohesion)"),
+        "base_friction": ("float", None, 0.0, ">= 0: friction coefficient of a frictional base, "
+                          "on the self-weight rho g thickness"),
     },
     "contact": {
         "enabled": ("bool", None, True, ""),
@@ -151,9 +165,11 @@ SCHEMA: dict[str, dict[str, tuple]] = {
 KIND_FIELDS = {
     "bar": {"geometry": {"length", "width", "thickness", "grid"},
             "container": {"bed", "notches", "notch_width", "notch_style", "notch_height",
-                          "walls", "spacing", "adhesion_horizon"}},
+                          "walls", "spacing", "adhesion_horizon", "base", "base_stiffness",
+                          "base_cohesion", "base_friction"}},
     "disc": {"geometry": {"diameter", "thickness", "points", "radius_min", "radius_max"},
-             "container": {"bed", "walls", "spacing", "adhesion_horizon"}},
+             "container": {"bed", "walls", "spacing", "adhesion_horizon", "base",
+                           "base_stiffness", "base_cohesion", "base_friction"}},
 }
 
 DISC_DEFAULTS = {
@@ -307,6 +323,17 @@ class Scene:
             return max(g["length"] / nx, g["width"] / ny, g["thickness"] / nz)
         return 2 * g["radius_max"]
 
+    def base_friction(self) -> dict:
+        """The frictional base's interface in SI: shear stiffness kt (Pa/m; the
+        default G / spacing), cohesion c and the normal stress sn = rho g t of
+        the layer's self-weight (Pa), strength tau = c + mu sn."""
+        c, m, g = self["container"], self["material"], self["geometry"]
+        _, G = self.bulk_shear()
+        kt = c["base_stiffness"] or G / self.spacing()
+        sn = m["density"] * GRAVITY * g["thickness"]
+        return {"stiffness": kt, "cohesion": c["base_cohesion"], "friction": c["base_friction"],
+                "normal": sn, "strength": c["base_cohesion"] + c["base_friction"] * sn}
+
     def n_soil(self) -> int:
         g = self["geometry"]
         return int(math.prod(g["grid"])) if self.kind == "bar" else g["points"]
@@ -412,7 +439,8 @@ def _check_rules(scene: Scene):
     _nonnegative(scene, ["fracture.energy", "fracture.critical_stretch", "fracture.adhesion_energy",
                          "fracture.adhesion_stretch", "fracture.wall_energy",
                          "fracture.wall_stretch", "loading.suction_start", "container.notches",
-                         "container.spacing", "scene.seed"])
+                         "container.spacing", "scene.seed", "container.base_stiffness",
+                         "container.base_cohesion", "container.base_friction"])
     if fr["scatter"] == "weibull" and not fr["scatter_value"] >= 1:
         raise SceneError(f"fracture.scatter_value: a Weibull modulus must be >= 1, got "
                          f"{fr['scatter_value']}")
@@ -437,6 +465,15 @@ def _check_rules(scene: Scene):
     if not 0 <= ah <= m["horizon"]:
         raise SceneError(f"container.adhesion_horizon: must be in [0, material.horizon = "
                          f"{m['horizon']}], got {ah}")
+    c = scene["container"]
+    if c["base"] == "bonded":
+        for f in ("base_stiffness", "base_cohesion", "base_friction"):
+            if c[f] != 0:
+                raise SceneError(f"container.{f}: applies to a frictional base (container.base = "
+                                 f"\"frictional\"), not to a bonded one; got {c[f]}")
+    elif not c["bed"]:
+        raise SceneError("container.base: a frictional base needs the base (container.bed = "
+                         "true)")
     sv = scene["solver"]
     if sv["ftol_pass"] != 0 and not sv["ftol_pass"] >= sv["ftol"]:
         raise SceneError(f"solver.ftol_pass: must be >= solver.ftol ({sv['ftol']}) or 0, got "

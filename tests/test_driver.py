@@ -110,6 +110,54 @@ def test_adhesion_horizon_sets_the_reach_of_soil_base_bonds(tmp_path):
     assert f"pair_coeff      1 3 {validate(bar())['material']['horizon'] * 1e6:g}\n" in text
 
 
+def test_frictional_base_writes_the_friction_fix_with_its_interface_in_micro_units():
+    """container.base = frictional: the disc's base plate becomes contact-only
+    (type 2) and the soil's bottom layer carries fix peri/unsat/friction with
+    kt (default G / spacing), tau = c + mu rho g t, in kPa/um and kPa."""
+    from pydriver import geometry as geo
+    raw = {"scene": {"name": "d", "kind": "disc"},
+           "geometry": {"diameter": "12 mm", "points": 300},
+           "container": {"base": "frictional", "base_cohesion": "5 kPa", "base_friction": 0.5}}
+    sc = validate(raw)
+    g = geo.build(sc)
+    assert not np.any(g.types == geo.ANCHOR) and np.any(g.types == geo.BED)
+    text = inputs.input_text(sc, g, "d.data")
+    line = next(ln for ln in text.splitlines() if "peri/unsat/friction" in ln).split()
+    kw = dict(zip(line[4::2], map(float, line[5::2])))
+    E, nu, t = 30e6, 0.3, 0.004
+    G = E / (2 * (1 + nu))
+    assert line[2] == "soil" and kw["base"] == 0.0
+    assert kw["layer"] == pytest.approx(g.info["rmin"] * 1e6)
+    assert kw["stiffness"] == pytest.approx(G / (2 * 0.001) * 1e-9)     # spacing 2 radius_max
+    assert kw["cohesion"] == pytest.approx(5.0) and kw["friction"] == 0.5
+    assert kw["normal"] == pytest.approx(1800 * 9.81 * t * 1e-3)
+    # bonded (the default): the base plate is bonded, no friction fix
+    sb = validate({"scene": {"name": "d", "kind": "disc"},
+                   "geometry": {"diameter": "12 mm", "points": 300}})
+    gb = geo.build(sb)
+    assert np.any(gb.types == geo.ANCHOR)
+    assert "peri/unsat/friction" not in inputs.input_text(sb, gb, "d.data")
+    # the bar: the bed keeps its notches, the soil's bottom layer (dz) slides between them
+    sbar = validate(bar(container={"base": "frictional", "base_stiffness": "2 GPa/m",
+                                   "base_cohesion": "1 kPa"}))
+    gbar = geo.build(sbar)
+    text = inputs.input_text(sbar, gbar, "b.data")
+    assert np.any(gbar.types == geo.ANCHOR)
+    assert "layer 1500 stiffness 2 cohesion 1 friction 0 normal" in text
+
+
+@pytest.mark.parametrize("container,text", [
+    ({"base_cohesion": "5 kPa"}, "container.base_cohesion: applies to a frictional base"),
+    ({"base": "frictional", "bed": False}, "container.base: a frictional base needs the base"),
+    ({"base": "frictional", "base_friction": -1}, "container.base_friction: must be >= 0"),
+    ({"base": "frictional", "base_stiffness": "3 kPa"}, "container.base_stiffness: needs a "
+     "pressure/length"),
+])
+def test_frictional_base_rules(container, text):
+    with pytest.raises(SceneError, match=text.replace("(", r"\(")):
+        validate(bar(container=container))
+
+
 def test_shipped_scenes_are_valid():
     for name in ("bar", "disc"):
         s = load(REPO / "inputs" / f"{name}.toml")
