@@ -26,7 +26,7 @@ FixPeriUnsatFriction::FixPeriUnsatFriction(LAMMPS *lmp, int narg, char **arg) :
     error->all(FLERR, "fix {} peri/unsat/friction needs atom_style peri (reference positions "
                "and volumes)", id);
   int have[4] = {0, 0, 0, 0};
-  z0 = layer = kt = cohesion = mu = normal = 0.0;
+  z0 = layer = kt = cohesion = mu = normal = kn = 0.0;
   int iarg = 3;
   while (iarg < narg) {
     if (iarg + 1 >= narg)
@@ -59,6 +59,12 @@ FixPeriUnsatFriction::FixPeriUnsatFriction(LAMMPS *lmp, int narg, char **arg) :
       if (!(mu >= 0.0))
         error->all(FLERR, "fix {} peri/unsat/friction: friction {} must be >= 0 (a friction "
                    "coefficient)", id, val);
+    } else if (key == "normal_stiffness") {
+      kn = val;
+      if (!(kn >= 0.0))
+        error->all(FLERR, "fix {} peri/unsat/friction: normal_stiffness {} must be >= 0 (0 = "
+                   "off; the normal stiffness of an adhesive interface, pressure per length)",
+                   id, val);
     } else if (key == "normal") {
       normal = val;
       if (!(normal >= 0.0))
@@ -66,7 +72,7 @@ FixPeriUnsatFriction::FixPeriUnsatFriction(LAMMPS *lmp, int narg, char **arg) :
                    "stress on the base, pressure, compression positive)", id, val);
     } else {
       error->all(FLERR, "fix {} peri/unsat/friction: unknown keyword '{}'; expected base, "
-                 "layer, stiffness, cohesion, friction or normal", id, key);
+                 "layer, stiffness, cohesion, friction, normal or normal_stiffness", id, key);
     }
     iarg += 2;
   }
@@ -178,6 +184,11 @@ void FixPeriUnsatFriction::post_force(int)
     energy += traction(i, t);
     f[i][0] += t[0];
     f[i][1] += t[1];
+    if (kn > 0.0) {    // normal adhesion: a bilateral spring to the reference height
+      const double k = kn * atom->vfrac[i] / layer, w = atom->x[i][2] - atom->x0[i][2];
+      f[i][2] -= k * w;
+      energy += 0.5 * k * w * w;
+    }
   }
   eflag_energy = energy;
 }
@@ -246,7 +257,7 @@ void FixPeriUnsatFriction::add_stiffness(double *k) const
 {
   const double *vfrac = atom->vfrac;
   for (int i = 0; i < atom->nlocal; i++)
-    if (in_layer(i)) k[i] += kt * vfrac[i] / layer;
+    if (in_layer(i)) k[i] += MAX(kt, kn) * vfrac[i] / layer;
 }
 
 /* ---------------------------------------------------------------------- */

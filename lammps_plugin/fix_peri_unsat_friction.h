@@ -2,7 +2,7 @@
    peri-unsat: fix peri/unsat/friction, a frictional (sliding) base.
 
      fix ID group peri/unsat/friction base Z0 layer d stiffness kt
-         cohesion c [friction mu normal sn]
+         cohesion c [friction mu] [normal sn] [normal_stiffness kn]
 
    The points of the group whose reference height lies within d above the
    base plane z = Z0 carry the base's tangential traction: each stands for
@@ -19,8 +19,9 @@
    the equilibrium of a load step with the slip in it in one relaxation;
    commit(), called by peri/unsat/relax at every accepted state, moves s_i so
    that the sliding points keep their traction.  The normal direction is the
-   pair style's contact; the traction acts whether or not a point has lifted
-   off (lift-off is not modelled).  The energy is part of the potential
+   pair style's contact, or with normal_stiffness kn > 0 also an adhesive
+   bilateral spring kn A_i to the reference height (unbreakable); the
+   traction acts whether or not a point has lifted off.  The energy is part of the potential
    energy (fix_modify energy yes by default).  Slip migrates with atoms and is
    written to restart files.
 ------------------------------------------------------------------------- */
@@ -67,7 +68,7 @@ class FixPeriUnsatFriction : public Fix {
   void add_stiffness(double *k) const;
 
  private:
-  double z0, layer, kt, cohesion, mu, normal, tau;
+  double z0, layer, kt, cohesion, mu, normal, tau, kn;
   double **sl;            // slip (x, y) per atom
   double work_local;      // slip work sum cap |ds| of this rank's commits
   double eflag_energy;    // spring energy of the last force call (this rank)

@@ -154,7 +154,9 @@ neighbor        {_fmt(0.1 * delta)} bin
                  f"fix             base soil peri/unsat/friction base 0 layer "
                  f"{_fmt(geom.info['layer'] * LENGTH)} stiffness "
                  f"{_fmt(bf['stiffness'] * STIFF_AREA)} cohesion {_fmt(bf['cohesion'] * PRESSURE)}"
-                 f" friction {_fmt(bf['friction'])} normal {_fmt(bf['normal'] * PRESSURE)}\n")
+                 f" friction {_fmt(bf['friction'])} normal {_fmt(bf['normal'] * PRESSURE)}"
+                 + (f" normal_stiffness {_fmt(bf['normal_stiffness'] * STIFF_AREA)}"
+                    if bf["normal_stiffness"] > 0 else "") + "\n")
     # bonds: the soil-soil reference list once, the broken ones with every dump
     bonds = (f"write_dump soil local {dump_dir}/{name}.bonds.dump index c_bonds[1] c_bonds[2] "
              "c_bonds[6] modify format float %.10g")

@@ -122,6 +122,9 @@ SCHEMA: dict[str, dict[str, tuple]] = {
                           "(interface cohesion)"),
         "base_friction": ("float", None, 0.0, ">= 0: friction coefficient of a frictional base, "
                           "on the self-weight rho g thickness"),
+        "base_normal_stiffness": ("float", "pressure/length", 0.0,
+                                  ">= 0 (0 = contact only): normal stiffness of an adhesive "
+                                  "frictional base, holding the bottom layer to the base"),
     },
     "contact": {
         "enabled": ("bool", None, True, ""),
@@ -166,10 +169,11 @@ KIND_FIELDS = {
     "bar": {"geometry": {"length", "width", "thickness", "grid"},
             "container": {"bed", "notches", "notch_width", "notch_style", "notch_height",
                           "walls", "spacing", "adhesion_horizon", "base", "base_stiffness",
-                          "base_cohesion", "base_friction"}},
+                          "base_cohesion", "base_friction", "base_normal_stiffness"}},
     "disc": {"geometry": {"diameter", "thickness", "points", "radius_min", "radius_max"},
              "container": {"bed", "walls", "spacing", "adhesion_horizon", "base",
-                           "base_stiffness", "base_cohesion", "base_friction"}},
+                           "base_stiffness", "base_cohesion", "base_friction",
+                           "base_normal_stiffness"}},
 }
 
 DISC_DEFAULTS = {
@@ -331,7 +335,8 @@ class Scene:
         _, G = self.bulk_shear()
         kt = c["base_stiffness"] or G / self.spacing()
         sn = m["density"] * GRAVITY * g["thickness"]
-        return {"stiffness": kt, "cohesion": c["base_cohesion"], "friction": c["base_friction"],
+        return {"stiffness": kt, "normal_stiffness": c["base_normal_stiffness"],
+                "cohesion": c["base_cohesion"], "friction": c["base_friction"],
                 "normal": sn, "strength": c["base_cohesion"] + c["base_friction"] * sn}
 
     def n_soil(self) -> int:
@@ -440,7 +445,8 @@ def _check_rules(scene: Scene):
                          "fracture.adhesion_stretch", "fracture.wall_energy",
                          "fracture.wall_stretch", "loading.suction_start", "container.notches",
                          "container.spacing", "scene.seed", "container.base_stiffness",
-                         "container.base_cohesion", "container.base_friction"])
+                         "container.base_cohesion", "container.base_friction",
+                         "container.base_normal_stiffness"])
     if fr["scatter"] == "weibull" and not fr["scatter_value"] >= 1:
         raise SceneError(f"fracture.scatter_value: a Weibull modulus must be >= 1, got "
                          f"{fr['scatter_value']}")
@@ -467,7 +473,7 @@ def _check_rules(scene: Scene):
                          f"{m['horizon']}], got {ah}")
     c = scene["container"]
     if c["base"] == "bonded":
-        for f in ("base_stiffness", "base_cohesion", "base_friction"):
+        for f in ("base_stiffness", "base_cohesion", "base_friction", "base_normal_stiffness"):
             if c[f] != 0:
                 raise SceneError(f"container.{f}: applies to a frictional base (container.base = "
                                  f"\"frictional\"), not to a bonded one; got {c[f]}")

@@ -131,6 +131,11 @@ def test_frictional_base_writes_the_friction_fix_with_its_interface_in_micro_uni
     assert kw["stiffness"] == pytest.approx(G / (2 * 0.001) * 1e-9)     # spacing 2 radius_max
     assert kw["cohesion"] == pytest.approx(5.0) and kw["friction"] == 0.5
     assert kw["normal"] == pytest.approx(1800 * 9.81 * t * 1e-3)
+    assert "normal_stiffness" not in kw
+    raw["container"]["base_normal_stiffness"] = "3 GPa/m"
+    line = next(ln for ln in inputs.input_text(validate(raw), g, "d.data").splitlines()
+                if "peri/unsat/friction" in ln)
+    assert line.endswith(" normal_stiffness 3")
     # bonded (the default): the base plate is bonded, no friction fix
     sb = validate({"scene": {"name": "d", "kind": "disc"},
                    "geometry": {"diameter": "12 mm", "points": 300}})

@@ -171,6 +171,25 @@ def test_points_above_the_layer_carry_no_traction(rundir):
     assert u[:, 0].mean() == pytest.approx(1.0e-2 - 9 * cap / KSPRING, rel=1e-6)
 
 
+def test_normal_stiffness_holds_the_layer_to_the_base(rundir):
+    """normal_stiffness kn: a bilateral spring kn V / d per interface point to
+    its reference height; a block lifted by a tether at height D rises by
+    u = K D / (K + N kn V / d), the in-plane traction unchanged (no slip)."""
+    kn = 2.0e9
+    fric = f"base -0.0005 layer {LAYER} stiffness {KT} cohesion {TAU} normal_stiffness {kn}"
+    text = block_input([0.0], friction=fric).replace(
+        f"fix pull all spring tether {KSPRING} 0.001 NULL NULL 0.0",
+        f"fix pull all spring tether {KSPRING} NULL NULL {0.0005 + 1.0e-3} 0.0")
+    assert "NULL NULL 0.0015" in text
+    p = run_lmp(text, rundir)
+    assert p.returncode == 0, p.stdout[-3000:]
+    u = displacement(rundir)
+    uz = KSPRING * 1.0e-3 / (KSPRING + N * kn * V / LAYER)
+    assert np.ptp(u[:, 2]) < 1e-8 * uz
+    assert u[:, 2].mean() == pytest.approx(uz, rel=1e-6)
+    assert np.abs(u[:, :2]).max() < 1e-8 * uz
+
+
 @pytest.mark.parametrize("args,text", [
     ("base 0 layer 0 stiffness 1e9 cohesion 1e3", "layer 0 must be positive"),
     ("base 0 layer 1e-3 stiffness -1 cohesion 1e3", "stiffness -1 must be positive"),
@@ -178,6 +197,8 @@ def test_points_above_the_layer_carry_no_traction(rundir):
     ("base 0 layer 1e-3 stiffness 1e9 cohesion 1e3 friction -0.1", "friction -0.1 must be >= 0"),
     ("base 0 layer 1e-3 stiffness 1e9", "keyword 'cohesion' is required"),
     ("base 0 layer 1e-3 stiffness 1e9 cohesion 1e3 drag 2", "unknown keyword 'drag'"),
+    ("base 0 layer 1e-3 stiffness 1e9 cohesion 1e3 normal_stiffness -1",
+     "normal_stiffness -1 must be >= 0"),
 ])
 def test_bad_input_is_a_clear_error(rundir, args, text):
     p = run_lmp(block_input([1.0e-3], friction=args), rundir)
