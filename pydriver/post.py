@@ -117,6 +117,54 @@ def bond_metrics(ids, bonds, broken, min_points=MIN_FRAGMENT_POINTS):
             "isolated_points": int(np.sum(deg == 0)), "broken_share90": share90}
 
 
+def crack_geometry(ids, X, Y, bonds, broken, volume, normals="x"):
+    """Crack size and opening from the broken bonds.
+
+    ids: sorted soil atom ids; X, Y: their reference and current positions
+    (n x 3, m); bonds, broken: (k, 2) tags of every reference bond and of the
+    broken ones; volume: the soil volume (m^3); normals: the crack normals
+    over which the bond crossings are averaged, "x" (cracks across a bar) or
+    "plane" (vertical cracks of any in-plane direction in a layer).
+
+    - crossings per unit crack area, from the reference bonds themselves:
+      c = sum_b |xi_b . n| / volume, with |xi . n| averaged over the normals
+      ("plane": (2/pi) |xi_h|, the mean over in-plane directions); a plane
+      crack of area A breaks c A bonds (exact on a periodic lattice;
+      surfaces included as they are in the body), so
+    - equivalent crack area A_eq = (broken bonds) / c: the area of sharp cracks
+      that would break as many bonds (damage bands count more than once);
+    - opening: the displacement jump |(y_j - y_i) - (x_j - x_i)| of each
+      broken bond, median and 90th percentile (a crack opened by w gives w
+      on every bond across it, plus the elastic strain of the bond's length).
+    """
+    ids = np.asarray(ids, int)
+    n = len(ids)
+
+    def rows(tags):
+        tags = np.asarray(tags, int).reshape(-1, 2)
+        k = np.searchsorted(ids, tags)
+        if tags.size and (k.max() >= n or np.any(ids[np.minimum(k, n - 1)] != tags)):
+            raise ValueError("crack_geometry: a bond names an atom that is not a soil point")
+        return k
+    a, b = rows(bonds), rows(broken)
+    xi = X[a[:, 1]] - X[a[:, 0]]
+    if normals == "x":
+        proj = np.abs(xi[:, 0])
+    elif normals == "plane":
+        proj = (2.0 / np.pi) * np.hypot(xi[:, 0], xi[:, 1])
+    else:
+        raise ValueError(f"crack_geometry: normals must be 'x' or 'plane', got {normals!r}")
+    c = proj.sum() / volume
+    out = {"crack_area_equiv": float(len(b) / c) if c > 0 else 0.0}
+    if len(b):
+        jump = np.linalg.norm((Y[b[:, 1]] - Y[b[:, 0]]) - (X[b[:, 1]] - X[b[:, 0]]), axis=1)
+        out["opening_median"] = float(np.median(jump))
+        out["opening_p90"] = float(np.percentile(jump, 90))
+    else:
+        out["opening_median"] = out["opening_p90"] = 0.0
+    return out
+
+
 # --- bar metrics -----------------------------------------------------------------
 
 def bar_cracks(X, damage, dx, length, horizon, d_crack=D_CRACK):
@@ -231,7 +279,13 @@ def image_metrics(crack, domain, pixel, ring=None, min_cell_area=None):
         a = np.degrees(np.diff(np.r_[dirs, dirs[0] + 2 * np.pi]))
         junctions += 1
         angles.extend(a.tolist())
-    return {"cif": cif, "cells": int(len(cells)),
+    # skeleton length: adjacent skeleton pixel pairs, diagonal pairs sqrt(2)
+    # long (a corner also counts its diagonal: a slight overestimate there)
+    sk = skel.astype(np.int8)
+    straight = (sk[1:, :] & sk[:-1, :]).sum() + (sk[:, 1:] & sk[:, :-1]).sum()
+    diag = (sk[1:, 1:] & sk[:-1, :-1]).sum() + (sk[1:, :-1] & sk[:-1, 1:]).sum()
+    length = float((straight + math.sqrt(2.0) * diag) * pixel)
+    return {"cif": cif, "cells": int(len(cells)), "skeleton_length": length,
             "mean_cell_area": float(cells.mean()) if len(cells) else 0.0,
             "junctions": junctions, "junction_angles": angles}
 
@@ -462,9 +516,12 @@ def summarise(scene, rundir, steps):
                "mean_damage": float(fr["damage"].mean()), "max_damage": float(fr["damage"].max())}
         row.update(crack_metrics(scene, X, fr["damage"]))
         if ref_bonds is not None and k in bfiles:
-            bm = bond_metrics(fr["id"], ref_bonds, read_local(bfiles[k])[:, :2])
+            brk = read_local(bfiles[k])[:, :2]
+            bm = bond_metrics(fr["id"], ref_bonds, brk)
             bm.pop("fragment_points")
             row.update(bm)
+            row.update(bond_crack_size(scene, fr["id"], X, Y, ref_bonds, brk,
+                                       row.get("skeleton_length")))
         rows.append(row)
     if rows:
         keys = list(rows[0])
@@ -513,10 +570,34 @@ def summarise(scene, rundir, steps):
     if rows:
         last = rows[-1]
         for k in ("primary", "secondary", "cracks", "cif", "cells", "junctions",
-                  "mean_cell_area", "fragments", "isolated_points", "broken_share90"):
+                  "mean_cell_area", "fragments", "isolated_points", "broken_share90",
+                  "through_sections_equiv", "crack_length_equiv", "skeleton_length",
+                  "band_factor", "opening_median", "opening_p90"):
             if k in last:
                 summary[f"final_{k}"] = last[k] if not isinstance(last[k], list) else len(last[k])
     return summary
+
+
+def bond_crack_size(scene, ids, X, Y, bonds, broken, skeleton_length=None):
+    """crack_geometry for a scene: the bar's cracks cross x, the disc's are
+    vertical in any direction.  Adds the bar's equivalent number of through
+    sections (A_eq / (width x thickness)), the disc's equivalent crack length
+    (A_eq / thickness) and its band factor (that length over the skeleton
+    length of the crack image: about 1 for sharp through cracks, more for
+    bands and diffuse damage)."""
+    g = scene["geometry"]
+    if scene.kind == "bar":
+        nx, ny, nz = g["grid"]
+        volume = len(ids) * g["length"] * g["width"] * g["thickness"] / (nx * ny * nz)
+        m = crack_geometry(ids, X, Y, bonds, broken, volume, "x")
+        m["through_sections_equiv"] = m["crack_area_equiv"] / (g["width"] * g["thickness"])
+        return m
+    volume = math.pi * (g["diameter"] / 2) ** 2 * g["thickness"]
+    m = crack_geometry(ids, X, Y, bonds, broken, volume, "plane")
+    m["crack_length_equiv"] = m["crack_area_equiv"] / g["thickness"]
+    m["band_factor"] = (m["crack_length_equiv"] / skeleton_length
+                        if skeleton_length else None)
+    return m
 
 
 DISC_PIXEL = 0.25e-3          # m, edge of the top-view pixels

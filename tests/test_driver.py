@@ -488,3 +488,68 @@ def test_sweep_values_parse_numbers_words_and_bracketed_lists():
     from pydriver import sweep
     assert sweep.parse_values("0.002,3,true,ridge") == [0.002, 3, True, "ridge"]
     assert sweep.parse_values("[10;20],[30]") == [[10, 20], [30]]
+
+
+def _lattice_bonds(shape, h, delta):
+    from scipy.spatial import cKDTree
+    g = [np.arange(n) * h for n in shape]
+    X = np.array(np.meshgrid(*g, indexing="ij")).reshape(3, -1).T
+    pairs = cKDTree(X).query_pairs(delta, output_type="ndarray")
+    return X, pairs
+
+
+@pytest.mark.parametrize("normals,shape", [("x", (60, 6, 4)), ("plane", (40, 40, 4))])
+def test_equivalent_crack_area_of_a_plane_cut(normals, shape):
+    """Every bond across the plane x = mid broken: the equivalent area is the
+    cut's area (width x thickness), within the lattice's end effects (x) or
+    its in-plane anisotropy (plane)."""
+    h, delta = 1e-3, 3.015e-3
+    X, pairs = _lattice_bonds(shape, h, delta)
+    ids = np.arange(1, len(X) + 1)
+    mid = (shape[0] // 2 - 0.5) * h
+    across = pairs[(X[pairs[:, 0], 0] < mid) != (X[pairs[:, 1], 0] < mid)]
+    volume = len(X) * h**3
+    m = post.crack_geometry(ids, X, X, ids[pairs], ids[across], volume, normals)
+    area = shape[1] * shape[2] * h * h
+    assert m["crack_area_equiv"] == pytest.approx(area, rel=0.05 if normals == "x" else 0.10)
+    # no broken bond: no area, no opening
+    none = post.crack_geometry(ids, X, X, ids[pairs], ids[across[:0]], volume, normals)
+    assert none == {"crack_area_equiv": 0.0, "opening_median": 0.0, "opening_p90": 0.0}
+    # a band of three bond layers breaks more bonds than one sharp crack
+    band = pairs[(np.minimum(X[pairs[:, 0], 0], X[pairs[:, 1], 0]) < mid + h)
+                 & (np.maximum(X[pairs[:, 0], 0], X[pairs[:, 1], 0]) > mid - h)]
+    assert post.crack_geometry(ids, X, X, ids[pairs], ids[band], volume,
+                               normals)["crack_area_equiv"] > 1.5 * m["crack_area_equiv"]
+
+
+def test_opening_is_the_displacement_jump_across_the_crack():
+    """The right half moved rigidly by w: every broken bond across the cut
+    jumps by w (any direction of w); bonds within one half jump by 0."""
+    h, delta, w = 1e-3, 3.015e-3, np.array([7e-6, -2e-6, 1e-6])
+    X, pairs = _lattice_bonds((20, 5, 3), h, delta)
+    ids = np.arange(1, len(X) + 1)
+    mid = 9.5 * h
+    Y = X + (X[:, :1] > mid) * w
+    across = pairs[(X[pairs[:, 0], 0] < mid) != (X[pairs[:, 1], 0] < mid)]
+    m = post.crack_geometry(ids, X, Y, ids[pairs], ids[across], len(X) * h**3, "x")
+    assert m["opening_median"] == pytest.approx(np.linalg.norm(w), rel=1e-9)
+    assert m["opening_p90"] == pytest.approx(np.linalg.norm(w), rel=1e-9)
+    inside = pairs[(X[pairs, 0] < mid).all(axis=1)][:10]
+    m = post.crack_geometry(ids, X, Y, ids[pairs], ids[inside], len(X) * h**3, "x")
+    assert m["opening_p90"] == pytest.approx(0.0, abs=1e-18)
+    with pytest.raises(ValueError, match="normals must be"):
+        post.crack_geometry(ids, X, Y, ids[pairs], ids[inside], 1.0, "z")
+
+
+def test_skeleton_length_of_straight_and_diagonal_cracks():
+    px = 0.25e-3
+    dom = np.ones((80, 80), bool)
+    crack = np.zeros_like(dom)
+    crack[40, 10:70] = True                     # a straight crack 60 pixels long
+    L = post.image_metrics(crack, dom, px)["skeleton_length"]
+    assert L == pytest.approx(59 * px, abs=2 * px)
+    crack = np.zeros_like(dom)
+    idx = np.arange(10, 60)
+    crack[idx, idx] = True                      # a diagonal one of 50 pixels
+    L = post.image_metrics(crack, dom, px)["skeleton_length"]
+    assert L == pytest.approx(49 * np.sqrt(2) * px, abs=2 * px)
