@@ -94,3 +94,20 @@ def test_smoke_input_autoloads_plugin(rundir):
     for k, s, strain, expect in rows[1:]:
         assert float(s) == pytest.approx(50.0 * int(k))
         assert float(strain) == pytest.approx(float(expect), rel=1e-6)
+    # the shipped reference log (inputs/smoke.log.ref, the input's expected
+    # output): the same converged rows (load step, suction, S_r, S_r s, strain),
+    # S_r also against the closed form (sa = 20 kPa, n = 2)
+    def converged_rows(text):
+        out = {}
+        for ln in text.splitlines():
+            v = ln.split()
+            if len(v) == 9 and v[0].isdigit() and v[1].isdigit() and int(v[1]) > 0:
+                out[int(v[1])] = [float(x) for x in v[2:6]]   # last row of a step wins
+        return out
+    got = converged_rows(p.stdout)
+    ref = converged_rows((REPO / "inputs" / "smoke.log.ref").read_text())
+    assert sorted(got) == sorted(ref) == [1, 2, 3, 4, 5]
+    for k in ref:
+        s = 50.0 * k
+        assert ref[k][1] == pytest.approx((1 + (s / 20.0) ** 2) ** -0.5, rel=1e-7)
+        assert got[k] == pytest.approx(ref[k], rel=1e-6), k
