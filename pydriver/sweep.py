@@ -7,7 +7,9 @@ are run once and a changed base scene never meets old results.  Finished runs
 command.  Workers die with the sweep (and LAMMPS with its worker); a worker
 lost mid-run has its point run again.  `results.csv` has one row per point,
 rewritten atomically after every finished run, each row read from a run of
-exactly that point.
+exactly that point.  A directory may take several sweeps of one base scene
+(more values, other fields): sweep.json and results.csv keep the points of
+the earlier ones; a sweep of another base scene lists only its own points.
 """
 
 from __future__ import annotations
@@ -135,11 +137,44 @@ def run_sweep(scene: Scene | str, params: dict[str, list] | list[dict], outdir,
         return _sweep(scene, resolved, dup, outdir, jobs, progress)
 
 
+def _earlier_points(outdir: Path, base: str, current: set) -> tuple[list[dict], int]:
+    """Points of earlier sweeps of the same base scene into this directory
+    (sweep.json) that this sweep does not have: their rows stay in
+    results.csv.  Also the number of points of earlier sweeps of another base
+    scene (their runs stay in their directories; their table is theirs)."""
+    try:
+        rec = json.loads((outdir / "sweep.json").read_text())
+    except (OSError, ValueError):
+        return [], 0
+    same, other = [], 0
+    for q in rec.get("points", []):
+        if not isinstance(q, dict) or not q.get("run") or q["run"] in current:
+            continue
+        if q.get("base_scene_hash", rec.get("base_scene_hash")) == base:
+            same.append(q)
+        else:
+            other += 1
+    return same, other
+
+
 def _sweep(scene, resolved, dup, outdir, jobs, progress):
+    base = scene_hash(scene)
+    current = [{"run": point_id(sc), "parameters": p, "base_scene_hash": base}
+               for p, sc in resolved]
+    earlier, other = _earlier_points(outdir, base, {q["run"] for q in current})
+    if earlier and progress:
+        print(f"{outdir}: results.csv keeps the {len(earlier)} point(s) of earlier sweeps of "
+              "the same base scene")
+    if other:
+        print(f"{outdir}: {other} point(s) of an earlier sweep of another base scene are not "
+              "in this sweep's results.csv (their runs stay in their directories; rerun that "
+              "sweep's command to list them again, nothing is redone)", file=sys.stderr)
     write_atomic(outdir / "sweep.json", json.dumps(
-        {"scene": scene.source, "base_scene_hash": scene_hash(scene),
-         "points": [{"run": point_id(sc), "parameters": p} for p, sc in resolved],
+        {"scene": scene.source, "base_scene_hash": base,
+         "points": current + earlier,
          "merged": [{"parameters": p, "same_as": q} for p, q in dup]}, indent=1, default=float))
+    table = [(p, point_id(sc)) for p, sc in resolved] + \
+        [(q.get("parameters", {}), q["run"]) for q in earlier]
     if dup and progress:
         print(f"{len(dup)} point(s) resolve to the same scene as another and are run once: "
               + "; ".join(f"{p} = {q}" for p, q in dup))
@@ -179,7 +214,7 @@ def _sweep(scene, resolved, dup, outdir, jobs, progress):
                     except Exception as exc:       # the others go on; reported at the end
                         failures.append((p, rid, str(exc)[-2000:]))
                         res = None
-                    write_table(outdir, resolved)
+                    write_table(outdir, table)
                     if watch is not None:
                         watch.finish(rid, res["load_steps"] if res else None)
                     if bar is not None:
@@ -200,7 +235,8 @@ def _sweep(scene, resolved, dup, outdir, jobs, progress):
         watch.close()
     if bar is not None:
         bar.close()
-    rows = write_table(outdir, resolved)
+    mine = {point_id(sc) for _, sc in resolved}
+    rows = [r for r in write_table(outdir, table) if r["run"] in mine]
     if failures:
         msg = "\n".join(f"{rid} {p}: {e}" for p, rid, e in failures)
         raise RuntimeError(f"{len(failures)} sweep run(s) failed:\n{msg}")
@@ -249,12 +285,13 @@ class _StepBars:
             b.close()
 
 
-def write_table(outdir: Path, resolved) -> list[dict]:
+def write_table(outdir: Path, points) -> list[dict]:
     """results.csv: one row per finished point, its parameters first; a row is
-    taken only from a run whose scene hash is the point's."""
+    taken only from a run whose scene hash is the point's.  points: (parameters,
+    resolved scene or run id) pairs."""
     rows = []
-    for p, sc in resolved:
-        rid = point_id(sc)
+    for p, sc in points:
+        rid = sc if isinstance(sc, str) else point_id(sc)
         d = outdir / rid
         if not is_complete(d, rid):
             continue

@@ -3,6 +3,7 @@ complete and from this run or absent, a sweep point is its full state point,
 a killed sweep leaves nothing running and resumes without redoing finished
 points, and every bad input is a clear error (exit 2), never a traceback."""
 
+import csv
 import json
 import os
 import signal
@@ -415,3 +416,22 @@ def test_missing_plugin_is_a_clear_run_error(tmp_path, monkeypatch):
     assert p.returncode == 1, p.stderr[-1500:]
     assert "peri_unsatplugin.so does not exist: build the plugin with `make build`" in p.stderr
     assert "Traceback" not in p.stderr and not (tmp_path / "run").exists()
+
+
+def test_a_second_sweep_of_the_same_base_keeps_the_first_ones_rows(tmp_path):
+    """More values into the same directory: results.csv lists the points of
+    both sweeps once each, nothing is rerun; the rows returned are the
+    second sweep's."""
+    out = tmp_path / "sw"
+    a = sweep.run_sweep(tiny(), {"fracture.critical_stretch": [1e-4]}, out, progress=False)
+    mtime = (out / a[0]["run"] / "result.json").stat().st_mtime_ns
+    b = sweep.run_sweep(tiny(), {"fracture.critical_stretch": [1e-4, 2e-4]}, out,
+                        progress=False)
+    c = sweep.run_sweep(tiny(), {"material.horizon": [0.0031]}, out, progress=False)
+    assert (out / a[0]["run"] / "result.json").stat().st_mtime_ns == mtime     # not rerun
+    assert [r["run"] for r in c] != [r["run"] for r in b]
+    table = list(csv.DictReader((out / "results.csv").open()))
+    runs = [r["run"] for r in table]
+    assert sorted(runs) == sorted({r["run"] for r in a + b + c}) and len(runs) == 3
+    rec = json.loads((out / "sweep.json").read_text())
+    assert sorted(q["run"] for q in rec["points"]) == sorted(runs)
