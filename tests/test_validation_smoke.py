@@ -1,0 +1,31 @@
+"""The validation script of the calibrated disc (benchmarks/disc_calibrated.py)
+in its small configuration: it runs both bases end to end through the sweep,
+prints its table and draws its figure (the full 50 mm study is a benchmark,
+not a test)."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+@pytest.mark.slow
+def test_calibrated_disc_script_smoke(tmp_path):
+    fig = tmp_path / "f.png"
+    p = subprocess.run([sys.executable, str(REPO / "benchmarks" / "disc_calibrated.py"),
+                        "--smoke", "-o", str(tmp_path / "sw"), "--seeds", "1", "-j", "2",
+                        "--figure", str(fig)], capture_output=True, text=True, timeout=1200)
+    assert p.returncode == 0, p.stderr[-3000:]
+    lines = p.stdout.splitlines()
+    head = lines[0].split()
+    assert head[:4] == ["base", "seed", "fevals", "wall"]
+    rows = {ln.split()[0] + " " + ln.split()[1]: ln.split()[2:] for ln in lines[1:-1]}
+    for base in ("bonded", "frictional"):
+        assert f"{base} 1" in rows and f"{base} mean" in rows and f"{base} sprd" in rows
+        vals = [float(v) for v in rows[f"{base} 1"]]
+        assert vals[0] > 0 and vals[2] > 0            # force evaluations, broken bonds
+        assert all(float(v) == 0 for v in rows[f"{base} sprd"] if v != "nan")   # one seed
+    assert fig.exists() and fig.stat().st_size > 10_000
