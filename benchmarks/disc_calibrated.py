@@ -12,7 +12,8 @@ crack image divides the disc into at least 2 cells), the cells at 1, 1.5, 2
 and 4 MPa, junctions and their mean angle, fragments, band factor and the 90th
 percentile opening; the mean and spread (max - min) per base; and writes the
 final damage maps (rows: bases, columns: seeds) to
-doc/figures/disc50_calibrated.png.
+doc/figures/disc50_calibrated.png and the growth of the network (cells and
+broken bonds against suction, every run) to doc/figures/disc50_stages.png.
 """
 
 import argparse
@@ -67,7 +68,7 @@ def main(argv=None):
     scene = load(ROOT / "inputs" / "disc.toml").with_params(small)
     points = [{**b, "scene.seed": s} for b in BASES.values() for s in seeds]
     runs = sweep.run_points(scene, points, args.out, jobs=args.jobs)
-    table, frames = [], []
+    table, frames, curves = [], [], []
     for (name, _), chunk in zip(BASES.items(), (runs[i:i + len(seeds)]
                                                 for i in range(0, len(runs), len(seeds)))):
         for seed, (sc, res, d) in zip(seeds, chunk):
@@ -76,6 +77,9 @@ def main(argv=None):
             files = post.dump_files(d, sc.name)
             ref, fin = post.frame(files[0]), post.frame(files[max(files)])
             frames.append((name, seed, ref["x"] / 1e6, fin["x"] / 1e6, fin["damage"], res))
+            curves.append((name, seed, [float(m["suction_Pa"]) / 1e6 for m in metrics],
+                           [float(m["cells"]) for m in metrics],
+                           [float(m["bonds_broken"]) for m in metrics]))
     w = 10
     print(f"{'base':>10} {'seed':>5} " + " ".join(f"{h:>{w}}" for h in COLUMNS))
     for name in BASES:
@@ -102,6 +106,19 @@ def main(argv=None):
     fig.colorbar(sc, ax=axes, label="damage", shrink=0.7)
     fig.savefig(args.figure)
     print(f"wrote {args.figure}")
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4), dpi=100, constrained_layout=True)
+    for (name, seed, s_mpa, cells, broken), ls in zip(curves, ["-"] * len(seeds)
+                                                      + ["--"] * len(seeds)):
+        a1.plot(s_mpa, cells, ls, label=f"{name}, seed {seed}")
+        a2.plot(s_mpa, broken, ls, label=f"{name}, seed {seed}")
+    a1.set_xlabel("suction (MPa)")
+    a1.set_ylabel("cells (crack image)")
+    a2.set_xlabel("suction (MPa)")
+    a2.set_ylabel("broken bonds (all types)")
+    a1.legend(fontsize=8)
+    stages = Path(args.figure).with_name(Path(args.figure).name.replace("calibrated", "stages"))
+    fig.savefig(stages)
+    print(f"wrote {stages}")
 
 
 if __name__ == "__main__":
