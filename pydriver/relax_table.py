@@ -19,6 +19,8 @@ import re
 COLUMNS = ("step", "suction", "sigma", "passes", "broken", "total", "fnorm", "iters", "fevals",
            "sub")
 INT_COLUMNS = ("step", "passes", "broken", "total", "iters", "fevals", "sub")
+# the column names of steps.csv: with their units (LAMMPS units micro: kPa, nN)
+CSV_NAMES = {"suction": "suction_kPa", "sigma": "sigma_kPa", "fnorm": "fnorm_nN"}
 HEADER = ["step", "suction", "Sr*s"]
 _SUMMARY = re.compile(r"^peri/unsat/relax: \d+ load steps")
 _FLAG = re.compile(r"\((not converged|capped)(?::\s*([^)]*))?\)")

@@ -121,10 +121,12 @@ def _run_in(scene, d: Path, h: str, nprocs: int, progress, postprocess, position
                        + (err or "".join(tail[-15:]).rstrip())
                        + f"\n(the whole log: {d / 'log.lammps'})", err, d, rc)
     steps = table.rows
+    names = relax_table.CSV_NAMES
     with open(d / "steps.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(STEP_COLUMNS) + ["converged", "capped", "reason"])
+        w = csv.DictWriter(fh, fieldnames=[names.get(k, k) for k in STEP_COLUMNS]
+                           + ["converged", "capped", "reason"])
         w.writeheader()
-        w.writerows(steps)
+        w.writerows({names.get(k, k): v for k, v in r.items()} for r in steps)
     unconverged = sum(not r["converged"] for r in steps)
     capped = sum(r["capped"] for r in steps)
     result = {
@@ -152,7 +154,9 @@ def read_steps(rundir: Path) -> list[dict]:
     rows = []
     with open(Path(rundir) / "steps.csv") as fh:
         for r in csv.DictReader(fh):
-            row = {k: float(r.get(k, 1)) for k in STEP_COLUMNS}
+            # column names with units (older runs: without)
+            row = {k: float(r.get(relax_table.CSV_NAMES.get(k, k), r.get(k, 1)))
+                   for k in STEP_COLUMNS}
             for k in relax_table.INT_COLUMNS:
                 row[k] = int(row[k])
             row["converged"] = r["converged"] == "True"

@@ -553,3 +553,20 @@ def test_skeleton_length_of_straight_and_diagonal_cracks():
     crack[idx, idx] = True                      # a diagonal one of 50 pixels
     L = post.image_metrics(crack, dom, px)["skeleton_length"]
     assert L == pytest.approx(49 * np.sqrt(2) * px, abs=2 * px)
+
+
+def test_shipped_input_run_from_the_repository_root_dumps_next_to_its_data(tmp_path):
+    """`lmp -in inputs/bar.in` from the root: the dumps go to inputs/dumps
+    (ignored by git), not to a new dumps/ in the root (one load step here)."""
+    from lmp_helpers import run_lmp
+    (tmp_path / "inputs").mkdir()
+    inputs.write(load(REPO / "inputs" / "bar.toml"), tmp_path / "inputs", alt_dir="inputs")
+    text = (tmp_path / "inputs" / "bar.in").read_text()
+    assert "peri/unsat/relax 250 " in text
+    (tmp_path / "inputs" / "bar.in").write_text(text.replace("peri/unsat/relax 250 ",
+                                                             "peri/unsat/relax 1 "))
+    p = run_lmp((tmp_path / "inputs" / "bar.in").read_text(), tmp_path, name="in.root")
+    assert p.returncode == 0, p.stdout[-2000:]
+    assert not (tmp_path / "dumps").exists()
+    assert (tmp_path / "inputs" / "dumps" / "bar.0000.dump").exists()
+    assert "inputs/dumps/" in (REPO / ".gitignore").read_text()
