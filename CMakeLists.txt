@@ -57,7 +57,7 @@ add_library(peri_unsatplugin MODULE
   lammps_plugin/fix_peri_unsat_relax_state.cpp
   lammps_plugin/fix_peri_unsat_dynamics.cpp
   lammps_plugin/compute_peri_unsat_bond_local.cpp
-  lammps_plugin/relax_peri_unsat.cpp)
+  lammps_plugin/peri_unsat_relax.cpp)
 target_include_directories(peri_unsatplugin PRIVATE lammps_plugin)
 target_link_libraries(peri_unsatplugin PRIVATE lammps_headers)
 target_compile_options(peri_unsatplugin PRIVATE -Wall -Wextra -Wno-unused-parameter)

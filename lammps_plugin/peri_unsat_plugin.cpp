@@ -16,7 +16,7 @@
 #include "fix_suction_ramp.h"
 #include "lammps.h"
 #include "pair_peri_unsat.h"
-#include "relax_peri_unsat.h"
+#include "peri_unsat_relax.h"
 
 using namespace LAMMPS_NS;
 

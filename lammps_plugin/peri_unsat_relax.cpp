@@ -43,7 +43,7 @@
    converged, with the reason.
 ------------------------------------------------------------------------- */
 
-#include "relax_peri_unsat.h"
+#include "peri_unsat_relax.h"
 
 #include "atom.h"
 #include "comm.h"
