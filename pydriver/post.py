@@ -489,93 +489,133 @@ def write_vtk(path, Y, X, damage, suction=None):
 
 # --- the whole post-processing of a run ----------------------------------------------
 
-def summarise(scene, rundir, steps):
-    """Metrics per dumped load step (metrics.csv), maps and a strip (PNG), VTK of
-    the last step; returns the summary that goes into result.json."""
-    rundir = Path(rundir)
-    files = dump_files(rundir, scene.name)
-    if 0 not in files:
-        return {}
-    ref = frame(files[0])
-    X = ref["x"] / 1e6                                       # um -> m (reference)
-    kind, amp = scene.kind, scene["output"]["amplification"]
-    sig = {r["step"]: (r["suction"] * 1e3, r["sigma"] * 1e3) for r in steps}
-    rows = []
-    frames = {}
-    bfiles, bref = bond_files(rundir, scene.name)
-    ref_bonds = read_local(bref)[:, :2] if bref is not None else None
-    for k, path in files.items():
-        if k == 0:
-            continue
+class RunAnalysis:
+    """Post-processing of one run, in the pattern of MDAnalysis' AnalysisBase:
+    `_prepare` reads the reference frame and the bond list, `_single_frame`
+    computes the metrics of one dumped load step, `_conclude` writes
+    metrics.csv, the maps, the crack windows, the strip and the VTK file and
+    builds the summary.  `run()` does all three; the results stay on the
+    object: `rows` (one dict per dumped step), `frames` ({step: (Y, damage)}),
+    `summary` (what goes into result.json)."""
+
+    SUMMARY_KEYS = ("primary", "secondary", "cracks", "cif", "cells", "junctions",
+                    "mean_cell_area", "fragments", "isolated_points", "broken_share90",
+                    "through_sections_equiv", "crack_length_equiv", "skeleton_length",
+                    "band_factor", "opening_median", "opening_p90")
+
+    def __init__(self, scene, rundir, steps):
+        self.scene, self.rundir, self.steps = scene, Path(rundir), steps
+        self.rows, self.frames, self.summary = [], {}, {}
+
+    def run(self) -> dict:
+        if not self._prepare():
+            return {}
+        for k, path in self.files.items():
+            if k:
+                self._single_frame(k, path)
+        self._conclude()
+        return self.summary
+
+    def _prepare(self) -> bool:
+        self.files = dump_files(self.rundir, self.scene.name)
+        if 0 not in self.files:
+            return False
+        self.ref = frame(self.files[0])
+        self.X = self.ref["x"] / 1e6                           # um -> m (reference)
+        self.sig = {r["step"]: (r["suction"] * 1e3, r["sigma"] * 1e3) for r in self.steps}
+        self.bfiles, bref = bond_files(self.rundir, self.scene.name)
+        self.ref_bonds = read_local(bref)[:, :2] if bref is not None else None
+        return True
+
+    def _single_frame(self, k, path):
+        scene, X = self.scene, self.X
         fr = frame(path)
-        assert np.array_equal(fr["id"], ref["id"])
+        assert np.array_equal(fr["id"], self.ref["id"])
         Y = fr["x"] / 1e6
-        frames[k] = (Y, fr["damage"])
-        row = {"step": k, "suction_Pa": sig.get(k, (np.nan,))[0],
-               "bonds_broken": next((r["total"] for r in steps if r["step"] == k), None),
+        self.frames[k] = (Y, fr["damage"])
+        row = {"step": k, "suction_Pa": self.sig.get(k, (np.nan,))[0],
+               "bonds_broken": next((r["total"] for r in self.steps if r["step"] == k), None),
                "mean_damage": float(fr["damage"].mean()), "max_damage": float(fr["damage"].max())}
         row.update(crack_metrics(scene, X, fr["damage"]))
-        if ref_bonds is not None and k in bfiles:
-            brk = read_local(bfiles[k])[:, :2]
-            bm = bond_metrics(fr["id"], ref_bonds, brk)
+        if self.ref_bonds is not None and k in self.bfiles:
+            brk = read_local(self.bfiles[k])[:, :2]
+            bm = bond_metrics(fr["id"], self.ref_bonds, brk)
             bm.pop("fragment_points")
             row.update(bm)
-            row.update(bond_crack_size(scene, fr["id"], X, Y, ref_bonds, brk,
+            row.update(bond_crack_size(scene, fr["id"], X, Y, self.ref_bonds, brk,
                                        row.get("skeleton_length")))
-        rows.append(row)
-    if rows:
-        keys = list(rows[0])
-        with open(rundir / "metrics.csv", "w", newline="") as fh:
+        self.rows.append(row)
+
+    def _conclude(self):
+        self._write_metrics()
+        self._draw()
+        self.summary = self._summary()
+
+    def _write_metrics(self):
+        if not self.rows:
+            return
+        keys = list(self.rows[0])
+        with open(self.rundir / "metrics.csv", "w", newline="") as fh:
             w = csv.DictWriter(fh, fieldnames=keys)
             w.writeheader()
-            for r in rows:
+            for r in self.rows:
                 w.writerow({k: (";".join(f"{v:.4g}" for v in r[k]) if isinstance(r[k], list)
                                 else r[k]) for k in keys})
 
-    maps = rundir / "maps"
-    maps.mkdir(exist_ok=True)
-    chosen = scene["output"]["map_steps"] or list(frames)[-6:]
-    chosen = [k for k in chosen if k in frames]
-    for k in chosen:
-        Y, dmg = frames[k]
-        s = sig.get(k, (np.nan,))[0]
-        damage_map(maps / f"damage_{k:04d}.png", X, Y, dmg, kind, amp,
-                   f"{scene.name}: load step {k}, suction {s / 1e3:.4g} kPa")
-    if frames:
+    def _draw(self):
+        scene, X, frames, sig = self.scene, self.X, self.frames, self.sig
+        kind, amp = scene.kind, scene["output"]["amplification"]
+        maps = self.rundir / "maps"
+        maps.mkdir(exist_ok=True)
+        chosen = scene["output"]["map_steps"] or list(frames)[-6:]
+        chosen = [k for k in chosen if k in frames]
+        for k in chosen:
+            Y, dmg = frames[k]
+            s = sig.get(k, (np.nan,))[0]
+            damage_map(maps / f"damage_{k:04d}.png", X, Y, dmg, kind, amp,
+                       f"{scene.name}: load step {k}, suction {s / 1e3:.4g} kPa")
+        if not frames:
+            return
         last = max(frames)
         Y, dmg = frames[last]
-        if kind == "bar" and last in bfiles:
+        if kind == "bar" and last in self.bfiles:
             g = scene["geometry"]
             c = bar_cracks(X, dmg, g["length"] / g["grid"][0], g["length"],
                            scene["material"]["horizon"])
             centres = sorted(c["primary"] + c["secondary"])
             labels = [f"{'through' if x in c['primary'] else 'partial'} crack, x = "
                       f"{x * 1e3:.1f} mm" for x in centres]
-            crack_windows(maps / f"cracks_{last:04d}.png", X, Y, dmg, ref["id"],
-                          read_local(bfiles[last])[:, :2], centres,
+            crack_windows(maps / f"cracks_{last:04d}.png", X, Y, dmg, self.ref["id"],
+                          read_local(self.bfiles[last])[:, :2], centres,
                           4 * scene["material"]["horizon"], amp,
                           f"{scene.name}: cracks at load step {last}", labels)
         damage_map(maps / f"displacement_{last:04d}.png", X, Y, dmg, kind, amp,
                    f"{scene.name}: displacement at load step {last}", field="displacement")
         strip(maps / "damage_strip.png", [frames[k] for k in chosen], X, kind, amp,
               [f"step {k}, s = {sig.get(k, (np.nan,))[0] / 1e3:.4g} kPa" for k in chosen])
-        suction = frame(files[last])["suction"]             # kPa in the dump
-        write_vtk(rundir / f"{scene.name}.{last:04d}.vtk", Y, X, dmg,
+        suction = frame(self.files[last])["suction"]             # kPa in the dump
+        write_vtk(self.rundir / f"{scene.name}.{last:04d}.vtk", Y, X, dmg,
                   None if suction is None else suction * 1e3)
 
-    first = next((r for r in steps if r["total"] > 0), None)
-    summary = {"suction_first_break_Pa": first["suction"] * 1e3 if first else None}
-    crack_rows = [r for r in rows if r.get("cracks", 0) > 0]
-    summary["suction_first_crack_Pa"] = crack_rows[0]["suction_Pa"] if crack_rows else None
-    if rows:
-        last = rows[-1]
-        for k in ("primary", "secondary", "cracks", "cif", "cells", "junctions",
-                  "mean_cell_area", "fragments", "isolated_points", "broken_share90",
-                  "through_sections_equiv", "crack_length_equiv", "skeleton_length",
-                  "band_factor", "opening_median", "opening_p90"):
-            if k in last:
-                summary[f"final_{k}"] = last[k] if not isinstance(last[k], list) else len(last[k])
-    return summary
+    def _summary(self) -> dict:
+        first = next((r for r in self.steps if r["total"] > 0), None)
+        summary = {"suction_first_break_Pa": first["suction"] * 1e3 if first else None}
+        crack_rows = [r for r in self.rows if r.get("cracks", 0) > 0]
+        summary["suction_first_crack_Pa"] = crack_rows[0]["suction_Pa"] if crack_rows else None
+        if self.rows:
+            last = self.rows[-1]
+            for k in self.SUMMARY_KEYS:
+                if k in last:
+                    summary[f"final_{k}"] = last[k] if not isinstance(last[k], list) \
+                        else len(last[k])
+        return summary
+
+
+def summarise(scene, rundir, steps):
+    """Metrics per dumped load step (metrics.csv), maps and a strip (PNG), VTK of
+    the last step; returns the summary that goes into result.json
+    (RunAnalysis(scene, rundir, steps).run())."""
+    return RunAnalysis(scene, rundir, steps).run()
 
 
 def bond_crack_size(scene, ids, X, Y, bonds, broken, skeleton_length=None):
