@@ -249,15 +249,40 @@ void RelaxPeriUnsat::check_system()
 void RelaxPeriUnsat::command(int narg, char **arg)
 {
   if (narg < 1) utils::missing_cmd_args(FLERR, "peri/unsat/relax", error);
-  const int nsteps = utils::inumeric(FLERR, arg[0], false, lmp);
+  nsteps = utils::inumeric(FLERR, arg[0], false, lmp);
   if (nsteps < 0)
     error->all(FLERR, "peri/unsat/relax: number of load steps {} must be >= 0", nsteps);
   parse(narg, arg);
   check_system();
+  setup_styles();
+  setup_scales();
+  print_header();
 
-  // initialise once with output on, so that the styles' checks and warnings
-  // are shown (missing coefficients, bad atom style, ...) before any array is
-  // read; the minimize commands below run quietly
+  tot = Totals();
+  // the warm-start history holds only if the atoms are where it left them
+  if (!history_matches()) {
+    state->reset();
+    state->accept(current_load());
+  }
+  for (int istep = (nsteps == 0 ? 0 : 1); istep <= nsteps; istep++)
+    if (load_step(istep)) break;
+
+  for (auto *r : ramps) r->release();
+  if (dyn) {    // a later run of the user's must not integrate with it
+    modify->delete_fix("PERI_UNSAT_DYNAMICS");
+    dyn = nullptr;
+  }
+  print_summary();
+}
+
+/* ----------------------------------------------------------------------
+   initialise LAMMPS once with output on (so that the styles' checks and
+   warnings show before any array is read; the minimize commands run
+   quietly), create the internal fixes, find the styles this command drives
+------------------------------------------------------------------------- */
+
+void RelaxPeriUnsat::setup_styles()
+{
   lmp->init();
   if (!pair->fix_bonds)
     error->all(FLERR, "peri/unsat/relax: pair_style peri/unsat did not initialise its bond fix");
@@ -281,28 +306,33 @@ void RelaxPeriUnsat::command(int narg, char **arg)
                    "(style {}) integrates them too: unfix it first", f->id, f->style);
   }
 
-  // the styles this command drives
-
-  std::vector<FixSuctionRamp *> ramps;
+  ramps.clear();
   for (auto *f : modify->get_fix_by_style("^suction/ramp$"))
     ramps.push_back(dynamic_cast<FixSuctionRamp *>(f));
-  std::vector<FixPeriUnsatFracture *> fractures;
+  fractures.clear();
   for (auto *f : modify->get_fix_by_style("^peri/unsat/fracture$"))
     fractures.push_back(dynamic_cast<FixPeriUnsatFracture *>(f));
   frictions.clear();
   for (auto *f : modify->get_fix_by_style("^peri/unsat/friction$"))
     frictions.push_back(dynamic_cast<FixPeriUnsatFriction *>(f));
+}
 
-  // scales: mean point volume and spacing, largest bulk modulus
+/* ----------------------------------------------------------------------
+   scales: mean point volume, spacing and face area, largest bulk modulus;
+   the minimizer's dmax
+------------------------------------------------------------------------- */
 
+void RelaxPeriUnsat::setup_scales()
+{
   double vsum = 0.0, vall;
   for (int i = 0; i < atom->nlocal; i++) vsum += atom->vfrac[i];
   MPI_Allreduce(&vsum, &vall, 1, MPI_DOUBLE, MPI_SUM, world);
   if (!(vall > 0.0))
     error->all(FLERR, "peri/unsat/relax: the system has no atoms with positive volume");
-  const double vbar = vall / static_cast<double>(atom->natoms);
-  const double spacing = std::cbrt(vbar);
-  double kmax = 0.0;
+  vbar = vall / static_cast<double>(atom->natoms);
+  spacing = std::cbrt(vbar);
+  area = std::pow(vbar, 2.0 / 3.0);
+  kmax = 0.0;
   for (int t = 1; t <= atom->ntypes; t++) kmax = MAX(kmax, pair->bulk[t]);
   if (dmax < 0.0) dmax = 0.01 * spacing;
   if (dmax > 0.5 * spacing)
@@ -311,235 +341,261 @@ void RelaxPeriUnsat::command(int narg, char **arg)
                "that large can jump over a crack",
                dmax, spacing);
   input->one(fmt::format("min_modify dmax {:.17g} norm max line {}", dmax, line));
+}
 
-  if (comm->me == 0) {
-    utils::logmesg(lmp,
-                   "peri/unsat/relax: {} load steps, mode {}, at most {}{} force "
-                   "evaluations per step, ftol {:g} (between passes {:g}) x {:.4g} x load, dmax "
-                   "{:.4g} ({:.3g} of the "
-                   "spacing), line {}, unconverged {}, warm {}{}, {} ramp(s), {} fracture fix(es)\n",
-                   nsteps,
-                   dynamic ? fmt::format("dynamic (bond checks every {} steps, mass {}, safety "
-                                         "{:g})", check, physical_mass ? "physical" : "adr",
-                                         safety)
-                           : (staggered ? "staggered" : "single"),
-                   dynamic ? "" : fmt::format("{} passes and ", staggered ? max_passes : 1),
-                   budget,
-                   ftol_rel, ftol_pass, std::pow(vbar, 2.0 / 3.0), dmax, dmax / spacing, line,
-                   stop_unconverged ? "stop" : "continue", warm ? "yes" : "no",
-                   dstress > 0.0 ? fmt::format(", sub-steps of at most {:g} in Sr*s", dstress)
-                                 : "",
-                   ramps.size(),
-                   fractures.size());
-    utils::logmesg(lmp,
-                   "{:>8} {:>12} {:>12} {:>6} {:>7} {:>9} {:>10} {:>8} {:>8} {:>4}\n", "step",
-                   "suction", "Sr*s", "passes", "broken", "total", "fnorm", "iters", "fevals",
-                   "sub");
+void RelaxPeriUnsat::print_header()
+{
+  if (comm->me != 0) return;
+  utils::logmesg(lmp,
+                 "peri/unsat/relax: {} load steps, mode {}, at most {}{} force "
+                 "evaluations per step, ftol {:g} (between passes {:g}) x {:.4g} x load, dmax "
+                 "{:.4g} ({:.3g} of the "
+                 "spacing), line {}, unconverged {}, warm {}{}, {} ramp(s), {} fracture fix(es)\n",
+                 nsteps,
+                 dynamic ? fmt::format("dynamic (bond checks every {} steps, mass {}, safety "
+                                       "{:g})", check, physical_mass ? "physical" : "adr",
+                                       safety)
+                         : (staggered ? "staggered" : "single"),
+                 dynamic ? "" : fmt::format("{} passes and ", staggered ? max_passes : 1),
+                 budget,
+                 ftol_rel, ftol_pass, area, dmax, dmax / spacing, line,
+                 stop_unconverged ? "stop" : "continue", warm ? "yes" : "no",
+                 dstress > 0.0 ? fmt::format(", sub-steps of at most {:g} in Sr*s", dstress)
+                               : "",
+                 ramps.size(),
+                 fractures.size());
+  utils::logmesg(lmp,
+                 "{:>8} {:>12} {:>12} {:>6} {:>7} {:>9} {:>10} {:>8} {:>8} {:>4}\n", "step",
+                 "suction", "Sr*s", "passes", "broken", "total", "fnorm", "iters", "fevals",
+                 "sub");
+}
+
+/* ----------------------------------------------------------------------
+   one load step: its sub-steps, its table row, the accepted state and the
+   user's every-commands; returns 1 if the load stepping stops here
+------------------------------------------------------------------------- */
+
+int RelaxPeriUnsat::load_step(int istep)
+{
+  Step sp;
+  sp.istep = sp.kshow = istep;
+  for (auto *r : ramps) {
+    sp.knext.push_back((nsteps == 0) ? r->step() : MIN(r->step() + 1, r->last_step()));
+    sp.kshow = sp.knext.back();
   }
+  sp.t0 = sp.tnote = platform::walltime();
 
-  bigint sum_iters = 0, sum_evals = 0, sum_broken = 0;
-  int sum_passes = 0, sum_unconv = 0, capped = 0, nrun = 0, stopped_at = -1, nwarm = 0;
-  bigint nbisect = 0;
+  if (dynamic || adapt <= 0.0 || fractures.empty() || ramps.empty() || nsteps == 0)
+    equal_substeps(sp);
+  else
+    adaptive_substeps(sp);
+  return finish_step(sp);
+}
 
-  // the warm-start history holds only if the atoms are where it left them
-  if (!history_matches()) {
-    state->reset();
-    state->accept(current_load());
-  }
+/* ----------------------------------------------------------------------
+   the load at fraction t of the way to this step's: largest suction stress
+   of the ramps (they set the atoms' suction only when the minimization
+   starts) or, without ramps, of the atoms; the force tolerances of that load;
+   then the warm start
+------------------------------------------------------------------------- */
 
-  const double area = std::pow(vbar, 2.0 / 3.0);
-  for (int istep = (nsteps == 0 ? 0 : 1); istep <= nsteps; istep++) {
-    int kshow = istep;
-    std::vector<int> knext;
-    for (auto *r : ramps) {
-      knext.push_back((nsteps == 0) ? r->step() : MIN(r->step() + 1, r->last_step()));
-      kshow = knext.back();
+void RelaxPeriUnsat::set_load(Step &sp, double t)
+{
+  for (size_t n = 0; n < ramps.size(); n++) ramps[n]->set_step(sp.knext[n], t);
+  sp.sigall = 0.0;
+  for (auto *r : ramps) sp.sigall = MAX(sp.sigall, r->compute_vector(3));
+  if (ramps.empty()) sp.sigall = current_load();
+  const double fload = area * MAX(sp.sigall, 1.0e-6 * kmax);
+  sp.ftol_abs = ftol_rel * fload;
+  sp.ftol_loose = ftol_pass * fload;
+  if (warm && state->extrapolate(sp.sigall)) tot.nwarm++;
+}
+
+/* ----------------------------------------------------------------------
+   break-relax passes from a state relaxed to ftol (relaxed) or not: the
+   relaxations after a break are at ftol/pass, a state that breaks nothing
+   is confirmed at ftol.  Returns with st.stop != CONVERGED if a relaxation
+   failed (then nothing was broken at that state).
+------------------------------------------------------------------------- */
+
+void RelaxPeriUnsat::break_relax(Step &sp, bool relaxed)
+{
+  MinStats &st = sp.st;
+  double tol = sp.ftol_abs;
+  while (true) {
+    if (!relaxed) {
+      relax(tol, budget - st.evals, st);
+      sp.passes++;
+      if (st.stop != CONVERGED) return;    // never break bonds at an unconverged state
     }
-
-    MinStats st;
-    int passes = 0, cap = 0, nsub = 0;
-    bigint broken = 0;
-    const double t0 = platform::walltime();
-    double tnote = t0;
-    double sigall = 0.0, ftol_abs = 0.0, ftol_loose = 0.0;
-
-    // the load at fraction t of the way to this step's: largest suction
-    // stress of the ramps (they set the atoms' suction only when the
-    // minimization starts) or, without ramps, of the atoms; then the warm start
-    auto set_load = [&](double t) {
-      for (size_t n = 0; n < ramps.size(); n++) ramps[n]->set_step(knext[n], t);
-      sigall = 0.0;
-      for (auto *r : ramps) sigall = MAX(sigall, r->compute_vector(3));
-      if (ramps.empty()) sigall = current_load();
-      const double fload = area * MAX(sigall, 1.0e-6 * kmax);
-      ftol_abs = ftol_rel * fload;
-      ftol_loose = ftol_pass * fload;
-      if (warm && state->extrapolate(sigall)) nwarm++;
-    };
-
-    // break-relax passes from a state relaxed to ftol (relaxed) or not: the
-    // relaxations after a break are at ftol/pass, a state that breaks nothing
-    // is confirmed at ftol.  Returns with st.stop != CONVERGED if a
-    // relaxation failed (then nothing was broken at that state).
-    auto break_relax = [&](bool relaxed) {
-      double tol = ftol_abs;
-      while (true) {
-        if (!relaxed) {
-          relax(tol, budget - st.evals, st);
-          passes++;
-          if (st.stop != CONVERGED) return;    // never break bonds at an unconverged state
-        }
-        relaxed = false;
-        bigint nb = 0;
-        for (auto *fr : fractures) nb += fr->evaluate(1, !staggered);
-        broken += nb;
-        base_slip();
-        if (!staggered) return;
-        if (nb == 0) {
-          if (tol <= ftol_abs) return;
-          tol = ftol_abs;    // confirm the crack set at the user's tolerance
-          continue;
-        }
-        tol = ftol_loose;
-        if (passes >= max_passes || st.evals >= budget) {
-          cap = 1;
-          capped++;
-          if (comm->me == 0)
-            error->warning(FLERR,
-                           "peri/unsat/relax: load step {} hit the cap of {} with bonds still "
-                           "breaking; raise '{}' for an equilibrium crack set",
-                           kshow,
-                           passes >= max_passes ? fmt::format("{} break-relax passes", max_passes)
-                                                : fmt::format("{} force evaluations", budget),
-                           passes >= max_passes ? "passes" : "budget");
-          return;
-        }
-        progress_note(tnote, [&](double now) {
-          return fmt::format("load step {} still breaking after {:.0f} s: pass {}, {} bonds "
-                             "broken, {} force evaluations", kshow, now - t0, passes, broken,
-                             st.evals);
-        });
-      }
-    };
-
-    if (dynamic || adapt <= 0.0 || fractures.empty() || ramps.empty() || nsteps == 0) {
-      // equal sub-steps (one without dstress), each relaxed and broken
-      const int nparts = (nsteps == 0) ? 1 : stress_substeps(ramps, knext);
-      for (int j = 1; j <= nparts; j++) {
-        const bigint before = broken;
-        set_load((double) j / nparts);
-        if (dynamic) dynamic_relax(ftol_abs, fractures, st, broken, passes);
-        else break_relax(false);
-        if (st.stop != CONVERGED || cap) break;
-        nsub++;
-        if (nparts > 1 && comm->me == 0) {
-          utils::logmesg(lmp,
-                         "peri/unsat/relax:   load step {} sub-step {} of {}: suction {:.6g}, "
-                         "Sr*s {:.6g}, {} bonds broken\n",
-                         kshow, j, nparts, ramps[0]->current_suction(),
-                         ramps[0]->compute_vector(3), broken - before);
-          if (logfile) fflush(logfile);
-        }
-        if (j < nparts) state->accept(sigall);
-      }
-    } else {
-      // sub-steps: a trial load whose equilibrium puts some bond past 1 + adapt
-      // of its criterion is halved (down to 2^-levels of the step), so bonds
-      // cross their threshold a few at a time
-      double ta = 0.0, tb = 1.0;
-      const double dtmin = std::ldexp(1.0, -adapt_levels);
-      while (true) {
-        set_load(tb);
-        relax(ftol_abs, budget - st.evals, st);
-        passes++;
-        if (st.stop != CONVERGED) break;
-        double rmax = 0.0;
-        for (auto *fr : fractures) rmax = MAX(rmax, fr->peek());
-        if (rmax > 1.0 + adapt && tb - ta > dtmin * (1.0 + 1.0e-12)) {
-          tb = 0.5 * (ta + tb);
-          nbisect++;
-          continue;
-        }
-        const bigint before = broken;
-        break_relax(true);
-        if (st.stop != CONVERGED || cap) break;
-        nsub++;
-        if ((tb < 1.0 || nsub > 1) && comm->me == 0)
-          utils::logmesg(lmp,
-                         "peri/unsat/relax:   load step {} sub-step {} at t = {:.6g}: suction "
-                         "{:.6g}, Sr*s {:.6g}, {} bonds broken\n",
-                         kshow, nsub, tb, ramps[0]->current_suction(), ramps[0]->compute_vector(3),
-                         broken - before);
-        if (comm->me == 0 && logfile) fflush(logfile);
-        if (tb >= 1.0) break;
-        state->accept(sigall);
-        const double dt = tb - ta;
-        ta = tb;
-        tb = MIN(1.0, ta + 2.0 * dt);    // grow the sub-step again while bonds allow
-      }
+    relaxed = false;
+    bigint nb = 0;
+    for (auto *fr : fractures) nb += fr->evaluate(1, !staggered);
+    sp.broken += nb;
+    base_slip();
+    if (!staggered) return;
+    if (nb == 0) {
+      if (tol <= sp.ftol_abs) return;
+      tol = sp.ftol_abs;    // confirm the crack set at the user's tolerance
+      continue;
     }
-
-    bigint total = 0;
-    for (auto *fr : fractures) total += fr->nbroken_total;
-    double s_show = 0.0, sr_show = sigall;
-    if (!ramps.empty()) {
-      s_show = ramps[0]->current_suction();
-      sr_show = ramps[0]->compute_vector(3);
-    }
-    std::string flag;
-    if (st.stop != CONVERGED)
-      flag = fmt::format("  (not converged: {})", stop_text(st.stop));
-    else if (cap)
-      flag = "  (capped: bonds still breaking)";
-    if (comm->me == 0)
-      utils::logmesg(lmp,
-                     "{:>8} {:>12.6g} {:>12.6g} {:>6} {:>7} {:>9} {:>10.3e} {:>8} {:>8} {:>4}{}\n",
-                     kshow, s_show, sr_show, passes, broken, total, st.fnorm, st.iters, st.evals,
-                     nsub, flag);
-
-    sum_iters += st.iters;
-    sum_evals += st.evals;
-    sum_broken += broken;
-    sum_passes += passes;
-    nrun++;
-
-    if (st.stop == CONVERGED) state->accept(sigall);
-    else state->reset();
-
-    if (st.stop != CONVERGED) {
-      sum_unconv++;
+    tol = sp.ftol_loose;
+    if (sp.passes >= max_passes || st.evals >= budget) {
+      sp.cap = 1;
+      tot.capped++;
       if (comm->me == 0)
         error->warning(FLERR,
-                       "peri/unsat/relax: load step {} did not reach equilibrium ({}: largest "
-                       "force {:.4g} > tolerance {:.4g} after line search {}); no bond was "
-                       "broken at this state{}",
-                       kshow, stop_text(st.stop), st.fnorm, ftol_abs, st.lines_tried,
-                       stop_unconverged && istep < nsteps
-                           ? fmt::format(", and the remaining {} load steps are not run "
-                                         "(unconverged stop)",
-                                         nsteps - istep)
-                           : "");
+                       "peri/unsat/relax: load step {} hit the cap of {} with bonds still "
+                       "breaking; raise '{}' for an equilibrium crack set",
+                       sp.kshow,
+                       sp.passes >= max_passes ? fmt::format("{} break-relax passes", max_passes)
+                                               : fmt::format("{} force evaluations", budget),
+                       sp.passes >= max_passes ? "passes" : "budget");
+      return;
     }
-    if (comm->me == 0) {    // progress is visible at once, also through a pipe
-      if (screen) fflush(screen);
+    progress_note(sp.tnote, [&](double now) {
+      return fmt::format("load step {} still breaking after {:.0f} s: pass {}, {} bonds "
+                         "broken, {} force evaluations", sp.kshow, now - sp.t0, sp.passes,
+                         sp.broken, st.evals);
+    });
+  }
+}
+
+/* ----------------------------------------------------------------------
+   equal sub-steps (one without dstress), each relaxed (passes or dynamics)
+   and broken
+------------------------------------------------------------------------- */
+
+void RelaxPeriUnsat::equal_substeps(Step &sp)
+{
+  const int nparts = (nsteps == 0) ? 1 : stress_substeps(ramps, sp.knext);
+  for (int j = 1; j <= nparts; j++) {
+    const bigint before = sp.broken;
+    set_load(sp, (double) j / nparts);
+    if (dynamic) dynamic_relax(sp);
+    else break_relax(sp, false);
+    if (sp.st.stop != CONVERGED || sp.cap) break;
+    sp.nsub++;
+    if (nparts > 1 && comm->me == 0) {
+      utils::logmesg(lmp,
+                     "peri/unsat/relax:   load step {} sub-step {} of {}: suction {:.6g}, "
+                     "Sr*s {:.6g}, {} bonds broken\n",
+                     sp.kshow, j, nparts, ramps[0]->current_suction(),
+                     ramps[0]->compute_vector(3), sp.broken - before);
       if (logfile) fflush(logfile);
     }
+    if (j < nparts) state->accept(sp.sigall);
+  }
+}
 
-    if (every > 0 && kshow % every == 0)
-      for (const auto &cmd : every_cmds) input->one(cmd);
+/* ----------------------------------------------------------------------
+   adaptive sub-steps: a trial load whose equilibrium puts some bond past
+   1 + adapt of its criterion is halved (down to 2^-levels of the step), so
+   bonds cross their threshold a few at a time
+------------------------------------------------------------------------- */
 
-    if (st.stop != CONVERGED && stop_unconverged) {
-      stopped_at = kshow;
-      break;
+void RelaxPeriUnsat::adaptive_substeps(Step &sp)
+{
+  MinStats &st = sp.st;
+  double ta = 0.0, tb = 1.0;
+  const double dtmin = std::ldexp(1.0, -adapt_levels);
+  while (true) {
+    set_load(sp, tb);
+    relax(sp.ftol_abs, budget - st.evals, st);
+    sp.passes++;
+    if (st.stop != CONVERGED) break;
+    double rmax = 0.0;
+    for (auto *fr : fractures) rmax = MAX(rmax, fr->peek());
+    if (rmax > 1.0 + adapt && tb - ta > dtmin * (1.0 + 1.0e-12)) {
+      tb = 0.5 * (ta + tb);
+      tot.nbisect++;
+      continue;
     }
+    const bigint before = sp.broken;
+    break_relax(sp, true);
+    if (st.stop != CONVERGED || sp.cap) break;
+    sp.nsub++;
+    if ((tb < 1.0 || sp.nsub > 1) && comm->me == 0)
+      utils::logmesg(lmp,
+                     "peri/unsat/relax:   load step {} sub-step {} at t = {:.6g}: suction "
+                     "{:.6g}, Sr*s {:.6g}, {} bonds broken\n",
+                     sp.kshow, sp.nsub, tb, ramps[0]->current_suction(),
+                     ramps[0]->compute_vector(3), sp.broken - before);
+    if (comm->me == 0 && logfile) fflush(logfile);
+    if (tb >= 1.0) break;
+    state->accept(sp.sigall);
+    const double dt = tb - ta;
+    ta = tb;
+    tb = MIN(1.0, ta + 2.0 * dt);    // grow the sub-step again while bonds allow
+  }
+}
+
+/* ----------------------------------------------------------------------
+   the step's table row, totals, accepted state, warning, every-commands;
+   1 if the load stepping stops here (unconverged stop)
+------------------------------------------------------------------------- */
+
+int RelaxPeriUnsat::finish_step(Step &sp)
+{
+  const MinStats &st = sp.st;
+  bigint total = 0;
+  for (auto *fr : fractures) total += fr->nbroken_total;
+  double s_show = 0.0, sr_show = sp.sigall;
+  if (!ramps.empty()) {
+    s_show = ramps[0]->current_suction();
+    sr_show = ramps[0]->compute_vector(3);
+  }
+  std::string flag;
+  if (st.stop != CONVERGED)
+    flag = fmt::format("  (not converged: {})", stop_text(st.stop));
+  else if (sp.cap)
+    flag = "  (capped: bonds still breaking)";
+  if (comm->me == 0)
+    utils::logmesg(lmp,
+                   "{:>8} {:>12.6g} {:>12.6g} {:>6} {:>7} {:>9} {:>10.3e} {:>8} {:>8} {:>4}{}\n",
+                   sp.kshow, s_show, sr_show, sp.passes, sp.broken, total, st.fnorm, st.iters,
+                   st.evals, sp.nsub, flag);
+
+  tot.iters += st.iters;
+  tot.evals += st.evals;
+  tot.broken += sp.broken;
+  tot.passes += sp.passes;
+  tot.nrun++;
+
+  if (st.stop == CONVERGED) state->accept(sp.sigall);
+  else state->reset();
+
+  if (st.stop != CONVERGED) {
+    tot.unconv++;
+    if (comm->me == 0)
+      error->warning(FLERR,
+                     "peri/unsat/relax: load step {} did not reach equilibrium ({}: largest "
+                     "force {:.4g} > tolerance {:.4g} after line search {}); no bond was "
+                     "broken at this state{}",
+                     sp.kshow, stop_text(st.stop), st.fnorm, sp.ftol_abs, st.lines_tried,
+                     stop_unconverged && sp.istep < nsteps
+                         ? fmt::format(", and the remaining {} load steps are not run "
+                                       "(unconverged stop)",
+                                       nsteps - sp.istep)
+                         : "");
+  }
+  if (comm->me == 0) {    // progress is visible at once, also through a pipe
+    if (screen) fflush(screen);
+    if (logfile) fflush(logfile);
   }
 
-  for (auto *r : ramps) r->release();
-  if (dyn) {    // a later run of the user's must not integrate with it
-    modify->delete_fix("PERI_UNSAT_DYNAMICS");
-    dyn = nullptr;
-  }
+  if (every > 0 && sp.kshow % every == 0)
+    for (const auto &cmd : every_cmds) input->one(cmd);
 
+  if (st.stop != CONVERGED && stop_unconverged) {
+    tot.stopped_at = sp.kshow;
+    return 1;
+  }
+  return 0;
+}
+
+void RelaxPeriUnsat::print_summary()
+{
   if (!frictions.empty()) {    // collective sums, printed by rank 0
     double w = 0.0;
     bigint nsl = 0, nlayer = 0;
@@ -552,17 +608,17 @@ void RelaxPeriUnsat::command(int narg, char **arg)
       utils::logmesg(lmp, "peri/unsat/relax: base friction: {} of {} interface points at the slip "
                      "limit, slip work {:.6g}\n", nsl, nlayer, w);
   }
-  if (comm->me == 0) {
-    utils::logmesg(lmp,
-                   "peri/unsat/relax: {} load steps, {} passes, {} minimizer iterations, {} force "
-                   "evaluations ({:.1f} per load step), {} bonds broken, {} minimizations not "
-                   "converged, {} steps at the pass cap, {} warm starts, {} bisections\n",
-                   nrun, sum_passes, sum_iters, sum_evals, (double) sum_evals / MAX(nrun, 1),
-                   sum_broken, sum_unconv, capped, nwarm, nbisect);
-    if (stopped_at >= 0)
-      utils::logmesg(lmp, "peri/unsat/relax: stopped at load step {}: not converged\n",
-                     stopped_at);
-  }
+  if (comm->me != 0) return;
+  utils::logmesg(lmp,
+                 "peri/unsat/relax: {} load steps, {} passes, {} minimizer iterations, {} force "
+                 "evaluations ({:.1f} per load step), {} bonds broken, {} minimizations not "
+                 "converged, {} steps at the pass cap, {} warm starts, {} bisections\n",
+                 tot.nrun, tot.passes, tot.iters, tot.evals,
+                 (double) tot.evals / MAX(tot.nrun, 1), tot.broken, tot.unconv, tot.capped,
+                 tot.nwarm, tot.nbisect);
+  if (tot.stopped_at >= 0)
+    utils::logmesg(lmp, "peri/unsat/relax: stopped at load step {}: not converged\n",
+                   tot.stopped_at);
 }
 
 /* ----------------------------------------------------------------------
@@ -667,10 +723,12 @@ int RelaxPeriUnsat::stress_substeps(const std::vector<FixSuctionRamp *> &ramps,
    below the tolerance) breaks no bond, or the budget is spent
 ------------------------------------------------------------------------- */
 
-void RelaxPeriUnsat::dynamic_relax(double ftol_abs,
-                                   const std::vector<FixPeriUnsatFracture *> &fractures,
-                                   MinStats &st, bigint &broken, int &passes)
+void RelaxPeriUnsat::dynamic_relax(Step &sp)
 {
+  const double ftol_abs = sp.ftol_abs;
+  MinStats &st = sp.st;
+  bigint &broken = sp.broken;
+  int &passes = sp.passes;
   const bigint step0 = update->ntimestep, eval0 = pair->neval;
   const double t0 = platform::walltime();
   double tnote = t0;

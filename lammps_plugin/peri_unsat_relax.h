@@ -64,6 +64,33 @@ class RelaxPeriUnsat : public Command {
     int stop = CONVERGED;          // why the last relaxation stopped
     std::string lines_tried;       // line searches used by the last relaxation
   };
+  // what command() drives and the scales it works in (setup_styles, setup_scales)
+  std::vector<class FixSuctionRamp *> ramps;
+  std::vector<class FixPeriUnsatFracture *> fractures;
+  int nsteps = 0;
+  double vbar = 0.0, spacing = 0.0, area = 0.0, kmax = 0.0;
+  struct Totals {
+    bigint iters = 0, evals = 0, broken = 0, nbisect = 0;
+    int passes = 0, unconv = 0, capped = 0, nrun = 0, stopped_at = -1, nwarm = 0;
+  } tot;
+  // one load step in progress
+  struct Step {
+    int istep = 0, kshow = 0, passes = 0, cap = 0, nsub = 0;
+    std::vector<int> knext;
+    MinStats st;
+    bigint broken = 0;
+    double t0 = 0.0, tnote = 0.0, sigall = 0.0, ftol_abs = 0.0, ftol_loose = 0.0;
+  };
+  void setup_styles();
+  void setup_scales();
+  void print_header();
+  int load_step(int istep);    // 1: the load stepping stops here
+  void set_load(Step &, double t);
+  void break_relax(Step &, bool relaxed);
+  void equal_substeps(Step &);
+  void adaptive_substeps(Step &);
+  int finish_step(Step &);
+  void print_summary();
   void parse(int, char **);
   void check_system();
   void minimize(double ftol_abs, const std::string &ls, bigint evalcap, MinStats &);
@@ -75,8 +102,7 @@ class RelaxPeriUnsat : public Command {
   void progress_note(double &tlast, const std::function<std::string(double)> &text);
   void base_slip();
   int stress_substeps(const std::vector<class FixSuctionRamp *> &, const std::vector<int> &);
-  void dynamic_relax(double ftol_abs, const std::vector<class FixPeriUnsatFracture *> &,
-                     MinStats &, bigint &broken, int &passes);
+  void dynamic_relax(Step &);
 };
 
 }    // namespace LAMMPS_NS
