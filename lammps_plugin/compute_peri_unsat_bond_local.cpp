@@ -63,11 +63,7 @@ int ComputePeriUnsatBondLocal::count(int fill)
       const tagint jtag = (p < 0) ? -p : p;
       if (jtag <= tag[i]) continue;    // the bond is reported by its lower-tag atom
       if (only_broken && p > 0) continue;
-      int j = atom->map(jtag);
-      if (j < 0)
-        error->one(FLERR, "compute {} peri/unsat/bond/local: bond partner {} of atom {} not "
-                   "found (raise the communication cutoff)", id, jtag, tag[i]);
-      j = domain->closest_image(i, j);
+      const int j = fb->partner_index(i, k, "compute peri/unsat/bond/local");
       if (!(mask[j] & groupbit)) continue;
       if (fill) {
         const double rr = fb->r0[i][k];

@@ -10,6 +10,7 @@
 #include "fix_peri_unsat_bonds.h"
 
 #include "atom.h"
+#include "pair.h"
 #include "comm.h"
 #include "domain.h"
 #include "error.h"
@@ -417,4 +418,29 @@ double FixPeriUnsatBonds::memory_usage()
 {
   return (double) nmax * (sizeof(int) + 3 * sizeof(double)) +
       (double) nmax * maxpartner * (sizeof(tagint) + 4 * sizeof(double));
+}
+
+/* ----------------------------------------------------------------------
+   the operations on the bond state
+------------------------------------------------------------------------- */
+
+int FixPeriUnsatBonds::break_bond(int i, int k)
+{
+  const tagint p = partner[i][k];
+  if (p <= 0) return 0;
+  partner[i][k] = -p;
+  bond_version++;
+  return 1;
+}
+
+int FixPeriUnsatBonds::partner_index(int i, int k, const char *who) const
+{
+  const tagint jtag = std::abs(partner[i][k]);
+  const int j = atom->map(jtag);
+  if (j < 0)
+    error->one(FLERR,
+               "{}: bond partner {} of atom {} is neither a local nor a ghost atom on this "
+               "rank; enlarge the ghost region with comm_modify cutoff (now {} + skin)",
+               who, jtag, atom->tag[i], force->pair ? force->pair->cutforce : 0.0);
+  return domain->closest_image(i, j);
 }

@@ -1,7 +1,8 @@
 /* -*- c++ -*- ----------------------------------------------------------
    peri-unsat: internal fix PERI_UNSAT_BONDS, created by pair_style peri/unsat.
    Owns the per-atom bond families (reference partners and lengths, broken
-   flags, accumulated bond work), the weighted volume and the matric suction.
+   flags, accumulated bond work), the weighted volume and the matric suction;
+   bonds break only through break_bond().
    All of it migrates with atoms and is written to restart files.
 ------------------------------------------------------------------------- */
 
@@ -39,6 +40,16 @@ class FixPeriUnsatBonds : public Fix {
   double memory_usage() override;
 
   void build_families();    // find reference partners; called once, before the first force
+
+  // the operations on the bond state (the other styles read the arrays below
+  // and change them only through these):
+  // break bond k of local atom i (its partner entry is marked broken and this
+  // rank's bond_version bumped, so the pair rebuilds its cache); 1 if it was
+  // intact
+  int break_bond(int i, int k);
+  // the local or ghost index of the partner of bond k of atom i, its closest
+  // image; an error naming `who` if the partner is on no rank's reach here
+  int partner_index(int i, int k, const char *who) const;
 
   // per-atom data (local atoms only)
   int *npartner;        // number of bonds in the reference family

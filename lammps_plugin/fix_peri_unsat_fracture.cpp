@@ -336,11 +336,7 @@ double FixPeriUnsatFracture::scan(int commit)
     for (int k = 0; k < npartner[i]; k++) {
       const tagint jtag = partner[i][k];
       if (jtag <= 0) continue;
-      int j = atom->map(jtag);
-      if (j < 0)
-        error->one(FLERR, "fix {} peri/unsat/fracture: bond partner {} of atom {} not found", id,
-                   jtag, tag[i]);
-      j = domain->closest_image(i, j);
+      const int j = fix_bonds->partner_index(i, k, "fix peri/unsat/fracture");
       if (!(mask[j] & groupbit)) continue;
       const int jtype = type[j];
       double wc = wcrit[itype][jtype], sc = scrit[itype][jtype];
@@ -408,14 +404,13 @@ bigint FixPeriUnsatFracture::evaluate(int do_break, int all_at_once)
       if (ratio[i][k] <= 0.0) continue;
       double cut_ik = cutoff;
       if (local && !all_at_once) {
-        const int j = atom->map(std::abs(partner[i][k]));
+        const int j = fix_bonds->partner_index(i, k, "fix peri/unsat/fracture");
         cut_ik = MAX(1.0, (1.0 - band) * MAX(mnear[i], mnear[j]));
       }
       const bool over = ratio[i][k] >= cut_ik;
       if (do_break && over) {
         const tagint jtag = partner[i][k];
-        partner[i][k] = -jtag;
-        if (tag[i] < jtag) nb++;
+        if (fix_bonds->break_bond(i, k) && tag[i] < jtag) nb++;
       } else {
         rkeep = MAX(rkeep, ratio[i][k]);
       }
@@ -426,7 +421,6 @@ bigint FixPeriUnsatFracture::evaluate(int do_break, int all_at_once)
 
   bigint nball;
   MPI_Allreduce(&nb, &nball, 1, MPI_LMP_BIGINT, MPI_SUM, world);
-  if (nball > 0) fix_bonds->bond_version++;
   nbroken_last = nball;
   nbroken_total += nball;
 

@@ -186,7 +186,6 @@ void PairPeriUnsat::build_cache()
 {
   const int nlocal = atom->nlocal;
   const int *type = atom->type;
-  const tagint *tag = atom->tag;
   const double *vfrac = atom->vfrac;
   const int *npartner = fix_bonds->npartner;
   tagint **partner = fix_bonds->partner;
@@ -223,14 +222,7 @@ void PairPeriUnsat::build_cache()
     for (int k = 0; k < npartner[i]; k++) {
       const tagint jtag = partner[i][k];
       if (jtag <= 0) continue;
-      int j = atom->map(jtag);
-      if (j < 0)
-        error->one(FLERR,
-                   "pair_style peri/unsat: bond partner {} of atom {} is neither a local nor a "
-                   "ghost atom on this rank; enlarge the ghost region with comm_modify cutoff "
-                   "(now {} + skin)",
-                   jtag, tag[i], force->pair->cutforce);
-      j = domain->closest_image(i, j);
+      const int j = fix_bonds->partner_index(i, k, "pair_style peri/unsat");
       const double delta = cut[itype][type[j]];
       const double r0b = r0[i][k];
       const double wn =
