@@ -16,6 +16,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 D_CRACK = 0.25          # a point is cracked when its damage reaches this value
+T_ANGLE = 150.0         # deg: a three-branch junction with an angle this large is T-shaped
 
 
 # --- dumps ---------------------------------------------------------------------
@@ -237,7 +238,9 @@ def image_metrics(crack, domain, pixel, ring=None, min_cell_area=None):
     - cells: connected intact regions (4-connected) larger than min_cell_area
     - junctions: skeleton nodes with >= 3 branches; the angles between
       neighbouring branches around each junction, measured where the branches
-      cross a ring of `ring` pixels around it
+      cross a ring of `ring` pixels around it; the share of junctions with
+      three branches, and of those the share that is T-shaped (largest angle
+      >= T_ANGLE: two branches straight through, the third meeting them)
     """
     from skimage.measure import label
     from skimage.morphology import skeletonize
@@ -255,7 +258,7 @@ def image_metrics(crack, domain, pixel, ring=None, min_cell_area=None):
     jmask = skel & (nb >= 3)
     jlab = label(jmask, connectivity=2)
     ring = ring or 6
-    angles, junctions = [], 0
+    angles, junctions, kinds = [], 0, []
     H, W = skel.shape
     yy, xx = np.nonzero(skel)
     for j in range(1, jlab.max() + 1):
@@ -279,13 +282,20 @@ def image_metrics(crack, domain, pixel, ring=None, min_cell_area=None):
         a = np.degrees(np.diff(np.r_[dirs, dirs[0] + 2 * np.pi]))
         junctions += 1
         angles.extend(a.tolist())
+        kinds.append((len(a), float(a.max())))
     # skeleton length: adjacent skeleton pixel pairs, diagonal pairs sqrt(2)
     # long (a corner also counts its diagonal: a slight overestimate there)
     sk = skel.astype(np.int8)
     straight = (sk[1:, :] & sk[:-1, :]).sum() + (sk[:, 1:] & sk[:, :-1]).sum()
     diag = (sk[1:, 1:] & sk[:-1, :-1]).sum() + (sk[1:, :-1] & sk[:-1, 1:]).sum()
     length = float((straight + math.sqrt(2.0) * diag) * pixel)
+    # T-shaped: three branches, one pair of them nearly straight through (the
+    # largest angle >= 150 deg); Y: three branches, none straight (all < 150)
+    three = [mx for nb_, mx in kinds if nb_ == 3]
+    t_share = float(np.mean([mx >= T_ANGLE for mx in three])) if three else None
     return {"cif": cif, "cells": int(len(cells)), "skeleton_length": length,
+            "junction_t_share": t_share,
+            "junction_3_share": float(len(three) / junctions) if junctions else None,
             "mean_cell_area": float(cells.mean()) if len(cells) else 0.0,
             "junctions": junctions, "junction_angles": angles}
 
@@ -500,7 +510,8 @@ class RunAnalysis:
 
     SUMMARY_KEYS = ("primary", "secondary", "cracks", "cif", "cells", "junctions",
                     "mean_cell_area", "fragments", "isolated_points", "broken_share90",
-                    "through_sections_equiv", "crack_length_equiv", "skeleton_length",
+                    "junction_t_share", "junction_3_share",
+                  "through_sections_equiv", "crack_length_equiv", "skeleton_length",
                     "band_factor", "opening_median", "opening_p90")
 
     def __init__(self, scene, rundir, steps):

@@ -315,6 +315,7 @@ def test_square_crack_grid_metrics():
     assert m["mean_cell_area"] == pytest.approx((~crack).sum() / 36)
     assert m["junctions"] == 25
     assert np.allclose(m["junction_angles"], 90.0, atol=6.0)
+    assert m["junction_3_share"] == 0.0 and m["junction_t_share"] is None    # all X
 
 
 def test_hexagonal_crack_grid_metrics():
@@ -338,6 +339,24 @@ def test_hexagonal_crack_grid_metrics():
     assert m["junctions"] > 50
     assert np.median(m["junction_angles"]) == pytest.approx(120.0, abs=6.0)
     assert np.mean(np.abs(np.array(m["junction_angles"]) - 120.0) < 15) > 0.9
+    assert m["junction_3_share"] > 0.9 and m["junction_t_share"] < 0.1      # Y, not T
+
+
+def test_brick_crack_pattern_has_t_junctions():
+    """Running bond (bricks): every junction is a T (90, 90, 180 deg) while
+    the mean angle is 120 deg as for a honeycomb; the T share tells them apart."""
+    n, h, L, w = 240, 30, 60, 2
+    crack = np.zeros((n, n), bool)
+    for r in range(15, n, h):
+        crack[r:r + w, :] = True                                 # bed joints
+    for k, r in enumerate(range(15, n - h, h)):
+        off = 0 if k % 2 == 0 else L // 2
+        for c in range(10 + off, n, L):
+            crack[r:r + h, c:c + w] = True                       # head joints, staggered
+    m = post.image_metrics(crack, np.ones_like(crack), pixel=1.0, ring=8)
+    assert m["junctions"] > 20
+    assert m["junction_3_share"] > 0.9 and m["junction_t_share"] > 0.9
+    assert np.mean(m["junction_angles"]) == pytest.approx(120.0, abs=5.0)
 
 
 def test_bar_crack_classification():
