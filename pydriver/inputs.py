@@ -1,8 +1,7 @@
-"""Write a scene as a LAMMPS data file and input (units micro).
+"""Write a scene as a LAMMPS input (units micro) with its data file.
 
-Scenes are SI; LAMMPS runs in `units micro` (um, kPa, nN; energy 1e-15 J)
-because its line searches stop on energy changes below 1e-8 energy units
-(doc/units.md).  Conversions happen here and nowhere else.
+Scenes are SI; the factors to LAMMPS' `units micro` are in pydriver.units,
+the data-file writer in pydriver.lammpsio.
 """
 
 from __future__ import annotations
@@ -13,18 +12,12 @@ from pathlib import Path
 import numpy as np
 
 from . import geometry as geo
+from .lammpsio import write_data  # noqa: F401  (the peri data-file writer)
 from .scene import SCHEMA
 
-# SI -> micro
-LENGTH = 1e6          # m -> um
-VOLUME = 1e18         # m^3 -> um^3
-PRESSURE = 1e-3       # Pa -> kPa
-ENERGY_AREA = 1e3     # J/m^2 -> 1e-15 J / um^2
-FORCE_VOL2 = 1e-27    # N/m^6 -> nN / um^6
-STIFF_AREA = 1e-9     # Pa/m -> kPa / um
-DENSITY = 1e-3        # kg/m^3 -> pg/um^3
+from .units import DENSITY, ENERGY_AREA, FORCE_VOL2, LENGTH, PRESSURE, STIFF_AREA  # noqa: F401
 
-DUMP_COLUMNS = "id type x y z c_pa[5] c_pa[1]"
+from .lammpsio import DUMP_COLUMNS  # noqa: E402
 
 
 def _fmt(v):
@@ -39,21 +32,6 @@ def uses_contact(scene, geom) -> bool:
     fr = scene["fracture"]
     cracks = fr["energy"] > 0 or fr["critical_stretch"] > 0
     return bool(np.any(geom.types == geo.BED)) or cracks
-
-
-def write_data(path: Path, geom, scene):
-    X = geom.X * LENGTH
-    V = geom.V * VOLUME
-    rho = scene["material"]["density"] * DENSITY
-    lo, hi = geom.box[:, 0] * LENGTH, geom.box[:, 1] * LENGTH
-    lines = [f"peri-unsat scene {scene.name} (units micro: um, um^3, pg/um^3)", "",
-             f"{len(X)} atoms", "4 atom types", ""]
-    for k, ax in enumerate("xyz"):
-        lines.append(f"{lo[k]:.10g} {hi[k]:.10g} {ax}lo {ax}hi")
-    lines += ["", "Atoms # peri", ""]
-    lines += [f"{i} {t} {v:.12g} {rho:.6g} {p[0]:.12g} {p[1]:.12g} {p[2]:.12g}"
-              for i, (t, v, p) in enumerate(zip(geom.types, V, X), start=1)]
-    Path(path).write_text("\n".join(lines) + "\n")
 
 
 def fracture_pair(energy, stretch):

@@ -1,15 +1,15 @@
 """Post-processing: dumps in, crack metrics, damage maps and VTK out.
 
-Dumps are read with our own text reader (full double precision, positions as
-written; MDAnalysis' LAMMPSDUMP reader would shift them by the box and store
-float32).  Definitions of every metric are in doc/postprocessing.md.
+Dumps are read by pydriver.lammpsio's own text reader (full double precision,
+positions as written); `lammpsio.universe` gives the same frames as an
+MDAnalysis Universe (float32, positions from the box corner) for users'
+own analysis.  Definitions of every metric are in doc/postprocessing.md.
 """
 
 from __future__ import annotations
 
 import csv
 import math
-import re
 from pathlib import Path
 
 import numpy as np
@@ -19,55 +19,10 @@ D_CRACK = 0.25          # a point is cracked when its damage reaches this value
 T_ANGLE = 150.0         # deg: a three-branch junction with an angle this large is T-shaped
 
 
-# --- dumps ---------------------------------------------------------------------
+# --- dumps: read in pydriver.lammpsio (float64, as written) ---------------------------
 
-def read_dump(path):
-    """Last frame of a LAMMPS text dump: dict column -> array sorted by id."""
-    lines = Path(path).read_text().splitlines()
-    start = max(i for i, ln in enumerate(lines) if ln.startswith("ITEM: ATOMS"))
-    cols = lines[start].split()[2:]
-    data = np.loadtxt(lines[start + 1:], ndmin=2)
-    data = data[np.argsort(data[:, cols.index("id")])]
-    return {c: data[:, k] for k, c in enumerate(cols)}
-
-
-def read_local(path):
-    """Entries of the last frame of a LAMMPS local dump (write_dump local), without
-    the index column: an (n, k) array (n may be 0)."""
-    lines = Path(path).read_text().splitlines()
-    start = max(i for i, ln in enumerate(lines) if ln.startswith("ITEM: ENTRIES"))
-    k = len(lines[start].split()) - 3
-    body = [ln for ln in lines[start + 1:] if ln.strip()]
-    if not body:
-        return np.zeros((0, k))
-    return np.loadtxt(body, ndmin=2)[:, 1:]
-
-
-def _numbered(rundir, prefix):
-    """{load step: path} of dumps/<prefix>.<step>.dump of a run."""
-    out = {}
-    for p in Path(rundir, "dumps").glob(f"{prefix}.*.dump"):
-        m = re.fullmatch(rf"{re.escape(prefix)}\.(\d+)\.dump", p.name)
-        if m:
-            out[int(m.group(1))] = p
-    return dict(sorted(out.items()))
-
-
-def bond_files(rundir, name):
-    """{load step: path} of the broken-bond dumps of a run, and the reference bond list."""
-    ref = Path(rundir, "dumps", f"{name}.bonds.dump")
-    return _numbered(rundir, f"{name}.broken"), (ref if ref.exists() else None)
-
-
-def dump_files(rundir, name):
-    """{load step: path} of the soil dumps of a run."""
-    return _numbered(rundir, name)
-
-
-def frame(path):
-    d = read_dump(path)
-    return {"id": d["id"].astype(int), "x": np.c_[d["x"], d["y"], d["z"]],
-            "damage": d["c_pa[5]"], "suction": d.get("c_pa[1]")}
+from .lammpsio import bond_files, dump_files, frame, read_dump, read_local  # noqa: E402,F401
+from .units import LENGTH, PRESSURE  # noqa: E402
 
 
 # --- metrics from bonds --------------------------------------------------------------
@@ -367,7 +322,7 @@ def damage_map(path, X, Y, damage, kind, amp, title="", field="damage", dpi=100,
     reference positions)."""
     plt = _plt()
     P = deformed(X, Y, amp) * 1e3                                 # mm
-    val = damage if field == "damage" else np.linalg.norm(Y - X, axis=1) * 1e6   # um
+    val = damage if field == "damage" else np.linalg.norm(Y - X, axis=1) * LENGTH   # um
     vmax = 1.0 if field == "damage" else max(float(val.max()), 1e-12)
     cmap = "turbo" if field == "damage" else "viridis"
     label = "damage" if field == "damage" else "|u| (um)"
@@ -532,8 +487,9 @@ class RunAnalysis:
         if 0 not in self.files:
             return False
         self.ref = frame(self.files[0])
-        self.X = self.ref["x"] / 1e6                           # um -> m (reference)
-        self.sig = {r["step"]: (r["suction"] * 1e3, r["sigma"] * 1e3) for r in self.steps}
+        self.X = self.ref["x"] / LENGTH                        # um -> m (reference)
+        kpa = 1.0 / PRESSURE                                   # the table is in kPa
+        self.sig = {r["step"]: (r["suction"] * kpa, r["sigma"] * kpa) for r in self.steps}
         self.bfiles, bref = bond_files(self.rundir, self.scene.name)
         self.ref_bonds = read_local(bref)[:, :2] if bref is not None else None
         return True
@@ -542,7 +498,7 @@ class RunAnalysis:
         scene, X = self.scene, self.X
         fr = frame(path)
         assert np.array_equal(fr["id"], self.ref["id"])
-        Y = fr["x"] / 1e6
+        Y = fr["x"] / LENGTH
         self.frames[k] = (Y, fr["damage"])
         row = {"step": k, "suction_Pa": self.sig.get(k, (np.nan,))[0],
                "bonds_broken": next((r["total"] for r in self.steps if r["step"] == k), None),
@@ -606,11 +562,11 @@ class RunAnalysis:
               [f"step {k}, s = {sig.get(k, (np.nan,))[0] / 1e3:.4g} kPa" for k in chosen])
         suction = frame(self.files[last])["suction"]             # kPa in the dump
         write_vtk(self.rundir / f"{scene.name}.{last:04d}.vtk", Y, X, dmg,
-                  None if suction is None else suction * 1e3)
+                  None if suction is None else suction / PRESSURE)
 
     def _summary(self) -> dict:
         first = next((r for r in self.steps if r["total"] > 0), None)
-        summary = {"suction_first_break_Pa": first["suction"] * 1e3 if first else None}
+        summary = {"suction_first_break_Pa": first["suction"] / PRESSURE if first else None}
         crack_rows = [r for r in self.rows if r.get("cracks", 0) > 0]
         summary["suction_first_crack_Pa"] = crack_rows[0]["suction_Pa"] if crack_rows else None
         if self.rows:

@@ -283,6 +283,32 @@ def test_run_writes_results_maps_and_vtk(tiny_run):
     assert w > 300 and h > 300
 
 
+def test_run_dumps_as_an_mdanalysis_universe(tiny_run):
+    """lammpsio.universe: one frame per dump in load-step order, ids, damage
+    and suction as the float64 reader has them; displacements (frame k minus
+    frame 0) within float32 round-off of the box size (positions are from the
+    box corner there)."""
+    from pydriver import lammpsio
+    scene, rundir, _ = tiny_run
+    u = lammpsio.universe(rundir)
+    files = lammpsio.dump_files(rundir, scene.name)
+    assert len(u.trajectory) == len(files) == 6                 # steps 0, 2, ..., 10
+    ref, last = lammpsio.frame(files[0]), lammpsio.frame(files[max(files)])
+    order = np.argsort(u.atoms.ids)
+    assert np.array_equal(u.atoms.ids[order], ref["id"])
+    u.trajectory[0]
+    X = u.atoms.positions[order].astype(float)
+    u.trajectory[-1]
+    Y = u.atoms.positions[order].astype(float)
+    ts = u.trajectory.ts
+    assert np.allclose(ts.data["c_pa[5]"][order], last["damage"], rtol=1e-6, atol=1e-7)
+    assert np.allclose(ts.data["c_pa[1]"][order], last["suction"], rtol=1e-6)
+    extent = np.ptp(ref["x"], axis=0).max()
+    du = (Y - X) - (last["x"] - ref["x"])
+    assert np.abs(du).max() < 1e-6 * extent
+    assert np.abs(last["x"] - ref["x"]).max() > 100 * np.abs(du).max()   # displacements resolved
+
+
 def test_written_input_runs_with_plain_lmp(tiny_run, tmp_path):
     """The generated .in runs by itself (no driver), from its directory or the parent."""
     scene, rundir, _ = tiny_run
