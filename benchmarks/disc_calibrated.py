@@ -95,14 +95,8 @@ def main(argv=None):
     fig, axes = plt.subplots(len(BASES), len(seeds), figsize=(4.2 * len(seeds) + 1, 4 * len(BASES)),
                              dpi=100, constrained_layout=True, squeeze=False)
     for ax, (name, seed, X, Y, dmg, res) in zip(axes.ravel(), frames):
-        P = post.deformed(X, Y, scene["output"]["amplification"]) * 1e3
-        order = np.argsort(P[:, 2])
-        sc = ax.scatter(P[order, 0], P[order, 1], c=dmg[order], s=post._disc_marker(ax, P),
-                        cmap="turbo", vmin=0, vmax=1, linewidths=0)
-        ax.set_aspect("equal")
-        ax.set_xticks([])
-        ax.set_yticks([])
-        ax.set_title(f"{name}, seed {seed}: {res['final_cells']} cells at 4 MPa", fontsize=10)
+        sc = post.disc_panel(ax, X, Y, dmg, scene["output"]["amplification"],
+                             f"{name}, seed {seed}: {res['final_cells']} cells at 4 MPa")
     fig.colorbar(sc, ax=axes, label="damage", shrink=0.7)
     fig.savefig(args.figure)
     print(f"wrote {args.figure}")

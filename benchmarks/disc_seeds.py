@@ -60,15 +60,9 @@ def main(argv=None):
     fig, axes = plt.subplots(1, len(frames), figsize=(5.2 * len(frames) + 1, 5), dpi=100,
                              constrained_layout=True, squeeze=False)
     for ax, (X, Y, dmg, seed, r) in zip(axes[0], frames):
-        P = post.deformed(X, Y, scene["output"]["amplification"]) * 1e3
-        order = np.argsort(P[:, 2])
-        sc = ax.scatter(P[order, 0], P[order, 1], c=dmg[order], s=post._disc_marker(ax, P),
-                        cmap="turbo", vmin=0, vmax=1, linewidths=0)
-        ax.set_aspect("equal")
-        ax.set_xticks([])
-        ax.set_yticks([])
-        ax.set_title(f"seed {seed}: {r['final_cells']} cells, {r['bonds_broken']} broken bonds",
-                     fontsize=10)
+        sc = post.disc_panel(ax, X, Y, dmg, scene["output"]["amplification"],
+                             f"seed {seed}: {r['final_cells']} cells, {r['bonds_broken']} "
+                             "broken bonds")
     fig.colorbar(sc, ax=axes, label="damage", shrink=0.7)
     fig.savefig(args.figure)
     print(f"wrote {args.figure}")

@@ -30,6 +30,17 @@ from .units import LENGTH, PRESSURE  # noqa: E402
 MIN_FRAGMENT_POINTS = 20    # a fragment (cell) has at least this many points
 
 
+def _bond_rows(ids, tags, who):
+    """(k, 2) bond tags -> point indices into the sorted soil ids; an error
+    naming `who` if a tag is not a soil point."""
+    n = len(ids)
+    tags = np.asarray(tags, int).reshape(-1, 2)
+    k = np.searchsorted(ids, tags)
+    if tags.size and (k.max() >= n or np.any(ids[np.minimum(k, n - 1)] != tags)):
+        raise ValueError(f"{who}: a bond names an atom that is not a soil point")
+    return k
+
+
 def bond_metrics(ids, bonds, broken, min_points=MIN_FRAGMENT_POINTS):
     """Fragments and localisation from the soil-soil bond graph.
 
@@ -47,13 +58,7 @@ def bond_metrics(ids, bonds, broken, min_points=MIN_FRAGMENT_POINTS):
 
     ids = np.asarray(ids, int)
     n = len(ids)
-    def rows(tags):          # tags -> point indices (ids are sorted)
-        tags = np.asarray(tags, int).reshape(-1, 2)
-        k = np.searchsorted(ids, tags)
-        if tags.size and (k.max() >= n or np.any(ids[np.minimum(k, n - 1)] != tags)):
-            raise ValueError("bond_metrics: a bond names an atom that is not a soil point")
-        return k
-    all_b, brk = rows(bonds), rows(broken)
+    all_b, brk = _bond_rows(ids, bonds, "bond_metrics"), _bond_rows(ids, broken, "bond_metrics")
     key = lambda e: e[:, 0].astype(np.int64) * n + e[:, 1]
     a = np.sort(all_b, axis=1)
     b = np.sort(brk, axis=1)
@@ -94,15 +99,7 @@ def crack_geometry(ids, X, Y, bonds, broken, volume, normals="x"):
       on every bond across it, plus the elastic strain of the bond's length).
     """
     ids = np.asarray(ids, int)
-    n = len(ids)
-
-    def rows(tags):
-        tags = np.asarray(tags, int).reshape(-1, 2)
-        k = np.searchsorted(ids, tags)
-        if tags.size and (k.max() >= n or np.any(ids[np.minimum(k, n - 1)] != tags)):
-            raise ValueError("crack_geometry: a bond names an atom that is not a soil point")
-        return k
-    a, b = rows(bonds), rows(broken)
+    a, b = _bond_rows(ids, bonds, "crack_geometry"), _bond_rows(ids, broken, "crack_geometry")
     xi = X[a[:, 1]] - X[a[:, 0]]
     if normals == "x":
         proj = np.abs(xi[:, 0])
@@ -290,6 +287,21 @@ def _disc_marker(ax, P):
     layers = max(thick / s3, 1.0)
     spacing = math.sqrt(area * layers / len(P))
     return max((spacing * width_pt / span) ** 2, 0.3)
+
+
+def disc_panel(ax, X, Y, damage, amp, title=""):
+    """A disc's deformed top view (deformation x amp, mm) coloured by damage on
+    ax, without ticks; returns the scatter (for a colour bar)."""
+    P = deformed(X, Y, amp) * 1e3
+    order = np.argsort(P[:, 2])
+    sc = ax.scatter(P[order, 0], P[order, 1], c=damage[order], s=_disc_marker(ax, P),
+                    cmap="turbo", vmin=0, vmax=1, linewidths=0)
+    ax.set_aspect("equal")
+    ax.set_xticks([])
+    ax.set_yticks([])
+    if title:
+        ax.set_title(title, fontsize=10)
+    return sc
 
 
 def _outline_network(ax, X, damage):
