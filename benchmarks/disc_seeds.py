@@ -1,10 +1,13 @@
-"""The shipped disc over three seeds of its point sampling: spread of cost and pattern.
+"""The disc with the paper's retention curve over three seeds of its point sampling.
 
     .venv/bin/python benchmarks/disc_seeds.py [-o DIR] [--seeds 2024,2025,2026]
 
-Runs `inputs/disc.toml` (2 ranks per run, one run at a time; about 7 minutes
-each) through the driver's sweep (resumable: DIR keeps the runs; the same
-points as `python -m pydriver sweep inputs/disc.toml -p scene.seed=... -n 2`),
+Runs `inputs/disc.toml` with n = 2 and s_c = 2.4e-4 (the disc shipped before
+its calibration; the calibrated one over three seeds is disc_calibrated.py),
+2 ranks per run, one run at a time, about 7 minutes each, through the
+driver's sweep (resumable: DIR keeps the runs; the same
+points as `python -m pydriver sweep inputs/disc.toml -p material.vg_n=2 -p
+fracture.critical_stretch=2.4e-4 -p output.dump_every=25 -p scene.seed=... -n 2`),
 prints force evaluations, wall time, broken bonds, cells, junctions, mean
 junction angle, fragments, the localisation share and the suction of the
 first crack for each seed with their mean and spread (max - min), and writes
@@ -23,6 +26,9 @@ sys.path.insert(0, str(ROOT))
 from pydriver import post, sweep  # noqa: E402
 from pydriver.scene import load  # noqa: E402
 
+# measured with the paper's retention curve (the disc shipped before its
+# calibration): n = 2, s_c = 2.4e-4
+PAPER_DISC = {"material.vg_n": 2.0, "fracture.critical_stretch": 2.4e-4}
 COLUMNS = [("force_evaluations", "fevals", "{:.0f}"), ("wall_time_s", "wall s", "{:.0f}"),
            ("bonds_broken", "broken", "{:.0f}"), ("final_cells", "cells", "{:.0f}"),
            ("final_junctions", "junctions", "{:.0f}"), ("angle", "mean angle", "{:.1f}"),
@@ -37,7 +43,8 @@ def main(argv=None):
     ap.add_argument("--figure", default=str(ROOT / "doc" / "figures" / "disc_seeds.png"))
     args = ap.parse_args(argv)
     seeds = [int(s) for s in args.seeds.split(",")]
-    scene = load(ROOT / "inputs" / "disc.toml")
+    scene = load(ROOT / "inputs" / "disc.toml").with_params({**PAPER_DISC,
+                                                             "output.dump_every": 25})
     points = [{"scene.seed": s} for s in seeds]
     table, frames = [], []
     for seed, (sc, row, d) in zip(seeds, sweep.run_points(scene, points, args.out, jobs=1)):

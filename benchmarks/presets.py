@@ -28,9 +28,12 @@ sys.path.insert(0, str(ROOT))
 from pydriver import post, sweep  # noqa: E402
 from pydriver.scene import load, validate  # noqa: E402
 
+# measured with the paper's retention curve (the disc shipped before its
+# calibration): n = 2, s_c = 2.4e-4
+PAPER_DISC = {"material.vg_n": 2.0, "fracture.critical_stretch": 2.4e-4}
 PRESETS = ["accurate", "balanced", "fast"]
 SCENES = {
-    "disc50": ("disc.toml", {"scene.name": "disc50", "geometry.diameter": 0.05,
+    "disc50": ("disc.toml", {**PAPER_DISC, "scene.name": "disc50", "geometry.diameter": 0.05,
                              "geometry.points": 3675, "loading.suction_end": 200e3,
                              "loading.steps": 10, "output.dump_every": 10,
                              "output.map_steps": [10]}),
