@@ -25,62 +25,49 @@ FixPeriUnsatFriction::FixPeriUnsatFriction(LAMMPS *lmp, int narg, char **arg) :
   if (!atom->peri_flag || !atom->x0 || !atom->vfrac)
     error->all(FLERR, "fix {} peri/unsat/friction needs atom_style peri (reference positions "
                "and volumes)", id);
-  int have[4] = {0, 0, 0, 0};
+  // keywords: where the value goes, whether it is required, its rule
+  // (0 = any, 1 = > 0, 2 = >= 0) and what it is
+  struct Keyword {
+    const char *name;
+    double *value;
+    int required, rule;
+    const char *what;
+  };
   z0 = layer = kt = cohesion = mu = normal = kn = 0.0;
-  int iarg = 3;
-  while (iarg < narg) {
+  Keyword keys[] = {
+      {"base", &z0, 1, 0, "the height of the base plane"},
+      {"layer", &layer, 1, 1, "a thickness above the base"},
+      {"stiffness", &kt, 1, 1, "shear stiffness of the interface, pressure per length"},
+      {"cohesion", &cohesion, 1, 2, "a shear strength, pressure"},
+      {"friction", &mu, 0, 2, "a friction coefficient"},
+      {"normal", &normal, 0, 2, "the normal stress on the base, pressure, compression positive"},
+      {"normal_stiffness", &kn, 0, 2,
+       "0 = off; the normal stiffness of an adhesive interface, pressure per length"}};
+  const int nkeys = sizeof(keys) / sizeof(keys[0]);
+  int have[nkeys] = {0};
+  for (int iarg = 3; iarg < narg; iarg += 2) {
     if (iarg + 1 >= narg)
       error->all(FLERR, "fix {} peri/unsat/friction: keyword '{}' needs a value", id, arg[iarg]);
-    const std::string key = arg[iarg];
-    const double val = utils::numeric(FLERR, arg[iarg + 1], false, lmp);
-    if (key == "base") {
-      z0 = val;
-      have[0] = 1;
-    } else if (key == "layer") {
-      layer = val;
-      have[1] = 1;
-      if (!(layer > 0.0))
-        error->all(FLERR, "fix {} peri/unsat/friction: layer {} must be positive (a thickness "
-                   "above the base)", id, val);
-    } else if (key == "stiffness") {
-      kt = val;
-      have[2] = 1;
-      if (!(kt > 0.0))
-        error->all(FLERR, "fix {} peri/unsat/friction: stiffness {} must be positive (shear "
-                   "stiffness of the interface, pressure per length)", id, val);
-    } else if (key == "cohesion") {
-      cohesion = val;
-      have[3] = 1;
-      if (!(cohesion >= 0.0))
-        error->all(FLERR, "fix {} peri/unsat/friction: cohesion {} must be >= 0 (a shear "
-                   "strength, pressure)", id, val);
-    } else if (key == "friction") {
-      mu = val;
-      if (!(mu >= 0.0))
-        error->all(FLERR, "fix {} peri/unsat/friction: friction {} must be >= 0 (a friction "
-                   "coefficient)", id, val);
-    } else if (key == "normal_stiffness") {
-      kn = val;
-      if (!(kn >= 0.0))
-        error->all(FLERR, "fix {} peri/unsat/friction: normal_stiffness {} must be >= 0 (0 = "
-                   "off; the normal stiffness of an adhesive interface, pressure per length)",
-                   id, val);
-    } else if (key == "normal") {
-      normal = val;
-      if (!(normal >= 0.0))
-        error->all(FLERR, "fix {} peri/unsat/friction: normal {} must be >= 0 (the normal "
-                   "stress on the base, pressure, compression positive)", id, val);
-    } else {
+    int k = 0;
+    while (k < nkeys && strcmp(arg[iarg], keys[k].name) != 0) k++;
+    if (k == nkeys)
       error->all(FLERR, "fix {} peri/unsat/friction: unknown keyword '{}'; expected base, "
-                 "layer, stiffness, cohesion, friction, normal or normal_stiffness", id, key);
-    }
-    iarg += 2;
+                 "layer, stiffness, cohesion, friction, normal or normal_stiffness", id,
+                 arg[iarg]);
+    const double val = utils::numeric(FLERR, arg[iarg + 1], false, lmp);
+    if (keys[k].rule == 1 && !(val > 0.0))
+      error->all(FLERR, "fix {} peri/unsat/friction: {} {} must be positive ({})", id,
+                 keys[k].name, val, keys[k].what);
+    if (keys[k].rule == 2 && !(val >= 0.0))
+      error->all(FLERR, "fix {} peri/unsat/friction: {} {} must be >= 0 ({})", id, keys[k].name,
+                 val, keys[k].what);
+    *keys[k].value = val;
+    have[k] = 1;
   }
-  const char *names[4] = {"base", "layer", "stiffness", "cohesion"};
-  for (int k = 0; k < 4; k++)
-    if (!have[k])
+  for (int k = 0; k < nkeys; k++)
+    if (keys[k].required && !have[k])
       error->all(FLERR, "fix {} peri/unsat/friction: keyword '{}' is required (base Z0 layer d "
-                 "stiffness kt cohesion c)", id, names[k]);
+                 "stiffness kt cohesion c)", id, keys[k].name);
   tau = cohesion + mu * normal;
 
   scalar_flag = 1;
