@@ -6,13 +6,18 @@
   run SCENE [-o DIR] [-n RANKS]    write, run lmp, post-process (maps, metrics, VTK)
   sweep SCENE -p FIELD=V1,V2 ... [-o DIR] [-j JOBS] [-n RANKS]
                                    every combination, in parallel, resumable
+        [--scheduler ADDRESS]      ... as tasks of a Dask scheduler instead of local workers
+        [--emit slurm]             ... write a SLURM job array for the points, run nothing
+        [--collect]                ... run nothing, assemble results.csv of the finished points
+  point POINTS INDEX               run point INDEX of a points file of `sweep --emit`
   maps RUNDIR [SCENE]              redo the post-processing of a finished run (SCENE, if
                                    given, must be the scene the run was made from)
 
 Exit status: 0 done; 1 LAMMPS or a sweep run failed (its ERROR line is shown);
 2 bad input (the field and the rule are shown); 3 a run finished without
 reaching equilibrium at every load step (result.json says `converged: false`;
---allow-unconverged makes this 0); 130 interrupted.
+--allow-unconverged makes this 0); 4 `sweep --collect` found points not yet
+finished; 130 interrupted.
 """
 
 from __future__ import annotations
@@ -25,7 +30,7 @@ from pathlib import Path
 from .rundir import Lock, RunDirError, is_complete, read_marker, scene_hash
 from .scene import Scene, SceneError, load
 
-EXIT_FAILED, EXIT_INPUT, EXIT_UNCONVERGED = 1, 2, 3
+EXIT_FAILED, EXIT_INPUT, EXIT_UNCONVERGED, EXIT_INCOMPLETE = 1, 2, 3, 4
 
 
 def _count(text: str) -> int:
@@ -62,6 +67,18 @@ def _parser():
     p.add_argument("-j", "--jobs", type=_count)
     p.add_argument("-n", "--nprocs", type=_count)
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--allow-unconverged", action="store_true")
+    how = p.add_mutually_exclusive_group()
+    how.add_argument("--scheduler", metavar="ADDRESS",
+                     help="run the points on this Dask scheduler (tcp://host:port or a "
+                          "scheduler file)")
+    how.add_argument("--emit", choices=["slurm"],
+                     help="write DIR/sweep.sbatch (a job array) and DIR/points.json; run nothing")
+    how.add_argument("--collect", action="store_true",
+                     help="run nothing; write results.csv from the finished points")
+    p = sub.add_parser("point")
+    p.add_argument("points")
+    p.add_argument("index")
     p.add_argument("--allow-unconverged", action="store_true")
     p = sub.add_parser("maps")
     p.add_argument("rundir")
@@ -117,6 +134,24 @@ def _run_scene(rundir: Path, scene_arg: str | None) -> Scene:
     return scene
 
 
+def _point(args):
+    """One point of a `sweep --emit` points file (a job-array task)."""
+    from . import executors, slurm
+
+    p = slurm.load_point(args.points, args.index)
+    scene = Scene(p["scene"], p["source"])
+    if scene_hash(scene) != p["run"]:
+        raise SceneError(f"{args.points}: point {args.index}'s scene does not hash to its run id "
+                         f"{p['run']} (the file was edited); emit it again")
+    res = executors.run_point(p["scene"], p["source"], p["rundir"])
+    print(json.dumps({"run": p["run"], "parameters": p["parameters"], **res}, indent=1,
+                     default=float))
+    if not res.get("converged", True) and not args.allow_unconverged:
+        print(f"{p['rundir']}: NOT CONVERGED (see its log.lammps)", file=sys.stderr)
+        return EXIT_UNCONVERGED
+    return 0
+
+
 def main(argv=None):
     args = _parser().parse_args(argv)
     from . import inputs, post, runner, sweep
@@ -129,6 +164,8 @@ def main(argv=None):
                 steps = runner.read_steps(rundir)
                 print(json.dumps(post.summarise(scene, rundir, steps), indent=1, default=float))
             return 0
+        if args.cmd == "point":
+            return _point(args)
         scene = load(args.scene)
         if args.cmd == "check":
             strain, at = scene.max_shrinkage_strain()
@@ -156,9 +193,15 @@ def main(argv=None):
             params = _sweep_params(args.param)
             out = Path(args.out) if args.out else Path("sweeps") / scene.name
             rows = sweep.run_sweep(scene, params, out, jobs=args.jobs, nprocs=args.nprocs,
-                                   progress=not args.no_progress)
+                                   progress=not args.no_progress, scheduler=args.scheduler,
+                                   collect=args.collect, emit=args.emit)
+            if args.emit:
+                return 0
             bad = [r["run"] for r in rows if str(r.get("converged")) != "True"]
             print(f"{len(rows)} runs in {out / 'results.csv'}")
+            if args.collect and len(rows) < len(sweep.resolve(scene, sweep.grid(params),
+                                                              args.nprocs)[0]):
+                return EXIT_INCOMPLETE
             if bad:
                 print(f"NOT CONVERGED: {len(bad)} run(s): {', '.join(bad)}", file=sys.stderr)
                 if not args.allow_unconverged:
@@ -167,6 +210,9 @@ def main(argv=None):
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_INPUT
     except runner.RunError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    except ConnectionError as exc:        # no Dask scheduler at the address
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_FAILED
     except RuntimeError as exc:           # sweep failures (each with its LAMMPS error)

@@ -15,17 +15,16 @@ import signal
 import sys
 
 _PR_SET_PDEATHSIG = 1
-_libc = None
+# libc is opened here, in the parent: a preexec_fn runs between fork and exec,
+# where a dlopen in a process with threads (a Dask worker) could deadlock
+_libc = ctypes.CDLL(None, use_errno=True) if sys.platform.startswith("linux") else None
 
 
 def die_with_parent(parent_pid: int | None = None):
     """Call in a child (preexec_fn or pool initializer): SIGKILL when the
     parent dies.  If the parent is already gone, exit at once."""
-    global _libc
-    if not sys.platform.startswith("linux"):
-        return
     if _libc is None:
-        _libc = ctypes.CDLL(None, use_errno=True)
+        return
     _libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
     if parent_pid is not None and os.getppid() != parent_pid:
         os._exit(1)                  # the parent died before the prctl took effect

@@ -37,6 +37,10 @@ class RunDirError(RuntimeError):
     """A run directory cannot be used; the message says why and what to do."""
 
 
+class BusyError(RunDirError):
+    """The directory is locked by another process that is writing it."""
+
+
 def canonical(data) -> str:
     """Canonical JSON of a resolved scene: sorted keys, floats as repr (exact)."""
     return json.dumps(data, sort_keys=True, separators=(",", ":"), allow_nan=False)
@@ -123,7 +127,7 @@ class Lock:
                     holder = self.path.read_text().strip()
                 except OSError:
                     pass
-                raise RunDirError(f"{self.target}: this {self.what} is being written by another "
+                raise BusyError(f"{self.target}: this {self.what} is being written by another "
                                   f"process{f' (pid {holder})' if holder else ''}; wait for it "
                                   "or stop it first") from None
             # the file may have been removed by a holder that just finished

@@ -20,17 +20,14 @@ import itertools
 import json
 import os
 import sys
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
-from . import relax_table, runner
-from .processes import worker_init
+from . import relax_table
+from .executors import DaskCluster, LocalPool
 from .rundir import Lock, RunDirError, is_complete, scene_hash, staging_dirs, write_atomic
 from .scene import Scene, SceneError, load
 
 SWEEP_MARKER = ".peri-unsat-sweep"
-MAX_ATTEMPTS = 2          # a point whose worker died is run once more
 
 
 def grid(params: dict[str, list]) -> list[dict]:
@@ -45,11 +42,6 @@ def grid(params: dict[str, list]) -> list[dict]:
 def point_id(scene: Scene) -> str:
     """Run directory name of a resolved sweep point: its scene hash."""
     return scene_hash(scene)
-
-
-def _one(scene_data, source, rundir):
-    scene = Scene(scene_data, source)
-    return runner.run(scene, rundir, progress=False)
 
 
 def parse_values(text: str):
@@ -90,11 +82,12 @@ def resolve(scene: Scene, points: list[dict], nprocs: int | None = None):
 
 
 def run_points(scene: Scene, points: list[dict], outdir, jobs: int | None = None,
-               nprocs: int | None = None, progress: bool = True):
+               nprocs: int | None = None, progress: bool = True, scheduler=None):
     """Run the points (resumable, as run_sweep) and return, in the order of the
     points, (resolved scene, results row, run directory) for each (a point equal
     to an earlier one shares its run)."""
-    rows = run_sweep(scene, points, outdir, jobs=jobs, nprocs=nprocs, progress=progress)
+    rows = run_sweep(scene, points, outdir, jobs=jobs, nprocs=nprocs, progress=progress,
+                     scheduler=scheduler)
     by_run = {r["run"]: r for r in rows}
     out = []
     for p in points:
@@ -119,8 +112,15 @@ def _claim_outdir(outdir: Path):
 
 
 def run_sweep(scene: Scene | str, params: dict[str, list] | list[dict], outdir,
-              jobs: int | None = None, nprocs: int | None = None, progress: bool = True):
-    """Run every parameter point not yet finished; return the rows of the table."""
+              jobs: int | None = None, nprocs: int | None = None, progress: bool = True,
+              scheduler=None, collect: bool = False, emit: str | None = None):
+    """Run every parameter point not yet finished; return the rows of the table.
+
+    scheduler: None runs the points in a local process pool of `jobs` workers;
+    a Dask scheduler address (or scheduler file, or `distributed.Client`) sends
+    them to that cluster (see executors.py).  collect: run nothing, only
+    assemble results.csv from the points' finished runs (after a job array).
+    emit="slurm": run nothing, write a job array for the points (slurm.py)."""
     if not isinstance(scene, Scene):
         scene = load(scene)
     points = grid(params) if isinstance(params, dict) else list(params)
@@ -128,13 +128,25 @@ def run_sweep(scene: Scene | str, params: dict[str, list] | list[dict], outdir,
     outdir = Path(outdir)
     if jobs is not None and jobs < 1:
         raise SceneError(f"jobs: must be >= 1, got {jobs}")
-    ranks = max(sc["solver"]["nprocs"] for _, sc in resolved)
-    if ranks > (os.cpu_count() or 1):
-        raise SceneError(f"solver.nprocs (or -n) = {ranks} exceeds the {os.cpu_count()} cores "
-                         "of this machine")
+    executor = None
+    if scheduler is not None:
+        if jobs is not None:
+            raise SceneError("jobs (-j): applies to the local executor; a Dask cluster runs as "
+                             "many points at once as its workers have threads")
+        executor = DaskCluster(scheduler)
+    if emit is not None and emit != "slurm":
+        raise SceneError(f"emit: the only job-array format is 'slurm', got {emit!r}")
+    if emit and (collect or scheduler is not None):
+        raise SceneError("emit: writes a job array and runs nothing; it goes with neither "
+                         "--collect nor --scheduler")
+    if scheduler is None and not collect and not emit:
+        ranks = max(sc["solver"]["nprocs"] for _, sc in resolved)
+        if ranks > (os.cpu_count() or 1):
+            raise SceneError(f"solver.nprocs (or -n) = {ranks} exceeds the {os.cpu_count()} "
+                             "cores of this machine")
     with Lock(outdir, "sweep directory"):
         _claim_outdir(outdir)
-        return _sweep(scene, resolved, dup, outdir, jobs, progress)
+        return _sweep(scene, resolved, dup, outdir, jobs, progress, executor, collect, emit)
 
 
 def _earlier_points(outdir: Path, base: str, current: set) -> tuple[list[dict], int]:
@@ -157,7 +169,8 @@ def _earlier_points(outdir: Path, base: str, current: set) -> tuple[list[dict], 
     return same, other
 
 
-def _sweep(scene, resolved, dup, outdir, jobs, progress):
+def _sweep(scene, resolved, dup, outdir, jobs, progress, executor=None, collect=False,
+           emit=None):
     base = scene_hash(scene)
     current = [{"run": point_id(sc), "parameters": p, "base_scene_hash": base}
                for p, sc in resolved]
@@ -178,63 +191,52 @@ def _sweep(scene, resolved, dup, outdir, jobs, progress):
     if dup and progress:
         print(f"{len(dup)} point(s) resolve to the same scene as another and are run once: "
               + "; ".join(f"{p} = {q}" for p, q in dup))
-    ranks = max(sc["solver"]["nprocs"] for _, sc in resolved)
-    jobs = jobs or max(1, (os.cpu_count() or 1) // ranks)
     todo = [(p, sc) for p, sc in resolved if not is_complete(outdir / point_id(sc), point_id(sc))]
+    if emit:
+        from . import slurm
+        pfile, sfile = slurm.emit(scene, resolved, outdir, point_id, jobs)
+        print(f"wrote {sfile} ({len(resolved)} array task(s), {len(todo)} not finished) and "
+              f"{pfile}; submit with: sbatch {sfile}")
+    if collect or emit:
+        mine = {point_id(sc) for _, sc in resolved}
+        rows = [r for r in write_table(outdir, table) if r["run"] in mine]
+        if collect and todo:
+            print(f"{outdir}: {len(todo)} of {len(resolved)} point(s) not finished yet: "
+                  + ", ".join(point_id(sc) for _, sc in todo) + " (--collect runs nothing)",
+                  file=sys.stderr)
+        return rows
+    if executor is None:
+        ranks = max(sc["solver"]["nprocs"] for _, sc in resolved)
+        executor = LocalPool(jobs or max(1, (os.cpu_count() or 1) // ranks))
     bar = None
     if progress:
         from tqdm import tqdm
         bar = tqdm(total=len(resolved), initial=len(resolved) - len(todo),
                    desc=f"sweep {scene.name}", unit="run")
     failures = []
-    attempts = {point_id(sc): 0 for _, sc in todo}
+    params_of = {point_id(sc): p for p, sc in todo}
     watch = _StepBars(outdir, {point_id(sc): sc["loading"]["steps"] for _, sc in todo}) \
         if progress and todo else None
-    while todo:
-        lost = []
-        with ProcessPoolExecutor(max_workers=min(jobs, len(todo)), initializer=worker_init,
-                                 initargs=(os.getpid(),)) as pool:
-            futs = {}
-            for p, sc in todo:
-                attempts[point_id(sc)] += 1
-                futs[pool.submit(_one, sc.data, sc.source, outdir / point_id(sc))] = (p, sc)
-            pending = set(futs)
-            while pending:
-                finished, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
-                if watch is not None:
-                    watch.update()
-                for fut in finished:
-                    p, sc = futs[fut]
-                    rid = point_id(sc)
-                    try:
-                        res = fut.result()
-                    except BrokenProcessPool:
-                        lost.append((p, sc))
-                        continue
-                    except Exception as exc:       # the others go on; reported at the end
-                        failures.append((p, rid, str(exc)[-2000:]))
-                        res = None
-                    write_table(outdir, table)
-                    if watch is not None:
-                        watch.finish(rid, res["load_steps"] if res else None)
-                    if bar is not None:
-                        bar.update(1)
-        todo = []
-        for p, sc in lost:
-            if is_complete(outdir / point_id(sc), point_id(sc)):
-                if bar is not None:
-                    bar.update(1)
-            elif attempts[point_id(sc)] < MAX_ATTEMPTS:
-                todo.append((p, sc))
-            else:
-                failures.append((p, point_id(sc), "its worker process died twice"))
-        if todo:
-            print(f"a worker died: running {len(todo)} lost point(s) again", file=sys.stderr,
-                  flush=True)
-    if watch is not None:
-        watch.close()
-    if bar is not None:
-        bar.close()
+
+    def done(rid, res, err):
+        if err is not None:
+            failures.append((params_of[rid], rid, err))
+        write_table(outdir, table)
+        if watch is not None:
+            watch.finish(rid, res["load_steps"] if res else None)
+        if bar is not None:
+            bar.update(1)
+
+    tasks = [(point_id(sc), (sc.data, sc.source, str((outdir / point_id(sc)).resolve())))
+             for _, sc in todo]
+    try:
+        if tasks:
+            executor.run(tasks, done, watch.update if watch is not None else (lambda: None))
+    finally:
+        if watch is not None:
+            watch.close()
+        if bar is not None:
+            bar.close()
     mine = {point_id(sc) for _, sc in resolved}
     rows = [r for r in write_table(outdir, table) if r["run"] in mine]
     if failures:
