@@ -1,4 +1,5 @@
-"""Parameter sweeps over any scene field, run in parallel on the local cores.
+"""Parameter sweeps over any scene field, run in parallel on the local cores,
+on a Dask cluster or as a SLURM job array (executors.py, slurm.py).
 
 A sweep point is its complete resolved scene: its run directory is named by
 the scene's hash (`rundir.scene_hash`, as signac names jobs), so equal points
