@@ -24,7 +24,7 @@ from pydriver.scene import load  # noqa: E402
 
 # measured with the paper's retention curve (the disc shipped before its
 # calibration): n = 2, s_c = 2.4e-4
-PAPER_DISC = {"material.vg_n": 2.0, "fracture.critical_stretch": 2.4e-4}
+PAPER_DISC = {"material.vg_n": 2.0, "fracture.soil.critical_stretch": 2.4e-4}
 BASE = {**PAPER_DISC, "scene.name": "disc50", "solver.mode": "single", "solver.adapt": 0.0, "solver.dstress": 0.0,
         "geometry.diameter": 0.05, "geometry.points": 3675,
         "loading.suction_end": 200e3, "loading.steps": 10, "solver.nprocs": 1,

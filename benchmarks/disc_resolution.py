@@ -28,7 +28,7 @@ from pydriver.scene import load  # noqa: E402
 
 # measured with the paper's retention curve (the disc shipped before its
 # calibration): n = 2, s_c = 2.4e-4
-PAPER_DISC = {"material.vg_n": 2.0, "fracture.critical_stretch": 2.4e-4}
+PAPER_DISC = {"material.vg_n": 2.0, "fracture.soil.critical_stretch": 2.4e-4}
 BASE = {**PAPER_DISC, "scene.name": "disc50", "geometry.diameter": 0.05, "geometry.radius_min": 0.25e-3,
         "loading.suction_end": 200e3, "loading.steps": 10, "solver.nprocs": 1,
         "output.dump_every": 10, "output.map_steps": [10]}

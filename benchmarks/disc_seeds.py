@@ -7,7 +7,7 @@ its calibration; the calibrated one over three seeds is disc_calibrated.py),
 2 ranks per run, one run at a time, about 7 minutes each, through the
 driver's sweep (resumable: DIR keeps the runs; the same
 points as `python -m pydriver sweep inputs/disc.toml -p material.vg_n=2 -p
-fracture.critical_stretch=2.4e-4 -p output.dump_every=25 -p scene.seed=... -n 2`),
+fracture.soil.critical_stretch=2.4e-4 -p output.dump_every=25 -p scene.seed=... -n 2`),
 prints force evaluations, wall time, broken bonds, cells, junctions, mean
 junction angle, fragments, the localisation share and the suction of the
 first crack for each seed with their mean and spread (max - min), and writes
@@ -28,7 +28,7 @@ from pydriver.scene import load  # noqa: E402
 
 # measured with the paper's retention curve (the disc shipped before its
 # calibration): n = 2, s_c = 2.4e-4
-PAPER_DISC = {"material.vg_n": 2.0, "fracture.critical_stretch": 2.4e-4}
+PAPER_DISC = {"material.vg_n": 2.0, "fracture.soil.critical_stretch": 2.4e-4}
 COLUMNS = [("force_evaluations", "fevals", "{:.0f}"), ("wall_time_s", "wall s", "{:.0f}"),
            ("bonds_broken", "broken", "{:.0f}"), ("final_cells", "cells", "{:.0f}"),
            ("final_junctions", "junctions", "{:.0f}"), ("angle", "mean angle", "{:.1f}"),

@@ -30,7 +30,7 @@ from pydriver.scene import load, validate  # noqa: E402
 
 # measured with the paper's retention curve (the disc shipped before its
 # calibration): n = 2, s_c = 2.4e-4
-PAPER_DISC = {"material.vg_n": 2.0, "fracture.critical_stretch": 2.4e-4}
+PAPER_DISC = {"material.vg_n": 2.0, "fracture.soil.critical_stretch": 2.4e-4}
 PRESETS = ["accurate", "balanced", "fast"]
 SCENES = {
     "disc50": ("disc.toml", {**PAPER_DISC, "scene.name": "disc50", "geometry.diameter": 0.05,

@@ -10,6 +10,7 @@
         [--emit slurm]             ... write a SLURM job array for the points, run nothing
         [--collect]                ... run nothing, assemble results.csv of the finished points
   point POINTS INDEX               run point INDEX of a points file of `sweep --emit`
+  fields                           the table of every scene field (unit, default, rule)
   maps RUNDIR [SCENE]              redo the post-processing of a finished run (SCENE, if
                                    given, must be the scene the run was made from)
 
@@ -76,6 +77,7 @@ def _parser():
                      help="write DIR/sweep.sbatch (a job array) and DIR/points.json; run nothing")
     how.add_argument("--collect", action="store_true",
                      help="run nothing; write results.csv from the finished points")
+    sub.add_parser("fields")
     p = sub.add_parser("point")
     p.add_argument("points")
     p.add_argument("index")
@@ -98,7 +100,7 @@ def _sweep_params(items):
         if key in params:
             raise SceneError(f"--param {key}: given twice; list all its values in one "
                              f"-p {key}=V1,V2,...")
-        params[key] = sweep.parse_values(vals)
+        params[key] = sweep.parse_values(vals, key)
     return params
 
 
@@ -166,6 +168,10 @@ def main(argv=None):
             return 0
         if args.cmd == "point":
             return _point(args)
+        if args.cmd == "fields":
+            from . import schema
+            print(schema.table(), end="")
+            return 0
         scene = load(args.scene)
         if args.cmd == "check":
             strain, at = scene.max_shrinkage_strain()

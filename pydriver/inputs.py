@@ -13,8 +13,9 @@ import numpy as np
 
 from . import geometry as geo
 from .lammpsio import write_data  # noqa: F401  (the peri data-file writer)
-from .scene import SCHEMA
+from .schema import FRACTURE_PAIRS, lookup, pair_command, pair_off
 
+from . import units
 from .units import DENSITY, ENERGY_AREA, FORCE_VOL2, LENGTH, PRESSURE, STIFF_AREA  # noqa: F401
 
 from .lammpsio import DUMP_COLUMNS  # noqa: E402
@@ -29,15 +30,13 @@ def uses_contact(scene, geom) -> bool:
     fracture can open free surfaces that may close again."""
     if not scene["contact"]["enabled"]:
         return False
-    fr = scene["fracture"]
-    cracks = fr["energy"] > 0 or fr["critical_stretch"] > 0
-    return bool(np.any(geom.types == geo.BED)) or cracks
+    return bool(np.any(geom.types == geo.BED)) or soil_cracks(scene)
 
 
-def fracture_pair(energy, stretch):
-    e = _fmt(energy * ENERGY_AREA) if energy > 0 else "off"
-    s = _fmt(stretch) if stretch > 0 else "off"
-    return f"energy {e} stretch {s}"
+def soil_cracks(scene) -> bool:
+    """Some soil-soil fracture criterion is on."""
+    soil = scene["fracture"]["soil"]
+    return soil["energy"] > 0 or soil["critical_stretch"] > 0
 
 
 def input_text(scene, geom, data_name: str, dump_dir: str = "dumps", alt_dir: str | None = None) -> str:
@@ -56,24 +55,19 @@ def input_text(scene, geom, data_name: str, dump_dir: str = "dumps", alt_dir: st
     if contact:
         pair += f" contact {_fmt(scene['contact']['c_sh'] * FORCE_VOL2)} " \
                 f"{_fmt(scene['contact']['r_sh'] * LENGTH)}"
-    cracks = fr["energy"] > 0 or fr["critical_stretch"] > 0
     present = set(int(t) for t in np.unique(geom.types))
-    scatter = (f" scatter {fr['scatter']} {_fmt(fr['scatter_value'])}"
-               if fr["scatter"] != "none" else "")
-    frac = "fix             crack all peri/unsat/fracture sequential {}{}{} pair 1 1 {}{}".format(
+    scatter = any(fr[p]["scatter"] != "none" for p in FRACTURE_PAIRS)
+    frac = "fix             crack all peri/unsat/fracture sequential {}{}{} {} pair 2*4 2*4 {}".format(
         _fmt(fr["sequential"]), " select local" if fr["select"] == "local" else "",
         f" seed {scene['scene']['seed']}" if scatter else "",
-        fracture_pair(fr["energy"], fr["critical_stretch"]), scatter)
-    frac += " pair 1 3 " + fracture_pair(fr["adhesion_energy"], fr["adhesion_stretch"])
-    frac += " pair 1 4 " + fracture_pair(fr["wall_energy"], fr["wall_stretch"])
-    frac += " pair 2*4 2*4 energy off stretch off"
+        " ".join(pair_command(p, fr[p]) for p in FRACTURE_PAIRS), pair_off())
     dump = (f"write_dump soil custom {dump_dir}/{name}.$(f_dry[1]:%04.0f).dump {DUMP_COLUMNS} "
             "modify format float %.10g")
     sK, sG = _fmt(K * PRESSURE), _fmt(G * PRESSURE)
     ah = scene["container"]["adhesion_horizon"]
     adh_delta = ah * LENGTH if ah > 0 else delta
     # keywords whose plugin default is the schema's are written only when set
-    maxiter = (f" maxiter {sv['maxiter']}" if sv["maxiter"] != SCHEMA["solver"]["maxiter"][2]
+    maxiter = (f" maxiter {sv['maxiter']}" if sv["maxiter"] != lookup("solver.maxiter").default
                else "")
     if not sv["warm"]:
         maxiter += " warm no"
@@ -83,9 +77,9 @@ def input_text(scene, geom, data_name: str, dump_dir: str = "dumps", alt_dir: st
         maxiter += f" adapt {_fmt(sv['adapt'])}"
     if sv["dstress"] > 0:
         maxiter += f" dstress {_fmt(sv['dstress'] * PRESSURE)}"
-    if sv["check"] != SCHEMA["solver"]["check"][2]:
+    if sv["check"] != lookup("solver.check").default:
         maxiter += f" check {sv['check']}"
-    if sv["mass"] != SCHEMA["solver"]["mass"][2]:
+    if sv["mass"] != lookup("solver.mass").default:
         maxiter += f" mass {sv['mass']}"
     read_data = f"read_data       {data_name}"
     if alt_dir:      # runs from its own directory or from the one above (lmp -in inputs/x.in)
@@ -125,7 +119,7 @@ neighbor        {_fmt(0.1 * delta)} bin
         text += "fix             hold container setforce 0.0 0.0 0.0\n"
     text += f"""fix             dry soil suction/ramp {_fmt(lo['suction_start'] * PRESSURE)} {_fmt(lo['suction_end'] * PRESSURE)} {lo['steps']}
 """
-    if cracks:
+    if soil_cracks(scene):
         text += frac + "\n"
     if scene["container"]["base"] == "frictional":
         bf = scene.base_friction()

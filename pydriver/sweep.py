@@ -23,7 +23,7 @@ import os
 import sys
 from pathlib import Path
 
-from . import relax_table
+from . import relax_table, schema
 from .executors import DaskCluster, LocalPool
 from .rundir import Lock, RunDirError, is_complete, scene_hash, staging_dirs, write_atomic
 from .scene import Scene, SceneError, load
@@ -45,23 +45,12 @@ def point_id(scene: Scene) -> str:
     return scene_hash(scene)
 
 
-def parse_values(text: str):
-    """'0.002,0.003' -> [0.002, 0.003] (numbers where possible); a value in
-    brackets with ';' between its items is a list: '[10;20],[30]' -> [[10, 20], [30]]."""
-    out = []
-    for w in text.split(","):
-        w = w.strip()
-        if w.startswith("[") and w.endswith("]"):
-            out.append([parse_values(v)[0] for v in w[1:-1].split(";") if v.strip()])
-            continue
-        try:
-            out.append(int(w))
-        except ValueError:
-            try:
-                out.append(float(w))
-            except ValueError:
-                out.append({"true": True, "false": False}.get(w.lower(), w))
-    return out
+def parse_values(text: str, field: str):
+    """The values of `-p field=V1,V2,...`, each typed by the field's declaration
+    (schema.parse): '0.002,3 mm' for a length, '3,4' for an integer, 'true',
+    a word for a choice or a string ('007' stays a string), and lists in
+    brackets with ';' between items: '[10;20],[30]'."""
+    return [schema.parse(field, w) for w in text.split(",")]
 
 
 def resolve(scene: Scene, points: list[dict], nprocs: int | None = None):

@@ -14,3 +14,39 @@ ENERGY_AREA = 1e3     # J/m^2 -> 1e-15 J / um^2
 FORCE_VOL2 = 1e-27    # N/m^6 -> nN / um^6
 STIFF_AREA = 1e-9     # Pa/m -> kPa / um
 DENSITY = 1e-3        # kg/m^3 -> pg/um^3
+
+# by dimension (the scene schema's `dim`): SI -> micro
+BY_DIMENSION = {"length": LENGTH, "pressure": PRESSURE, "energy/area": ENERGY_AREA,
+                "force/volume^2": FORCE_VOL2, "pressure/length": STIFF_AREA, "density": DENSITY}
+
+
+def to_micro(value: float, dim: str | None) -> float:
+    """An SI value of a scene field with dimension dim, in LAMMPS units micro."""
+    return value * BY_DIMENSION[dim] if dim else value
+
+
+# unit symbols a scene may write -> (dimension, factor to SI)
+SYMBOLS = {
+    "m": ("length", 1.0), "cm": ("length", 1e-2), "mm": ("length", 1e-3), "um": ("length", 1e-6),
+    "Pa": ("pressure", 1.0), "kPa": ("pressure", 1e3), "MPa": ("pressure", 1e6),
+    "GPa": ("pressure", 1e9),
+    "J/m^2": ("energy/area", 1.0), "N/m": ("energy/area", 1.0), "mJ/m^2": ("energy/area", 1e-3),
+    "N/m^6": ("force/volume^2", 1.0),
+    "kg/m^3": ("density", 1.0),
+    "Pa*m^0.5": ("toughness", 1.0), "kPa*m^0.5": ("toughness", 1e3),
+    "Pa/m": ("pressure/length", 1.0), "kPa/mm": ("pressure/length", 1e6),
+    "MPa/m": ("pressure/length", 1e6), "GPa/m": ("pressure/length", 1e9),
+}
+
+
+def available_memory() -> int:
+    """Bytes of memory available to a new run (MemAvailable)."""
+    import os
+    from pathlib import Path
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))

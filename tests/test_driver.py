@@ -38,7 +38,7 @@ BAD = {
                               "material.poisson_ratio: is dimensionless"),
     "negative_thickness": (bar(geometry={"thickness": -0.003}), "geometry.thickness: must be > 0"),
     "horizon_below_spacing": (bar(material={"horizon": "1 mm"}),
-                              "material.horizon: must exceed the largest point spacing"),
+                              "material.horizon: must be > the largest point spacing"),
     "too_many_points": (bar(geometry={"grid": [20000, 2000, 200]}), "GiB"),
     "poisson": (bar(material={"poisson_ratio": 0.5}), "material.poisson_ratio: must be in (-1, 0.5)"),
     "vg_n": (bar(material={"vg_n": 1.0}), "material.vg_n: must be > 1"),
@@ -46,10 +46,16 @@ BAD = {
     "suction_order": (bar(loading={"suction_start": 5e3, "suction_end": 1e3}),
                       "loading.suction_end: must be >= suction_start"),
     "steps": (bar(loading={"steps": 0}), "loading.steps: must be in 1..1000000, got 0"),
-    "map_steps": (bar(output={"map_steps": [0, 300]}), "output.map_steps: must be load steps in 1..250"),
+    "map_steps": (bar(output={"map_steps": [0, 300]}), "output.map_steps: must be load steps in 1..steps (steps = 250)"),
     "map_not_dumped": (bar(output={"map_steps": [15], "dump_every": 10}),
                        "output.map_steps: must be dumped steps"),
-    "negative_energy": (bar(fracture={"energy": -1.0}), "fracture.energy: must be >= 0"),
+    "negative_energy": (bar(fracture={"soil": {"energy": -1.0}}),
+                        "fracture.soil.energy: must be >= 0"),
+    "negative_wall_stretch": (bar(fracture={"wall": {"critical_stretch": -1e-4}}),
+                              "fracture.wall.critical_stretch: must be >= 0"),
+    "renamed": (bar(fracture={"wall_stretch": 1e-4}),
+                "fracture.wall_stretch: renamed fracture.wall.critical_stretch"),
+    "pair_not_a_table": (bar(fracture={"soil": 3}), "[fracture.soil]: must be a table"),
     "sequential": (bar(fracture={"sequential": 0.0}), "fracture.sequential: must be in (0, 1]"),
     "grid": (bar(geometry={"grid": [10, 0, 2]}), "geometry.grid: must be three positive integers"),
     "disc_field_in_bar": (bar(geometry={"diameter": 0.1}),
@@ -61,9 +67,9 @@ BAD = {
     "bool": (bar(contact={"enabled": "yes"}), "contact.enabled: expected true or false"),
     "preset": (bar(solver={"preset": "quick"}), "solver.preset: must be one of none, fast"),
     "dynamic_with_adapt": (bar(solver={"mode": "dynamic", "adapt": 0.1}),
-                           "solver.adapt: applies to the quasi-static modes"),
+                           "solver.adapt: applies where solver.mode is staggered or single, not 'dynamic'"),
     "check_without_dynamic": (bar(solver={"check": 5}),
-                              "solver.check: applies to mode dynamic only"),
+                              "solver.check: applies where solver.mode is dynamic, not 'staggered'"),
     "dstress_with_adapt": (bar(solver={"dstress": "2 kPa", "adapt": 0.1}),
                            "solver.dstress: dstress and adapt both sub-step the load"),
     "dstress_unit": (bar(solver={"dstress": "2 mm"}), "solver.dstress: needs a pressure"),
@@ -82,10 +88,10 @@ def test_scene_rule(case):
 
 def test_units_convert_to_si():
     s = validate(bar(geometry={"length": "295 mm"}, material={"youngs_modulus": "50 MPa"},
-                     fracture={"energy": "4 mJ/m^2"}))
+                     fracture={"soil": {"energy": "4 mJ/m^2"}}))
     assert s["geometry"]["length"] == pytest.approx(0.295)
     assert s["material"]["youngs_modulus"] == 50e6
-    assert s["fracture"]["energy"] == pytest.approx(4e-3)
+    assert s["fracture"]["soil"]["energy"] == pytest.approx(4e-3)
 
 
 def test_presets_fill_only_the_solver_fields_a_scene_leaves_unset():
@@ -152,7 +158,8 @@ def test_frictional_base_writes_the_friction_fix_with_its_interface_in_micro_uni
 
 
 @pytest.mark.parametrize("container,text", [
-    ({"base_cohesion": "5 kPa"}, "container.base_cohesion: applies to a frictional base"),
+    ({"base_cohesion": "5 kPa"},
+     "container.base_cohesion: applies where container.base is frictional, not 'bonded'"),
     ({"base": "frictional", "bed": False}, "container.base: a frictional base needs the base"),
     ({"base": "frictional", "base_friction": -1}, "container.base_friction: must be >= 0"),
     ({"base": "frictional", "base_stiffness": "3 kPa"}, "container.base_stiffness: needs a "
@@ -429,7 +436,7 @@ def test_writer_models_only_what_the_scene_needs():
     text = inputs.input_text(no_contact, geom_nc, "x.data")
     assert "contact" not in text.split("pair_style")[1].splitlines()[0]
     # no cracks and no contact-only bed: no contact either
-    quiet = base.with_params({"fracture.critical_stretch": 0.0, "fracture.wall_stretch": 0.0,
+    quiet = base.with_params({"fracture.soil.critical_stretch": 0.0, "fracture.wall.critical_stretch": 0.0,
                               "container.bed": False})
     gq = geometry.build(quiet)
     tq = inputs.input_text(quiet, gq, "x.data")
@@ -531,8 +538,20 @@ def test_bond_metrics_refuse_an_unknown_atom():
 
 def test_sweep_values_parse_numbers_words_and_bracketed_lists():
     from pydriver import sweep
-    assert sweep.parse_values("0.002,3,true,ridge") == [0.002, 3, True, "ridge"]
-    assert sweep.parse_values("[10;20],[30]") == [[10, 20], [30]]
+    assert sweep.parse_values("0.002,3 mm", "material.horizon") == [0.002, "3 mm"]
+    assert sweep.parse_values("3,4", "loading.steps") == [3, 4]
+    assert sweep.parse_values("true", "container.bed") == [True]
+    assert sweep.parse_values("ridge", "container.notch_style") == ["ridge"]
+    assert sweep.parse_values("007", "scene.name") == ["007"]          # a string stays one
+    assert sweep.parse_values("[10;20],[30]", "output.map_steps") == [[10, 20], [30]]
+    assert sweep.parse_values("2e-4", "fracture.soil.critical_stretch") == [2e-4]
+    for text, field, words in (("3.5", "loading.steps", "expected an integer"),
+                               ("yes", "container.bed", "expected true or false"),
+                               ("10", "output.map_steps", "a list"),
+                               ("1", "fracture.soil", "is a table of fields"),
+                               ("1", "fracture.nope", "unknown field")):
+        with pytest.raises(SceneError, match=words):
+            sweep.parse_values(text, field)
 
 
 def _lattice_bonds(shape, h, delta):
@@ -615,3 +634,68 @@ def test_shipped_input_run_from_the_repository_root_dumps_next_to_its_data(tmp_p
     assert not (tmp_path / "dumps").exists()
     assert (tmp_path / "inputs" / "dumps" / "bar.0000.dump").exists()
     assert "inputs/dumps/" in (REPO / ".gitignore").read_text()
+
+
+def test_doc_field_table_is_the_schema():
+    """doc/scenes.md holds the table generated from the declarations, verbatim."""
+    from pydriver import schema
+    text = (REPO / "doc" / "scenes.md").read_text()
+    assert schema.table() in text
+    p = subprocess.run([sys.executable, "-m", "pydriver", "fields"], capture_output=True,
+                       text=True, cwd=REPO)
+    assert p.returncode == 0 and p.stdout == schema.table()
+
+
+def test_every_declared_rule_runs_and_its_text_is_the_message():
+    """Each grammar rule of the schema is evaluated on the default scenes and
+    a value breaking it gets the rule's own text back."""
+    from pydriver import schema
+    for kind in schema.KINDS:
+        sc = validate({"scene": {"name": "x", "kind": kind}})
+        for path, f in schema.fields(kind):
+            if f.kind not in ("float", "int") or f.check is not None or not f.rule:
+                continue
+            ok, _ = schema.rule_holds(f.rule, _value(sc, path), path.split(".")[0], sc)
+            assert ok, (kind, path, f.rule)
+    with pytest.raises(SceneError, match=r"loading.steps: must be in 1\.\.1000000, got 0"):
+        validate(bar(loading={"steps": 0}))
+    with pytest.raises(SceneError, match=r"must be in \[vg_s1, 1\] \(vg_s1 = 0.5\), got 0.4"):
+        validate(bar(material={"vg_s1": 0.5, "vg_s2": 0.4}))
+    with pytest.raises(SceneError, match=r"solver.ftol_pass: must be >= ftol, or 0 \(ftol = "):
+        validate(bar(solver={"ftol_pass": 1e-8}))
+    assert validate(bar(solver={"ftol_pass": 0.0}))["solver"]["ftol_pass"] == 0.0
+
+
+def _value(sc, path):
+    section, *keys = path.split(".")
+    v = sc[section]
+    for k in keys:
+        v = v[k]
+    return v
+
+
+def test_per_pair_fracture_fields_reach_their_pair_of_the_fix():
+    """Each per-pair table ([fracture.soil], [fracture.adhesion], [fracture.wall])
+    writes its own `pair I J` keywords; the scatter of any pair adds the seed."""
+    from pydriver import geometry as geo
+    sc = validate(bar(scene={"name": "b", "kind": "bar", "seed": 5}, fracture={
+        "soil": {"energy": 0.0, "critical_stretch": 2e-4, "scatter": "normal",
+                 "scatter_value": 0.1},
+        "adhesion": {"critical_stretch": 1e-4, "scatter": "weibull", "scatter_value": 6},
+        "wall": {"energy": "0.5 J/m^2", "critical_stretch": 0.0}}))
+    line = next(ln for ln in inputs.input_text(sc, geo.build(sc), "b.data").splitlines()
+                if "peri/unsat/fracture" in ln)
+    assert " seed 5 " in line
+    assert "pair 1 1 energy off stretch 0.0002 scatter normal 0.1 pair" in line
+    assert "pair 1 3 energy off stretch 0.0001 scatter weibull 6 pair" in line
+    assert "pair 1 4 energy 500 stretch off pair 2*4 2*4 energy off stretch off" in line
+    plain = validate(bar())
+    line = next(ln for ln in inputs.input_text(plain, geo.build(plain), "b.data").splitlines()
+                if "peri/unsat/fracture" in ln)
+    assert "seed" not in line and "scatter" not in line
+    with pytest.raises(SceneError, match=r"fracture.adhesion.scatter_value: must be a Weibull "
+                       r"modulus >= 1, or a normal CoV in \(0, 0.3\] \(scatter = weibull\), "
+                       r"got 0.5"):
+        validate(bar(fracture={"adhesion": {"scatter": "weibull", "scatter_value": 0.5}}))
+    with pytest.raises(SceneError, match="fracture.scatter: renamed fracture.soil.scatter"):
+        validate(bar(fracture={"scatter": "normal"}))

@@ -176,9 +176,9 @@ def test_equal_points_run_once_and_rows_match_their_parameters(tmp_path):
 
 def test_changed_base_scene_is_never_answered_with_old_results(tmp_path):
     out = tmp_path / "sw"
-    a = sweep.run_sweep(tiny(), {"fracture.critical_stretch": [1e-4]}, out, progress=False)
+    a = sweep.run_sweep(tiny(), {"fracture.soil.critical_stretch": [1e-4]}, out, progress=False)
     b = sweep.run_sweep(tiny(**{"loading.suction_end": 20e3}),
-                        {"fracture.critical_stretch": [1e-4]}, out, progress=False)
+                        {"fracture.soil.critical_stretch": [1e-4]}, out, progress=False)
     assert a[0]["run"] != b[0]["run"]
     assert b[0]["scene_hash"] == b[0]["run"]
     table = (out / "results.csv").read_text().splitlines()
@@ -187,7 +187,7 @@ def test_changed_base_scene_is_never_answered_with_old_results(tmp_path):
 
 def test_table_ignores_a_result_of_another_point(tmp_path):
     out = tmp_path / "sw"
-    pts = {"fracture.critical_stretch": [1e-4, 2e-4]}
+    pts = {"fracture.soil.critical_stretch": [1e-4, 2e-4]}
     rows = sweep.run_sweep(tiny(), pts, out, jobs=2, progress=False)
     r0, r1 = (out / rows[0]["run"]), (out / rows[1]["run"])
     (r1 / "result.json").write_text((r0 / "result.json").read_text())   # a stale copy
@@ -246,7 +246,7 @@ def wait_gone(check, timeout=15):
     raise AssertionError(f"still running: {left}")
 
 
-SWEEP_ARGS = ["-p", "loading.steps=30,31,32", "-p", "fracture.critical_stretch=1e-4,2e-4"]
+SWEEP_ARGS = ["-p", "loading.steps=30,31,32", "-p", "fracture.soil.critical_stretch=1e-4,2e-4"]
 
 
 def start_sweep(tmp_path, out, jobs=2, ranks=1):
@@ -423,9 +423,9 @@ def test_a_second_sweep_of_the_same_base_keeps_the_first_ones_rows(tmp_path):
     both sweeps once each, nothing is rerun; the rows returned are the
     second sweep's."""
     out = tmp_path / "sw"
-    a = sweep.run_sweep(tiny(), {"fracture.critical_stretch": [1e-4]}, out, progress=False)
+    a = sweep.run_sweep(tiny(), {"fracture.soil.critical_stretch": [1e-4]}, out, progress=False)
     mtime = (out / a[0]["run"] / "result.json").stat().st_mtime_ns
-    b = sweep.run_sweep(tiny(), {"fracture.critical_stretch": [1e-4, 2e-4]}, out,
+    b = sweep.run_sweep(tiny(), {"fracture.soil.critical_stretch": [1e-4, 2e-4]}, out,
                         progress=False)
     c = sweep.run_sweep(tiny(), {"material.horizon": [0.0031]}, out, progress=False)
     assert (out / a[0]["run"] / "result.json").stat().st_mtime_ns == mtime     # not rerun

@@ -23,9 +23,9 @@ from pydriver.scene import load
 from test_driver_safety import (REPO, alive, cli, finished, processes_under, scene_file, tiny,
                                 wait_for, wait_gone)
 
-PARAMS = {"loading.steps": [3, 4, 5], "fracture.critical_stretch": [1e-4, 2e-4]}
-ARGS = ["-p", "loading.steps=3,4,5", "-p", "fracture.critical_stretch=1e-4,2e-4"]
-LONG = ["-p", "loading.steps=30,31,32", "-p", "fracture.critical_stretch=1e-4,2e-4"]
+PARAMS = {"loading.steps": [3, 4, 5], "fracture.soil.critical_stretch": [1e-4, 2e-4]}
+ARGS = ["-p", "loading.steps=3,4,5", "-p", "fracture.soil.critical_stretch=1e-4,2e-4"]
+LONG = ["-p", "loading.steps=30,31,32", "-p", "fracture.soil.critical_stretch=1e-4,2e-4"]
 TIMES = {"wall_time_s"}
 
 
@@ -172,7 +172,7 @@ def worker_pids(client):
 def test_dask_worker_killed_mid_sweep_loses_and_duplicates_nothing(tmp_path, cluster):
     f = long_scene(tmp_path)
     out = tmp_path / "sw"
-    params = {"loading.steps": [30, 31, 32], "fracture.critical_stretch": [1e-4, 2e-4]}
+    params = {"loading.steps": [30, 31, 32], "fracture.soil.critical_stretch": [1e-4, 2e-4]}
     with distributed.Client(cluster) as client:
         workers = worker_pids(client)
         box = {}

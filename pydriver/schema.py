@@ -1,0 +1,601 @@
+"""Every scene parameter, declared once: kind, unit, default, rule, meaning.
+
+Validation (scene.py), the field table of doc/scenes.md (`table()`, kept in
+step by a test), the input writer (inputs.py: the LAMMPS keyword of each
+fracture parameter) and the `-p FIELD=...` parsing of sweeps (`parse()`) all
+read these declarations.  A rule is written once, as text in a small
+grammar that is also what runs:
+
+    "> 0", ">= 0", "< X", "<= material.horizon"   comparisons
+    "in (0, 1]", "in [vg_s1, 1]"                   intervals, open ( ) or closed [ ]
+    "in 1..1000000"                                integer ranges
+    ">= ftol, or 0"                                ", or 0": zero is allowed too
+
+An operand is a number or another field (`name` in the same section or
+`section.name`); the message names the field, quotes the rule, gives the
+values of the fields it refers to and the value found.  Rules no grammar
+can say (a name's characters, a horizon above the point spacing) are a
+`check` function next to their text.  `applies` limits a field to scenes
+where another field has given values: set elsewhere, it is an error.
+
+Fracture parameters are per type pair: `[fracture.soil]`, `[fracture.adhesion]`
+and `[fracture.wall]` share the fields of `PAIR_FIELDS`; adding one there adds
+it to every pair, its keyword to `fix peri/unsat/fracture ... pair I J`, its
+line to the doc table and its check.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+from typing import Any, Callable
+
+from . import units
+
+KINDS = ("bar", "disc")
+MAX_STEPS = 1_000_000
+REQUIRED = object()
+NOTSET = object()
+_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_+.-]{0,63}")
+# names the driver gives its own files in a run directory
+RESERVED_NAMES = {"result", "results", "steps", "metrics", "log", "sweep", "maps", "dumps"}
+
+
+class SceneError(ValueError):
+    """A scene field breaks a rule; the message names the field and the rule."""
+
+
+@dataclass(frozen=True)
+class Field:
+    """One scene parameter.
+
+    kind: float (SI number; `dim` names its dimension for unit strings), int,
+    str, bool, choice (one of `choices`), list3int, intlist.
+    rule: grammar text (module docstring), or words checked by `check(value,
+    scene) -> bool`.  applies: (path, values): only where that field is one
+    of the values.  kinds: the scene kinds it belongs to.  disc: the disc's
+    default where it differs.  keyword: its keyword in the LAMMPS command.
+    """
+
+    kind: str
+    default: Any
+    doc: str = ""
+    dim: str | None = None
+    choices: tuple = ()
+    rule: str = ""
+    check: Callable | None = None
+    applies: tuple | None = None
+    kinds: tuple = KINDS
+    disc: Any = NOTSET
+    keyword: str | None = None
+    emit: Callable | None = None      # words of the LAMMPS command: emit(value, table) in SI
+
+    def words(self, value, table) -> str:
+        """This field's words in its LAMMPS command (units micro): `keyword value`,
+        0 written as `off`, or what `emit` makes of it."""
+        if self.emit is not None:
+            return self.emit(value, table)
+        if self.kind == "float":
+            return f"{self.keyword} {units.to_micro(value, self.dim):.10g}" if value > 0 \
+                else f"{self.keyword} off"
+        return f"{self.keyword} {value}"
+
+    def default_for(self, kind):
+        return self.disc if kind == "disc" and self.disc is not NOTSET else self.default
+
+
+def F(default, doc="", dim=None, rule="", **kw):
+    return Field("float", default, doc, dim=dim, rule=rule, **kw)
+
+
+def I(default, doc="", rule="", **kw):         # noqa: E743
+    return Field("int", default, doc, rule=rule, **kw)
+
+
+def C(choices, default, doc="", **kw):
+    return Field("choice", default, doc, choices=tuple(choices), **kw)
+
+
+def B(default, doc="", **kw):
+    return Field("bool", default, doc, **kw)
+
+
+def _name_ok(v, scene, table):
+    return bool(_NAME.fullmatch(v)) and ".." not in v and v.lower() not in RESERVED_NAMES
+
+
+def _horizon_ok(v, scene, table):
+    return v > scene.spacing(), {"the largest point spacing": scene.spacing()}
+
+
+def _map_steps_ok(v, scene, table):
+    n = scene["loading"]["steps"]
+    return all(1 <= k <= n for k in v), {"steps": n}
+
+
+def _scatter_ok(v, scene, table):
+    kind = table["scatter"]
+    return (kind == "none" or (kind == "weibull" and v >= 1)
+            or (kind == "normal" and 0 < v <= 0.3)), {"scatter": kind}
+
+
+def _scatter_words(kind, table):
+    return "" if kind == "none" else f"scatter {kind} {table['scatter_value']:.10g}"
+
+
+BAR, DISC = ("bar",), ("disc",)
+FRICTIONAL = ("container.base", ("frictional",))
+DYNAMIC = ("solver.mode", ("dynamic",))
+QUASI_STATIC = ("solver.mode", ("staggered", "single"))
+
+# the fields of each per-pair fracture table, and the tables with their
+# LAMMPS type pairs and defaults
+PAIR_FIELDS = {
+    "energy": lambda d, who: F(d["energy"], f"critical energy release rate G0 of {who} bonds "
+                               "(0 = off)", "energy/area", ">= 0", keyword="energy"),
+    "critical_stretch": lambda d, who: F(d["critical_stretch"], f"critical stretch of {who} "
+                                         "bonds (0 = off)", None, ">= 0", keyword="stretch"),
+    "scatter": lambda d, who: C(("none", "weibull", "normal"), "none",
+                                f"per-bond strength factor of {who} bonds on both criteria, "
+                                "a pure function of scene.seed and the two atom tags",
+                                keyword="scatter", emit=_scatter_words),
+    "scatter_value": lambda d, who: F(0.0, "the scatter's Weibull modulus or coefficient of "
+                                      "variation", None, "a Weibull modulus >= 1, or a normal "
+                                      "CoV in (0, 0.3]", check=_scatter_ok,
+                                      emit=lambda v, t: ""),
+}
+FRACTURE_PAIRS = {
+    "soil": ((1, 1), "soil-soil", {"energy": 0.98, "critical_stretch": 3.8e-4}),
+    "adhesion": ((1, 3), "soil-anchor and soil-base",
+                 {"energy": 0.0, "critical_stretch": 0.0}),
+    "wall": ((1, 4), "soil-wall", {"energy": 0.0, "critical_stretch": 1.9e-4}),
+}
+
+
+def pair_command(name: str, table: dict) -> str:
+    """`pair I J ...` of fix peri/unsat/fracture for one per-pair table (SI values)."""
+    (i, j), _who, _defaults = FRACTURE_PAIRS[name]
+    spec = _pair_table(name)
+    words = [f"pair {i} {j}"] + [spec[k].words(table[k], table) for k in spec]
+    return " ".join(w for w in words if w)
+
+
+def pair_off() -> str:
+    """The keywords that make a pair unbreakable: `energy off stretch off`."""
+    d = FRACTURE_PAIRS["adhesion"][2]
+    return " ".join(f.words(0.0, {}) for f in (m(d, "") for m in PAIR_FIELDS.values())
+                    if f.kind == "float" and f.emit is None)
+
+
+def _pair_table(name):
+    _types, who, defaults = FRACTURE_PAIRS[name]
+    return {k: make(defaults, who) for k, make in PAIR_FIELDS.items()}
+
+
+SCHEMA: dict[str, dict] = {
+    "scene": {
+        "name": Field("str", REQUIRED, "names the run's files",
+                      rule="1-64 letters, digits, '_', '-', '+' or '.', starting with a letter "
+                           "or digit, no '..', not a name the driver uses for its own files "
+                           f"({', '.join(sorted(RESERVED_NAMES))})", check=_name_ok),
+        "kind": C(KINDS, REQUIRED, "the experiment: bar (section 3.1) or disc (section 3.2)"),
+        "seed": I(1, "seeds the disc's points and the strength scatter; recorded with every "
+                  "result", ">= 0"),
+        "description": Field("str", "", "one line, written into the input"),
+    },
+    "geometry": {
+        "length": F(0.295, "bar length", "length", "> 0", kinds=BAR),
+        "width": F(0.012, "bar width", "length", "> 0", kinds=BAR),
+        "thickness": F(0.003, "soil thickness", "length", "> 0", disc=0.004),
+        "grid": Field("list3int", [196, 7, 2], "bar points along x, y, z (equal cells)",
+                      rule="three positive integers nx ny nz", kinds=BAR),
+        "diameter": F(0.118, "disc diameter", "length", "> 0", kinds=DISC),
+        "points": I(23000, "disc points (Poisson-disc sampled)", ">= 100", kinds=DISC),
+        "radius_min": F(0.0005, "smallest point radius", "length", "> 0", kinds=DISC),
+        "radius_max": F(0.001, "largest point radius", "length", ">= radius_min", kinds=DISC),
+    },
+    "material": {
+        "youngs_modulus": F(50e6, "Young's modulus E", "pressure", "> 0", disc=30e6),
+        "poisson_ratio": F(0.33, "Poisson's ratio", None, "in (-1, 0.5)", disc=0.3),
+        "horizon": F(0.003, "peridynamic horizon delta", "length",
+                     "> the largest point spacing", check=_horizon_ok),
+        "density": F(1800.0, "mass density (self-weight, physical masses)", "density", "> 0"),
+        "vg_sa": F(20e3, "van Genuchten air-entry suction", "pressure", "> 0"),
+        "vg_n": F(2.0, "van Genuchten n", None, "> 1"),
+        "vg_s1": F(0.0, "residual degree of saturation", None, "in [0, 1]"),
+        "vg_s2": F(1.0, "saturated degree of saturation", None, "in [vg_s1, 1]"),
+        "influence": C(("inverse", "unit", "gaussian"), "inverse", "influence function"),
+    },
+    "fracture": {
+        "soil": _pair_table("soil"),
+        "adhesion": _pair_table("adhesion"),
+        "wall": _pair_table("wall"),
+        "sequential": F(0.01, "share of the critical bonds broken per pass", None, "in (0, 1]"),
+        "select": C(("global", "local"), "global", "which bonds a pass breaks: the worst "
+                    "everywhere, or the worst of each neighbourhood"),
+    },
+    "container": {
+        "bed": B(True, "a base under the soil"),
+        "notches": I(5, "notches in the bar's bed, at x = L (i + 1/2) / notches", ">= 0",
+                     kinds=BAR),
+        "notch_width": F(0.003, "notch width", "length", "> 0", kinds=BAR),
+        "notch_style": C(("strip", "ridge"), "strip",
+                         "strip: bed points bonded to the soil's base; ridge: rigid ridges "
+                         "across the width, into the soil", kinds=BAR),
+        "notch_height": F(1.0, "the ridges' height as a fraction of the soil thickness", None,
+                          "in (0, 1]", kinds=BAR),
+        "walls": B(True, "end walls (bar) or the ring (disc)"),
+        "spacing": F(0.0, "container point spacing (0 = the soil spacing)", "length", ">= 0"),
+        "adhesion_horizon": F(0.0, "reach of the soil-base adhesion bonds (0 = the soil's "
+                              "horizon)", "length", "in [0, material.horizon]"),
+        "base": C(("bonded", "frictional"), "bonded",
+                  "bonded: the disc's base plate bonded to the soil (adhesion bonds; the bar's "
+                  "bed as its notches say); frictional: the base plate in contact only and the "
+                  "soil's bottom layer sliding on the base (fix peri/unsat/friction)"),
+        "base_stiffness": F(0.0, "shear stiffness of a frictional base (0 = G / the soil's "
+                            "spacing)", "pressure/length", ">= 0", applies=FRICTIONAL),
+        "base_cohesion": F(0.0, "shear strength of a frictional base (interface cohesion)",
+                           "pressure", ">= 0", applies=FRICTIONAL),
+        "base_friction": F(0.0, "friction coefficient of a frictional base, on the self-weight "
+                           "rho g thickness", None, ">= 0", applies=FRICTIONAL),
+        "base_normal_stiffness": F(0.0, "normal stiffness of an adhesive frictional base "
+                                   "(0 = contact only; without it the layer curls off the base)",
+                                   "pressure/length", ">= 0", applies=FRICTIONAL),
+    },
+    "contact": {
+        "enabled": B(True, "short-range contact forces (soil-container, closing cracks)"),
+        "c_sh": F(2.5e19, "contact stiffness", "force/volume^2", "> 0"),
+        "r_sh": F(0.00075, "contact distance", "length", "in (0, material.horizon]"),
+    },
+    "loading": {
+        "suction_start": F(0.0, "suction at load step 0", "pressure", ">= 0"),
+        "suction_end": F(250e3, "suction at the last load step", "pressure", ">= suction_start",
+                         disc=4e6),
+        "steps": I(250, "load steps", f"in 1..{MAX_STEPS}", disc=200),
+    },
+    "solver": {
+        "preset": C(("none", "fast", "balanced", "accurate"), "none",
+                    "fills the solver fields the scene does not set (PRESETS; measured cost "
+                    "and error in doc/peri_unsat_relax.md)"),
+        "mode": C(("staggered", "single", "dynamic"), "staggered",
+                  "staggered/single: quasi-static minimisation; dynamic: damped explicit "
+                  "dynamics"),
+        "check": I(10, "dynamics steps between bond checks", ">= 1", applies=DYNAMIC,
+                   keyword="check"),
+        "mass": C(("adr", "physical"), "adr", "fictitious masses (adaptive dynamic "
+                  "relaxation) or rho V", applies=DYNAMIC, keyword="mass"),
+        "ftol": F(1e-6, "force tolerance of a relaxation (relative)", None, "> 0"),
+        "dmax_fraction": F(0.01, "largest line-search move, as a fraction of the spacing",
+                           None, "in (0, 0.5]"),
+        "passes": I(1000, "break-relax passes per load step at most", ">= 1"),
+        "maxiter": I(20000, "minimizer iterations per relaxation", ">= 1", keyword="maxiter"),
+        "warm": B(True, "start each load step from the extrapolated displacement"),
+        "ftol_pass": F(0.0, "tolerance between break passes (0 = ftol)", None, ">= ftol, or 0",
+                       applies=QUASI_STATIC),
+        "adapt": F(0.0, "sub-step while a bond would pass 1 + adapt (0 = off)", None, ">= 0",
+                   applies=QUASI_STATIC),
+        "dstress": F(0.0, "equal sub-steps raising the suction stress S_r s by at most this "
+                     "(0 = off; not with adapt)", "pressure", ">= 0"),
+        "min_style": C(("cg", "sd", "fire"), "cg", "LAMMPS minimizer"),
+        "nprocs": I(1, "MPI ranks", ">= 1"),
+    },
+    "output": {
+        "dump_every": I(10, "load steps between dumps", ">= 1"),
+        "map_steps": Field("intlist", [], "load steps drawn as maps ([] = the last six dumps)",
+                           rule="load steps in 1..steps", check=_map_steps_ok),
+        "amplification": F(15.0, "deformation amplification of the maps", None, "> 0",
+                           disc=5.0),
+    },
+}
+
+# names of earlier versions: a scene using one is told the new name
+RENAMED = {
+    "fracture.energy": "fracture.soil.energy",
+    "fracture.critical_stretch": "fracture.soil.critical_stretch",
+    "fracture.adhesion_energy": "fracture.adhesion.energy",
+    "fracture.adhesion_stretch": "fracture.adhesion.critical_stretch",
+    "fracture.wall_energy": "fracture.wall.energy",
+    "fracture.wall_stretch": "fracture.wall.critical_stretch",
+    "fracture.scatter": "fracture.soil.scatter",
+    "fracture.scatter_value": "fracture.soil.scatter_value",
+}
+
+
+@dataclass(frozen=True)
+class SceneRule:
+    """A rule over several fields, reported under `path`: `holds(scene)` gives
+    True/False or (True/False, {name: value shown})."""
+
+    path: str
+    rule: str
+    holds: Callable
+
+
+def _dstress_adapt(sc):
+    sv = sc["solver"]
+    return not (sv["dstress"] > 0 and sv["adapt"] > 0), {"dstress": sv["dstress"],
+                                                        "adapt": sv["adapt"]}
+
+
+def _dumped_maps(sc):
+    out, last = sc["output"], sc["loading"]["steps"]
+    bad = [k for k in out["map_steps"] if k % out["dump_every"] and k != last]
+    return not bad, {"dump_every": out["dump_every"], "not dumped": bad}
+
+
+def _small_strain(sc):
+    strain, at = sc.max_shrinkage_strain()
+    return strain <= MAX_SHRINKAGE_STRAIN, {"strain": strain, "at suction (Pa)": at,
+                                            "youngs_modulus (Pa)": sc["material"]["youngs_modulus"]}
+
+
+def _fits_memory(sc):
+    need, avail = sc.bond_memory(), units.available_memory()
+    return need <= 0.8 * avail, {"points": sc.n_soil(),
+                                 "bonds per point": round(sc.estimated_bonds_per_point()),
+                                 "GiB needed": need / 2**30, "GiB available": avail / 2**30}
+
+
+MAX_SHRINKAGE_STRAIN = 0.05     # the model is small-strain
+SCENE_RULES = [
+    SceneRule("solver.dstress", "dstress and adapt both sub-step the load; set one of them to 0",
+              _dstress_adapt),
+    SceneRule("container.base", "a frictional base needs the base (container.bed = true)",
+              lambda sc: sc["container"]["base"] != "frictional" or sc["container"]["bed"]),
+    SceneRule("output.map_steps", "must be dumped steps (multiples of dump_every, or the last "
+              "step)", _dumped_maps),
+    SceneRule("material.youngs_modulus", "the free-shrinkage strain S_r s / (3K) over the ramp "
+              f"must stay <= {MAX_SHRINKAGE_STRAIN} (the model is small-strain): raise the "
+              "modulus or lower loading.suction_end", _small_strain),
+    SceneRule("geometry", "the bond storage (about three times the soil's bonds) must fit in "
+              "80 % of the available memory", _fits_memory),
+]
+
+
+def check_scene_rules(scene):
+    for r in SCENE_RULES:
+        res = r.holds(scene)
+        ok, refs = res if isinstance(res, tuple) else (res, {})
+        if not ok:
+            shown = f" ({_refs(refs)})" if refs else ""
+            raise SceneError(f"{r.path}: {r.rule}{shown}")
+
+
+def _refs(refs):
+    return ", ".join(f"{k} = {v:.4g}" if isinstance(v, float) else f"{k} = {v}"
+                     for k, v in refs.items())
+
+
+# the fields of one kind: {section: {name, ...}} (sub-tables count as one name)
+KIND_FIELDS = {k: {s: {n for n, f in fs.items() if not isinstance(f, Field) or k in f.kinds}
+                   for s, fs in SCHEMA.items()} for k in KINDS}
+
+
+def fields(kind=None):
+    """(path, Field) for every parameter (of a kind), in declaration order."""
+    def walk(prefix, table):
+        for name, f in table.items():
+            if isinstance(f, Field):
+                if kind is None or kind in f.kinds:
+                    yield f"{prefix}.{name}", f
+            else:
+                yield from walk(f"{prefix}.{name}", f)
+    for s, table in SCHEMA.items():
+        yield from walk(s, table)
+
+
+def lookup(path: str) -> Field:
+    """The Field of a dotted path; a SceneError naming the known ones if none."""
+    node: Any = SCHEMA
+    parts = path.split(".")
+    for i, p in enumerate(parts):
+        if not isinstance(node, dict) or p not in node:
+            where = ".".join(parts[:i]) or "the scene"
+            known = ", ".join(node) if isinstance(node, dict) else ""
+            if i == 0:
+                raise SceneError(f"[{p}]: unknown section (known: {known})")
+            raise SceneError(f"{path}: unknown field (known in {where}: {known})")
+        node = node[p]
+    if not isinstance(node, Field):
+        raise SceneError(f"{path}: is a table of fields ({', '.join(node)}); name one")
+    return node
+
+
+# --- types ------------------------------------------------------------------------
+
+def quantity(path: str, value: Any, dim: str | None) -> float:
+    """A number, or a string with a unit of the field's dimension, in SI."""
+    if isinstance(value, bool):
+        raise SceneError(f"{path}: expected a number, got {value!r}")
+    if isinstance(value, (int, float)):
+        return float(value)
+    if isinstance(value, str):
+        m = re.fullmatch(r"\s*([-+0-9.eE]+)\s*([A-Za-z/^*.0-9]+)?\s*", value)
+        if not m:
+            raise SceneError(f"{path}: cannot read {value!r} as a number with a unit")
+        try:
+            num = float(m.group(1))
+        except ValueError:
+            raise SceneError(f"{path}: cannot read {value!r} as a number with a unit") from None
+        unit = m.group(2)
+        if unit is None:
+            return num
+        if unit not in units.SYMBOLS:
+            raise SceneError(f"{path}: unknown unit {unit!r} (known: {', '.join(units.SYMBOLS)})")
+        udim, factor = units.SYMBOLS[unit]
+        if dim is None:
+            raise SceneError(f"{path}: is dimensionless, got a value with unit {unit!r}")
+        if udim != dim:
+            raise SceneError(f"{path}: needs a {dim}, got {value!r} (a {udim})")
+        return num * factor
+    raise SceneError(f"{path}: expected a number, got {type(value).__name__} {value!r}")
+
+
+def convert(path: str, f: Field, value: Any):
+    """The value of a field in SI, or a SceneError naming the field and its type."""
+    kind = f.kind
+    if kind == "float":
+        v = quantity(path, value, f.dim)
+        if not math.isfinite(v):
+            raise SceneError(f"{path}: must be finite, got {value!r}")
+        return v
+    if kind == "int":
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise SceneError(f"{path}: expected an integer, got {value!r}")
+        return value
+    if kind == "str":
+        if not isinstance(value, str):
+            raise SceneError(f"{path}: expected a string, got {value!r}")
+        return value
+    if kind == "bool":
+        if not isinstance(value, bool):
+            raise SceneError(f"{path}: expected true or false, got {value!r}")
+        return value
+    if kind == "choice":
+        if value not in f.choices:
+            raise SceneError(f"{path}: must be one of {', '.join(f.choices)}, got {value!r}")
+        return value
+    if kind == "list3int":
+        if (not isinstance(value, list) or len(value) != 3
+                or not all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in value)):
+            raise SceneError(f"{path}: must be {f.rule}, got {value!r}")
+        return list(value)
+    if kind == "intlist":
+        if not isinstance(value, list) or not all(isinstance(v, int) and not isinstance(v, bool)
+                                                  for v in value):
+            raise SceneError(f"{path}: must be a list of integers, got {value!r}")
+        return list(value)
+    raise AssertionError(kind)
+
+
+def parse(path: str, text: str):
+    """One value of field `path` from command-line text (sweep -p): typed by
+    its declaration; a list field takes brackets with ';' between items."""
+    f = lookup(path)
+    w = text.strip()
+    if f.kind in ("list3int", "intlist"):
+        if not (w.startswith("[") and w.endswith("]")):
+            raise SceneError(f"{path}: a list, written [a;b;c], got {text!r}")
+        items = [v.strip() for v in w[1:-1].split(";") if v.strip()]
+        try:
+            return [int(v) for v in items]
+        except ValueError:
+            raise SceneError(f"{path}: must be a list of integers, got {text!r}") from None
+    if f.kind == "int":
+        try:
+            return int(w)
+        except ValueError:
+            raise SceneError(f"{path}: expected an integer, got {text!r}") from None
+    if f.kind == "bool":
+        b = {"true": True, "false": False}.get(w.lower())
+        if b is None:
+            raise SceneError(f"{path}: expected true or false, got {text!r}")
+        return b
+    if f.kind == "float":
+        try:
+            return float(w)
+        except ValueError:
+            return w                     # a number with a unit ("3 mm"), read by convert
+    return w
+
+
+# --- rules ------------------------------------------------------------------------
+
+_CMP = re.compile(r"(>=|<=|>|<) (\S+?)(, or 0)?")
+_INTERVAL = re.compile(r"in ([\[(])([^,]+), ([^\])]+)([\])])")
+_RANGE = re.compile(r"in (\S+)\.\.(\S+)")
+_OPS = {">": lambda a, b: a > b, ">=": lambda a, b: a >= b, "<": lambda a, b: a < b,
+        "<=": lambda a, b: a <= b}
+
+
+def _operand(token, section, scene, refs):
+    try:
+        return float(token)
+    except ValueError:
+        path = token if "." in token else f"{section}.{token}"
+        s, _, k = path.partition(".")
+        v = scene[s][k]
+        refs[token] = v
+        return v
+
+
+def rule_holds(rule: str, value, section: str, scene) -> tuple[bool, dict]:
+    """Whether a grammar rule holds for value; also the fields it referred to."""
+    refs: dict = {}
+    m = _CMP.fullmatch(rule)
+    if m:
+        op, b, or0 = m.groups()
+        ok = _OPS[op](value, _operand(b, section, scene, refs)) or (bool(or0) and value == 0)
+        return ok, refs
+    m = _INTERVAL.fullmatch(rule)
+    if m:
+        lb, lo, hi, rb = m.groups()
+        a, b = _operand(lo, section, scene, refs), _operand(hi, section, scene, refs)
+        ok = (value > a if lb == "(" else value >= a) and (value < b if rb == ")" else value <= b)
+        return ok, refs
+    m = _RANGE.fullmatch(rule)
+    if m:
+        a, b = _operand(m.group(1), section, scene, refs), _operand(m.group(2), section, scene,
+                                                                    refs)
+        return a <= value <= b, refs
+    raise AssertionError(f"rule {rule!r} is not in the grammar and has no check")
+
+
+def check_field(path: str, f: Field, value, scene, table=None):
+    """Raise SceneError if value breaks the field's rule (its text is the message)."""
+    if f.applies is not None:
+        other, allowed = f.applies
+        s, _, k = other.partition(".")
+        if scene[s][k] not in allowed and value != f.default_for(scene.kind):
+            raise SceneError(f"{path}: applies where {other} is {' or '.join(allowed)}, not "
+                             f"{scene[s][k]!r}; got {value!r}")
+    if not f.rule or f.kind in ("list3int", "str", "choice", "bool") and f.check is None:
+        return
+    if f.check is not None:
+        res = f.check(value, scene, table)
+        ok, refs = res if isinstance(res, tuple) else (res, {})
+    else:
+        ok, refs = rule_holds(f.rule, value, path.split(".")[0], scene)
+    if not ok:
+        shown = f" ({_refs(refs)})" if refs else ""
+        raise SceneError(f"{path}: must be {f.rule}{shown}, got {value!r}")
+
+
+# --- the doc table ----------------------------------------------------------------
+
+_UNIT_OF = {"length": "m", "pressure": "Pa", "energy/area": "J/m^2", "force/volume^2": "N/m^6",
+            "density": "kg/m^3", "pressure/length": "Pa/m"}
+
+
+def _show(v):
+    if v is REQUIRED:
+        return "required"
+    if isinstance(v, bool):
+        return str(v).lower()
+    if isinstance(v, str):
+        return f'"{v}"' if v else '""'
+    if isinstance(v, float):
+        return f"{v:g}"
+    return str(v)
+
+
+def table() -> str:
+    """The markdown table of every field (doc/scenes.md holds it verbatim)."""
+    rows = ["| field | default (disc) | unit | rule | meaning |", "|---|---|---|---|---|"]
+    for path, f in fields():
+        d = _show(f.default)
+        if f.disc is not NOTSET:
+            d += f" ({_show(f.disc)})"
+        if f.kinds != KINDS:
+            d += f" [{f.kinds[0]} only]"
+        rule = f.rule
+        if f.kind == "choice":
+            rule = ", ".join(f.choices)
+        if f.applies is not None:
+            rule = (rule + "; " if rule else "") + \
+                f"only where {f.applies[0]} is {' or '.join(f.applies[1])}"
+        rows.append(f"| `{path}` | {d} | {_UNIT_OF.get(f.dim, '')} | {rule} | {f.doc} |")
+    rows += ["", "Rules across fields (reported under the first name):", ""]
+    rows += [f"- `{r.path}`: {r.rule}" for r in SCENE_RULES]
+    return "\n".join(rows) + "\n"
