@@ -50,6 +50,7 @@ add_library(peri_unsatplugin MODULE
   lammps_plugin/peri_unsat_plugin.cpp
   lammps_plugin/pair_peri_unsat.cpp
   lammps_plugin/fix_peri_unsat_bonds.cpp
+  lammps_plugin/fix_peri_unsat_suction.cpp
   lammps_plugin/fix_suction_ramp.cpp
   lammps_plugin/compute_peri_unsat_atom.cpp
   lammps_plugin/fix_peri_unsat_fracture.cpp

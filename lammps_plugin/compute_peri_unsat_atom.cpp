@@ -9,6 +9,7 @@
 #include "comm.h"
 #include "error.h"
 #include "fix_peri_unsat_bonds.h"
+#include "fix_peri_unsat_suction.h"
 #include "force.h"
 #include "memory.h"
 #include "pair_peri_unsat.h"
@@ -56,7 +57,7 @@ void ComputePeriUnsatAtom::compute_peratom()
   for (int i = 0; i < nlocal; i++) {
     for (int c = 0; c < NCOL; c++) values[i][c] = 0.0;
     if (!(mask[i] & groupbit) || !fb) continue;
-    const double s = fb->suction[i];
+    const double s = pair->fix_suction->suction[i];
     const double sr = pair->saturation(type[i], s);
     values[i][0] = s;
     values[i][1] = sr;

@@ -29,7 +29,7 @@ using namespace FixConst;
 using namespace PeriUnsat;
 
 // per-atom scalars carried in exchange/restart buffers before the bonds
-static constexpr int NSCALAR = 4;    // npartner, wvolume, vref, suction
+static constexpr int NSCALAR = 3;    // npartner, wvolume, vref
 static constexpr int NPERBOND = 5;   // partner tag, r0, work, emech, tbond
 static constexpr double VOLUME_RATIO_MIN = 1.0e-3;   // smallest V_i / mean V_j of its family
 
@@ -38,7 +38,7 @@ static constexpr double VOLUME_RATIO_MIN = 1.0e-3;   // smallest V_i / mean V_j 
 FixPeriUnsatBonds::FixPeriUnsatBonds(LAMMPS *lmp, int narg, char **arg) :
     Fix(lmp, narg, arg), npartner(nullptr), partner(nullptr), r0(nullptr), work(nullptr),
     emech(nullptr), tbond(nullptr),
-    wvolume(nullptr), vref(nullptr), suction(nullptr), list(nullptr), pair(nullptr)
+    wvolume(nullptr), vref(nullptr), list(nullptr), pair(nullptr)
 {
   auto *owner = dynamic_cast<PairPeriUnsat *>(force->pair_match("peri/unsat", 1));
   if (narg != 3 || !owner || !owner->creating_fix || strcmp(id, "PERI_UNSAT_BONDS") != 0)
@@ -50,9 +50,6 @@ FixPeriUnsatBonds::FixPeriUnsatBonds(LAMMPS *lmp, int narg, char **arg) :
   restart_global = 1;
   restart_peratom = 1;
   create_attribute = 1;
-  peratom_flag = 1;          // f_PERI_UNSAT_BONDS = per-atom suction (Pa), dumpable
-  size_peratom_cols = 0;
-  peratom_freq = 1;
 
   maxpartner = 1;
   built = 0;
@@ -82,7 +79,6 @@ FixPeriUnsatBonds::~FixPeriUnsatBonds()
   memory->destroy(tbond);
   memory->destroy(wvolume);
   memory->destroy(vref);
-  memory->destroy(suction);
 }
 
 /* ---------------------------------------------------------------------- */
@@ -282,7 +278,6 @@ void FixPeriUnsatBonds::grow_partner_width(int w)
     memory->destroy(*arr);
     *arr = na;
   }
-  vector_atom = suction;
   maxpartner = w;
 }
 
@@ -293,14 +288,12 @@ void FixPeriUnsatBonds::grow_arrays(int n)
   memory->grow(npartner, n, "peri/unsat:npartner");
   memory->grow(wvolume, n, "peri/unsat:wvolume");
   memory->grow(vref, n, "peri/unsat:vref");
-  memory->grow(suction, n, "peri/unsat:suction");
   memory->grow(partner, n, maxpartner, "peri/unsat:partner");
   memory->grow(r0, n, maxpartner, "peri/unsat:r0");
   memory->grow(work, n, maxpartner, "peri/unsat:work");
   memory->grow(emech, n, maxpartner, "peri/unsat:emech");
   memory->grow(tbond, n, maxpartner, "peri/unsat:tbond");
   nmax = n;
-  vector_atom = suction;
 }
 
 void FixPeriUnsatBonds::copy_arrays(int i, int j, int)
@@ -308,7 +301,6 @@ void FixPeriUnsatBonds::copy_arrays(int i, int j, int)
   npartner[j] = npartner[i];
   wvolume[j] = wvolume[i];
   vref[j] = vref[i];
-  suction[j] = suction[i];
   for (int k = 0; k < npartner[i]; k++) {
     partner[j][k] = partner[i][k];
     r0[j][k] = r0[i][k];
@@ -323,7 +315,6 @@ void FixPeriUnsatBonds::set_arrays(int i)
   npartner[i] = 0;
   wvolume[i] = 0.0;
   vref[i] = 0.0;
-  suction[i] = 0.0;
 }
 
 /* ---------------------------------------------------------------------- */
@@ -334,7 +325,6 @@ int FixPeriUnsatBonds::pack_exchange(int i, double *buf)
   buf[m++] = npartner[i];
   buf[m++] = wvolume[i];
   buf[m++] = vref[i];
-  buf[m++] = suction[i];
   for (int k = 0; k < npartner[i]; k++) {
     buf[m++] = ubuf(partner[i][k]).d;
     buf[m++] = r0[i][k];
@@ -351,7 +341,6 @@ int FixPeriUnsatBonds::unpack_exchange(int nlocal, double *buf)
   npartner[nlocal] = static_cast<int>(buf[m++]);
   wvolume[nlocal] = buf[m++];
   vref[nlocal] = buf[m++];
-  suction[nlocal] = buf[m++];
   for (int k = 0; k < npartner[nlocal]; k++) {
     partner[nlocal][k] = (tagint) ubuf(buf[m++]).i;
     r0[nlocal][k] = buf[m++];

@@ -1,7 +1,8 @@
 /* -*- c++ -*- ----------------------------------------------------------
    peri-unsat: internal fix PERI_UNSAT_BONDS, created by pair_style peri/unsat.
    Owns the per-atom bond families (reference partners and lengths, broken
-   flags, accumulated bond work), the weighted volume and the matric suction;
+   flags, accumulated bond work) and the weighted volume (the per-atom suction
+   lives in PERI_UNSAT_SUCTION);
    bonds break only through break_bond().
    All of it migrates with atoms and is written to restart files.
 ------------------------------------------------------------------------- */
@@ -60,11 +61,10 @@ class FixPeriUnsatBonds : public Fix {
   double **tbond;       // bond force density t_ij + t_ji at the last accepted state (N/m^6)
   double *wvolume;      // weighted volume m_i = sum omega r0^2 nu V_j (m^5 for omega = 1/r0)
   double *vref;         // sum of V_j over the reference family (m^3), for damage
-  double *suction;      // matric suction s_i >= 0 (Pa), set by fix suction/ramp or flow
 
   int maxpartner;       // max family size over all atoms (array width)
   int built;            // 1 once families exist (restart keeps them)
-  int restored;         // 1 when families and per-atom suction came from a restart file
+  int restored;         // 1 when the families came from a restart file
   bigint natoms_built;  // number of atoms when the families were built
   bigint bond_version;  // bumped whenever a bond breaks: pair rebuilds its cache
 

@@ -11,7 +11,7 @@
 #include "atom.h"
 #include "comm.h"
 #include "error.h"
-#include "fix_peri_unsat_bonds.h"
+#include "fix_peri_unsat_suction.h"
 #include "force.h"
 #include "input.h"
 #include "modify.h"
@@ -28,7 +28,7 @@ using namespace FixConst;
 /* ---------------------------------------------------------------------- */
 
 FixSuctionRamp::FixSuctionRamp(LAMMPS *lmp, int narg, char **arg) :
-    Fix(lmp, narg, arg), varname(nullptr), pair(nullptr), fix_bonds(nullptr)
+    Fix(lmp, narg, arg), varname(nullptr), pair(nullptr), fix_suction(nullptr)
 {
   if (narg < 6) utils::missing_cmd_args(FLERR, "fix suction/ramp", error);
 
@@ -96,8 +96,8 @@ int FixSuctionRamp::setmask()
 void FixSuctionRamp::init()
 {
   pair = PairPeriUnsat::require(lmp, "fix suction/ramp");
-  fix_bonds = pair->fix_bonds;
-  if (!fix_bonds) error->all(FLERR, "fix suction/ramp: pair_style peri/unsat is not initialised");
+  fix_suction = pair->fix_suction;
+  if (!fix_suction) error->all(FLERR, "fix suction/ramp: pair_style peri/unsat is not initialised");
 
   if (varname) {
     ivar = input->variable->find(varname);
@@ -159,7 +159,7 @@ void FixSuctionRamp::setup_pre_force(int)
 
   const double s = current_suction();
   if (!load_checked) check_restart_load(s);
-  double *suction = fix_bonds->suction;
+  double *suction = fix_suction->suction;
   for (int i = 0; i < atom->nlocal; i++)
     if (atom->mask[i] & groupbit) suction[i] = s;
 }
@@ -174,8 +174,8 @@ void FixSuctionRamp::setup_pre_force(int)
 void FixSuctionRamp::check_restart_load(double s)
 {
   load_checked = 1;
-  if (!fix_bonds->restored) return;
-  const double *suction = fix_bonds->suction;
+  if (!fix_suction->restored) return;
+  const double *suction = fix_suction->suction;
   const double inc = std::fabs(s_end - s_start) / nsteps;
   const double tol = inc * (1.0 + 1.0e-9) + 1.0e-12 * MAX(std::fabs(s), std::fabs(s_end));
   double worst[2] = {-1.0, 0.0}, all[2];    // largest jump and the suction it jumps from

@@ -48,7 +48,7 @@ class FixSuctionRamp : public Fix {
   int ivar;
   int sr_type;              // atom type whose van Genuchten curve the thermo output uses
   class PairPeriUnsat *pair;
-  class FixPeriUnsatBonds *fix_bonds;
+  class FixPeriUnsatSuction *fix_suction;
 };
 
 }    // namespace LAMMPS_NS

@@ -24,6 +24,7 @@
 #include "domain.h"
 #include "error.h"
 #include "fix_peri_unsat_bonds.h"
+#include "fix_peri_unsat_suction.h"
 #include "force.h"
 #include "lattice.h"
 #include "memory.h"
@@ -39,8 +40,6 @@
 
 using namespace LAMMPS_NS;
 using namespace PeriUnsat;
-
-static constexpr char FIX_BONDS_ID[] = "PERI_UNSAT_BONDS";
 
 static const char cite_peri_unsat[] =
     "pair_style peri/unsat (peri-unsat plugin): the linear peridynamic solid of\n\n"
@@ -79,6 +78,7 @@ PairPeriUnsat::PairPeriUnsat(LAMMPS *lmp) : Pair(lmp)
   lc_partial = 0.0;
   lc_from_lattice = 0;
   fix_bonds = nullptr;
+  fix_suction = nullptr;
   families_built = 0;
   creating_fix = 0;
   contact_on = 0;
@@ -101,6 +101,7 @@ PairPeriUnsat::~PairPeriUnsat()
 {
   if (copymode) return;
   if (fix_bonds && modify->get_fix_by_id(FIX_BONDS_ID)) modify->delete_fix(FIX_BONDS_ID);
+  if (fix_suction && modify->get_fix_by_id(FIX_SUCTION_ID)) modify->delete_fix(FIX_SUCTION_ID);
 
   if (allocated) {
     memory->destroy(setflag);
@@ -257,7 +258,7 @@ void PairPeriUnsat::compute_state()
   const int *type = atom->type;
   const double *vfrac = atom->vfrac;
   const double *wvolume = fix_bonds->wvolume;
-  const double *suction = fix_bonds->suction;
+  const double *suction = fix_suction->suction;
 
   grow_peratom();
   if (neighbor->ago == 0 || cache_nlocal != nlocal || cache_version != fix_bonds->bond_version)
@@ -313,7 +314,7 @@ void PairPeriUnsat::compute(int eflag, int vflag)
   const int *type = atom->type;
   const double *vfrac = atom->vfrac;
   const double *wvolume = fix_bonds->wvolume;
-  const double *suction = fix_bonds->suction;
+  const double *suction = fix_suction->suction;
   const double *xx = atom->x[0];
 
   // pass 2: bond forces nu V_i V_j (t_ij + t_ji) along the bond, energy, virial
@@ -702,27 +703,15 @@ void PairPeriUnsat::init_style()
     lc_partial = lat->xlattice;
   }
 
-  Fix *found = modify->get_fix_by_id(FIX_BONDS_ID);
-  if (found && strcmp(found->style, FIX_BONDS_ID) != 0)
-    error->all(FLERR,
-               "pair_style peri/unsat: fix ID {} is reserved for the pair's internal bond fix; "
-               "rename your fix {} (style {})",
-               FIX_BONDS_ID, found->id, found->style);
-  if (!found && families_built)
+  if (!modify->get_fix_by_id(FIX_BONDS_ID) && families_built)
     error->all(FLERR,
                "pair_style peri/unsat: its internal fix {} was deleted (unfix) after the bond "
                "families were built; the families and every broken bond went with it. Do not "
                "unfix {}; to start again from intact bonds, give 'pair_style none' and define "
                "peri/unsat anew",
                FIX_BONDS_ID, FIX_BONDS_ID);
-  fix_bonds = dynamic_cast<FixPeriUnsatBonds *>(found);
-  if (!fix_bonds) {
-    creating_fix = 1;
-    fix_bonds = dynamic_cast<FixPeriUnsatBonds *>(
-        modify->add_fix(fmt::format("{} all {}", FIX_BONDS_ID, FIX_BONDS_ID)));
-    creating_fix = 0;
-  }
-  if (!fix_bonds) error->all(FLERR, "pair_style peri/unsat: could not create its bond fix");
+  fix_bonds = dynamic_cast<FixPeriUnsatBonds *>(internal_fix(FIX_BONDS_ID, "bond"));
+  fix_suction = dynamic_cast<FixPeriUnsatSuction *>(internal_fix(FIX_SUCTION_ID, "suction"));
   cache_nlocal = -1;
 
   // contact needs the pairs that are not (or no longer) bonded: a half list
@@ -989,4 +978,26 @@ double PairPeriUnsat::memory_usage()
   bytes += (double) maxcache * (sizeof(int) + 4 * sizeof(double));
   bytes += (double) maxstart * sizeof(int);
   return bytes;
+}
+
+/* ----------------------------------------------------------------------
+   the pair's internal fix `id` (style = id): found, or created now; a user
+   fix with that ID is refused
+------------------------------------------------------------------------- */
+
+Fix *PairPeriUnsat::internal_fix(const char *fid, const char *what)
+{
+  Fix *found = modify->get_fix_by_id(fid);
+  if (found && strcmp(found->style, fid) != 0)
+    error->all(FLERR,
+               "pair_style peri/unsat: fix ID {} is reserved for the pair's internal {} fix; "
+               "rename your fix {} (style {})",
+               fid, what, found->id, found->style);
+  if (!found) {
+    creating_fix = 1;
+    found = modify->add_fix(fmt::format("{} all {}", fid, fid));
+    creating_fix = 0;
+  }
+  if (!found) error->all(FLERR, "pair_style peri/unsat: could not create its {} fix", what);
+  return found;
 }

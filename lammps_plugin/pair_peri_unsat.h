@@ -50,9 +50,12 @@ class PairPeriUnsat : public Pair {
   int contact_on;         // 1: short-range contact between unbonded points
   double c_sh, r_sh;      // contact constant (force/volume^2) and radius (length)
 
-  class FixPeriUnsatBonds *fix_bonds;
+  class FixPeriUnsatBonds *fix_bonds;       // bond state (internal fix PERI_UNSAT_BONDS)
+  class FixPeriUnsatSuction *fix_suction;   // per-atom suction (internal fix PERI_UNSAT_SUCTION)
+  static constexpr const char *FIX_BONDS_ID = "PERI_UNSAT_BONDS";
+  static constexpr const char *FIX_SUCTION_ID = "PERI_UNSAT_SUCTION";
   int families_built;     // 1 once its bond families existed (unfix of the fix is then refused)
-  int creating_fix;       // 1 while the pair itself creates its internal bond fix
+  int creating_fix;       // 1 while the pair itself creates one of its internal fixes
   bigint neval;           // number of force evaluations so far (compute() calls)
 
   // recompute extensions, dilatations and the per-atom coefficients A, B, P of
@@ -83,6 +86,7 @@ class PairPeriUnsat : public Pair {
   double *damage;    // 1 - intact volume / reference volume
 
  protected:
+  class Fix *internal_fix(const char *id, const char *what);   // find or create
   int nmax;            // allocated length of per-atom arrays
   double *coefA;       // per-atom A_i: t_ij = omega (r0 A_i + e B_i), forward-communicated
   double *coefB;       // per-atom B_i = 15 G_i / m_i

@@ -9,6 +9,7 @@
 #include "compute_peri_unsat_atom.h"
 #include "compute_peri_unsat_bond_local.h"
 #include "fix_peri_unsat_bonds.h"
+#include "fix_peri_unsat_suction.h"
 #include "fix_peri_unsat_fracture.h"
 #include "fix_peri_unsat_friction.h"
 #include "fix_peri_unsat_dynamics.h"
@@ -61,6 +62,11 @@ extern "C" void lammpsplugin_init(void *lmp, void *handle, void *regfunc)
   p.name = "PERI_UNSAT_BONDS";
   p.info = "internal bond-family storage of pair_style peri/unsat";
   p.creator.v2 = (lammpsplugin_factory2 *) &fix_creator<FixPeriUnsatBonds>;
+  (*reg)(&p, lmp);
+
+  p.name = "PERI_UNSAT_SUCTION";
+  p.info = "internal per-atom matric suction of pair_style peri/unsat";
+  p.creator.v2 = (lammpsplugin_factory2 *) &fix_creator<FixPeriUnsatSuction>;
   (*reg)(&p, lmp);
 
   p.name = "PERI_UNSAT_RELAX_STATE";

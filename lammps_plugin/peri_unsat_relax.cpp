@@ -51,6 +51,7 @@
 #include "error.h"
 #include "exceptions.h"
 #include "fix_peri_unsat_bonds.h"
+#include "fix_peri_unsat_suction.h"
 #include "fix_peri_unsat_dynamics.h"
 #include "fix_peri_unsat_fracture.h"
 #include "fix_peri_unsat_friction.h"
@@ -854,7 +855,7 @@ double RelaxPeriUnsat::force_norm_max()
 
 double RelaxPeriUnsat::current_load()
 {
-  const double *suction = pair->fix_bonds->suction;
+  const double *suction = pair->fix_suction->suction;
   double sig = 0.0, all;
   for (int i = 0; i < atom->nlocal; i++)
     sig = MAX(sig, pair->saturation(atom->type[i], suction[i]) * suction[i]);

@@ -11,7 +11,7 @@ import numpy as np
 from pydriver import lammps_env, lmp_command, open_lammps
 from pydriver.relax_table import read as relax_table_rows
 
-BONDS_FIX = "PERI_UNSAT_BONDS"
+SUCTION_FIX = "PERI_UNSAT_SUCTION"   # the per-atom suction (a dumpable per-atom vector)
 
 
 PERI_HEAD = """units {units}
@@ -73,7 +73,7 @@ class PeriSystem:
 
     def set_suction(self, s):
         self._order()
-        suc = self.lmp.numpy.extract_fix(BONDS_FIX, 1, 1)   # LMP_STYLE_ATOM, LMP_TYPE_VECTOR
+        suc = self.lmp.numpy.extract_fix(SUCTION_FIX, 1, 1)   # LMP_STYLE_ATOM, LMP_TYPE_VECTOR
         suc[: self.n] = np.broadcast_to(np.asarray(s, float), (self.n,))[self.idx]
 
     def positions(self):

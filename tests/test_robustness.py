@@ -83,13 +83,17 @@ def test_relax_needs_pair_coeff(rundir):
 
 # --- the internal bond fix is not the user's ---------------------------------------
 
-def test_user_fix_with_the_internal_id_is_refused(rundir):
-    text = block(extra_before="fix PERI_UNSAT_BONDS all nve", relax="run 0")
-    assert_clean_error(run_lmp(text, rundir), "fix ID PERI_UNSAT_BONDS is reserved")
+@pytest.mark.parametrize("fid,what", [("PERI_UNSAT_BONDS", "bond"),
+                                      ("PERI_UNSAT_SUCTION", "suction")])
+def test_user_fix_with_the_internal_id_is_refused(rundir, fid, what):
+    text = block(extra_before=f"fix {fid} all nve", relax="run 0")
+    assert_clean_error(run_lmp(text, rundir),
+                       f"fix ID {fid} is reserved for the pair's internal {what} fix")
 
 
-def test_user_defined_internal_style_is_refused(rundir):
-    text = block(extra_before="fix mine all PERI_UNSAT_BONDS", relax="run 0")
+@pytest.mark.parametrize("style", ["PERI_UNSAT_BONDS", "PERI_UNSAT_SUCTION"])
+def test_user_defined_internal_style_is_refused(rundir, style):
+    text = block(extra_before=f"fix mine all {style}", relax="run 0")
     assert_clean_error(run_lmp(text, rundir), "internal to pair_style peri/unsat")
 
 

@@ -53,13 +53,13 @@ def test_variable_driven_loop_and_dump(cloud_dir):
             "compute pa all peri/unsat/atom\n"
             "thermo_style custom step f_ramp[1] f_ramp[2]\n"
             "variable k loop 3\nlabel step\nrun 0\n"
-            "write_dump all custom s${k}.dump id f_PERI_UNSAT_BONDS c_pa[1] c_pa[2] c_pa[3]\n"
+            "write_dump all custom s${k}.dump id f_PERI_UNSAT_SUCTION c_pa[1] c_pa[2] c_pa[3]\n"
             "next k\njump SELF step\n")
     p = run_lmp(text, cloud_dir)
     assert p.returncode == 0, p.stdout[-2000:]
     assert [r[0] for r in thermo_rows(p.stdout, 2)] == [1, 2, 3]
     d = read_dump(cloud_dir / "s3.dump")
-    assert np.allclose(d["f_PERI_UNSAT_BONDS"], 3e3)
+    assert np.allclose(d["f_PERI_UNSAT_SUCTION"], 3e3)
     assert np.allclose(d["c_pa[1]"], 3e3)
     assert np.allclose(d["c_pa[2]"], van_genuchten(3e3))
     assert np.allclose(d["c_pa[3]"], 3e3 * van_genuchten(3e3))
