@@ -71,6 +71,45 @@
 
 using namespace LAMMPS_NS;
 
+// the per-load-step table, declared once: header and rows are printed from it
+// (pydriver/relax_table.py reads it: same names, same order)
+namespace {
+struct TableColumn {
+  const char *name;
+  int width;
+  char kind;    // 'd' integer, 'g' 6 significant digits, 'e' 3 decimals, scientific
+};
+constexpr TableColumn TABLE[] = {{"step", 8, 'd'},   {"suction", 12, 'g'}, {"Sr*s", 12, 'g'},
+                                 {"passes", 6, 'd'}, {"broken", 7, 'd'},   {"total", 9, 'd'},
+                                 {"fnorm", 10, 'e'}, {"iters", 8, 'd'},    {"fevals", 8, 'd'},
+                                 {"sub", 4, 'd'}};
+constexpr int NTABLE = sizeof(TABLE) / sizeof(TABLE[0]);
+
+std::string table_header()
+{
+  std::string line;
+  for (int c = 0; c < NTABLE; c++)
+    line += fmt::format("{}{:>{}}", c ? " " : "", TABLE[c].name, TABLE[c].width);
+  return line + "\n";
+}
+
+std::string table_row(const double (&v)[NTABLE])
+{
+  std::string line;
+  for (int c = 0; c < NTABLE; c++) {
+    const int w = TABLE[c].width;
+    if (c) line += " ";
+    if (TABLE[c].kind == 'd')
+      line += fmt::format("{:>{}}", static_cast<bigint>(v[c]), w);
+    else if (TABLE[c].kind == 'g')
+      line += fmt::format("{:>{}.6g}", v[c], w);
+    else
+      line += fmt::format("{:>{}.3e}", v[c], w);
+  }
+  return line;
+}
+}    // namespace
+
 /* ---------------------------------------------------------------------- */
 
 const char *RelaxPeriUnsat::stop_text(int stop)
@@ -365,10 +404,7 @@ void RelaxPeriUnsat::print_header()
                                : "",
                  ramps.size(),
                  fractures.size());
-  utils::logmesg(lmp,
-                 "{:>8} {:>12} {:>12} {:>6} {:>7} {:>9} {:>10} {:>8} {:>8} {:>4}\n", "step",
-                 "suction", "Sr*s", "passes", "broken", "total", "fnorm", "iters", "fevals",
-                 "sub");
+  utils::logmesg(lmp, table_header());
 }
 
 /* ----------------------------------------------------------------------
@@ -551,11 +587,11 @@ int RelaxPeriUnsat::finish_step(Step &sp)
     flag = fmt::format("  (not converged: {})", stop_text(st.stop));
   else if (sp.cap)
     flag = "  (capped: bonds still breaking)";
-  if (comm->me == 0)
-    utils::logmesg(lmp,
-                   "{:>8} {:>12.6g} {:>12.6g} {:>6} {:>7} {:>9} {:>10.3e} {:>8} {:>8} {:>4}{}\n",
-                   sp.kshow, s_show, sr_show, sp.passes, sp.broken, total, st.fnorm, st.iters,
-                   st.evals, sp.nsub, flag);
+  const double row[NTABLE] = {(double) sp.kshow, s_show,          sr_show,
+                              (double) sp.passes, (double) sp.broken, (double) total,
+                              st.fnorm,           (double) st.iters, (double) st.evals,
+                              (double) sp.nsub};
+  if (comm->me == 0) utils::logmesg(lmp, table_row(row) + flag + "\n");
 
   tot.iters += st.iters;
   tot.evals += st.evals;

@@ -16,12 +16,17 @@ from __future__ import annotations
 
 import re
 
-COLUMNS = ("step", "suction", "sigma", "passes", "broken", "total", "fnorm", "iters", "fevals",
-           "sub")
-INT_COLUMNS = ("step", "passes", "broken", "total", "iters", "fevals", "sub")
+# the columns as the command declares them (TABLE in lammps_plugin/peri_unsat_relax.cpp):
+# (printed name, name here, integer?), in order; the header must be exactly these
+TABLE = (("step", "step", True), ("suction", "suction", False), ("Sr*s", "sigma", False),
+         ("passes", "passes", True), ("broken", "broken", True), ("total", "total", True),
+         ("fnorm", "fnorm", False), ("iters", "iters", True), ("fevals", "fevals", True),
+         ("sub", "sub", True))
+COLUMNS = tuple(name for _, name, _ in TABLE)
+INT_COLUMNS = tuple(name for _, name, is_int in TABLE if is_int)
+HEADER = [printed for printed, _, _ in TABLE]
 # the column names of steps.csv: with their units (LAMMPS units micro: kPa, nN)
 CSV_NAMES = {"suction": "suction_kPa", "sigma": "sigma_kPa", "fnorm": "fnorm_nN"}
-HEADER = ["step", "suction", "Sr*s"]
 _SUMMARY = re.compile(r"^peri/unsat/relax: \d+ load steps")
 _FLAG = re.compile(r"\((not converged|capped)(?::\s*([^)]*))?\)")
 
@@ -29,17 +34,14 @@ _FLAG = re.compile(r"\((not converged|capped)(?::\s*([^)]*))?\)")
 def parse_row(line: str) -> dict | None:
     """One table row as a dict, or None if the line is not a row."""
     words = line.split()
-    if len(words) < 9:
+    n = len(COLUMNS)
+    if len(words) < n:
         return None
     try:
-        vals = [float(w) for w in words[:9]]
+        vals = [float(w) for w in words[:n]]
     except ValueError:
         return None
     row = dict(zip(COLUMNS, vals))
-    try:
-        row["sub"] = float(words[9])
-    except (IndexError, ValueError):
-        row["sub"] = 1.0
     for k in INT_COLUMNS:
         row[k] = int(row[k])
     m = _FLAG.search(line)
@@ -59,7 +61,7 @@ class TableReader:
 
     def feed(self, line: str) -> dict | None:
         """Returns the row the line holds, if any."""
-        if line.split()[:3] == HEADER:
+        if line.split() == HEADER:
             self.inside = True
             return None
         if not self.inside:

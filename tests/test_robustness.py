@@ -380,3 +380,18 @@ def test_adaptive_steps_find_each_threshold_load(rundir):
     for k, sig in zip((1, 2), breaks):
         assert thr[k] <= sig <= 1.01 * thr[k] * (1 + 1e-9), (k, sig, thr[k])
     assert row["sub"] == len(subs) >= 3
+
+
+def test_relax_table_is_printed_as_its_reader_declares_it(rundir):
+    """The command prints its table from one column declaration; the driver's
+    reader (pydriver.relax_table.TABLE) must name the same columns in the same
+    order, or it finds no rows at all."""
+    from pydriver import relax_table as rt
+    p = run_lmp(block(), rundir)
+    assert p.returncode == 0, p.stdout[-2000:]
+    headers = [ln.split() for ln in p.stdout.splitlines() if "fevals" in ln.split()]
+    assert headers == [rt.HEADER]
+    rows = rt.read(p.stdout)
+    assert [r["step"] for r in rows] == [1, 2, 3, 4]
+    assert all(isinstance(r[c], int) for r in rows for c in rt.INT_COLUMNS)
+    assert rows[-1]["suction"] == pytest.approx(100.0)
