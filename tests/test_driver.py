@@ -411,18 +411,31 @@ def test_committed_bar_input_is_generated_from_its_scene(tmp_path):
     """inputs/bar.in and bar.data are what `python -m pydriver write inputs/bar.toml` gives."""
     scene = load(REPO / "inputs" / "bar.toml")
     inputs.write(scene, tmp_path, alt_dir="inputs")
-    for name in ("bar.in", "bar.data"):
+    for name in ("bar.in", "bar.data", "bar.json"):
         assert (tmp_path / name).read_text() == (REPO / "inputs" / name).read_text(), name
 
 
-def test_committed_disc_input_matches_its_scene():
-    text = (REPO / "inputs" / "disc.in").read_text()
-    rec = json.loads((REPO / "inputs" / "disc.json").read_text())
-    scene = load(REPO / "inputs" / "disc.toml")
-    assert rec["scene"] == json.loads(json.dumps(scene.data))
+@pytest.mark.slow
+def test_committed_disc_input_matches_its_scene(tmp_path):
+    """The writer reproduces the committed disc.in and disc.json byte for byte
+    (written as `python -m pydriver write inputs/disc.toml` does); its points,
+    disc.data, are generated (`make data`), not committed, and when present
+    must be the writer's."""
+    d = tmp_path / "inputs"
+    inputs.write(load(REPO / "inputs" / "disc.toml"), d, alt_dir="inputs")
+    for f in ("disc.in", "disc.json"):
+        assert (d / f).read_bytes() == (REPO / "inputs" / f).read_bytes(), f
+    text = (d / "disc.in").read_text()
     assert "suction/ramp 0 4000 200" in text
-    n = int((REPO / "inputs" / "disc.data").read_text().splitlines()[2].split()[0])
+    rec = json.loads((d / "disc.json").read_text())
+    n = int((d / "disc.data").read_text().splitlines()[2].split()[0])
     assert n == sum(rec["counts"].values()) and abs(rec["counts"]["soil"] - 23000) < 0.05 * 23000
+    committed = REPO / "inputs" / "disc.data"
+    if committed.exists():                      # made by `make data`: not stale
+        assert committed.read_bytes() == (d / "disc.data").read_bytes()
+    tracked = subprocess.run(["git", "ls-files", "inputs/disc.data"], cwd=REPO,
+                             capture_output=True, text=True).stdout
+    assert tracked.strip() == ""
 
 
 def test_writer_models_only_what_the_scene_needs():
