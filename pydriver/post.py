@@ -12,11 +12,31 @@ import csv
 import math
 from pathlib import Path
 
+from dataclasses import dataclass, fields
+
 import numpy as np
 from scipy.spatial import cKDTree
 
-D_CRACK = 0.25          # a point is cracked when its damage reaches this value
+from .schema import lookup
+
 T_ANGLE = 150.0         # deg: a three-branch junction with an angle this large is T-shaped
+
+
+@dataclass(frozen=True)
+class CrackSettings:
+    """How damage becomes cracks and crack images: the scene's [output] fields
+    of the same names (defaults from the schema; doc/scenes.md)."""
+
+    crack_damage: float = lookup("output.crack_damage").default
+    pixel: float = lookup("output.pixel").default
+    point_radius: float = lookup("output.point_radius").default
+    junction_ring: int = lookup("output.junction_ring").default
+    min_cell_area: float = lookup("output.min_cell_area").default
+
+    @classmethod
+    def of(cls, scene):
+        out = scene["output"]
+        return cls(**{f.name: out[f.name] for f in fields(cls) if f.name in out})
 
 
 # --- dumps: read in pydriver.lammpsio (float64, as written) ---------------------------
@@ -120,7 +140,7 @@ def crack_geometry(ids, X, Y, bonds, broken, volume, normals="x"):
 
 # --- bar metrics -----------------------------------------------------------------
 
-def bar_cracks(X, damage, dx, length, horizon, d_crack=D_CRACK):
+def bar_cracks(X, damage, dx, length, horizon, d_crack=CrackSettings.crack_damage):
     """Cracks of a bar from per-point damage on the reference grid.
 
     Columns of points (same x cell) with a cracked point (damage >= d_crack)
@@ -304,7 +324,7 @@ def disc_panel(ax, X, Y, damage, amp, title=""):
     return sc
 
 
-def _outline_network(ax, X, damage):
+def _outline_network(ax, X, damage, settings):
     """Draw the disc's crack network over a top-view map (reference
     coordinates, mm): the skeleton of the crack image in black and the outline
     of every cell (intact region counted by image_metrics) in white."""
@@ -312,14 +332,14 @@ def _outline_network(ax, X, damage):
     from skimage.morphology import skeletonize
 
     R = float(np.hypot(X[:, 0], X[:, 1]).max())
-    crack, domain, pixel = disc_crack_image(X, damage, R)
+    crack, domain, pixel = disc_crack_image(X, damage, R, settings)
     skel = skeletonize(crack)
     ys, xs = np.nonzero(skel)
     to_mm = lambda k: (-R + (k + 0.5) * pixel) * 1e3
     ax.scatter(to_mm(xs), to_mm(ys), s=1.0, c="k", linewidths=0, zorder=3)
     lab = label(domain & ~crack, connectivity=1)
     areas = np.bincount(lab.ravel()) * pixel * pixel
-    for k in np.flatnonzero(areas >= DISC_MIN_CELL_AREA):
+    for k in np.flatnonzero(areas >= settings.min_cell_area):
         if k == 0:
             continue
         for c in find_contours((lab == k).astype(float), 0.5):
@@ -327,7 +347,7 @@ def _outline_network(ax, X, damage):
 
 
 def damage_map(path, X, Y, damage, kind, amp, title="", field="damage", dpi=100,
-               outline=True):
+               outline=True, settings=CrackSettings()):
     """PNG of points coloured by damage (or displacement magnitude) on the
     deformed configuration amplified by amp; bar: side and top views, disc: top
     view with its crack network outlined (skeleton black, cells white; on the
@@ -353,7 +373,7 @@ def damage_map(path, X, Y, damage, kind, amp, title="", field="damage", dpi=100,
         sc = ax.scatter(P[order, 0], P[order, 1], c=val[order], s=_disc_marker(ax, P), cmap=cmap,
                         vmin=0, vmax=vmax, linewidths=0)
         if field == "damage" and outline:
-            _outline_network(ax, X, damage)
+            _outline_network(ax, X, damage, settings)
         ax.set_aspect("equal")
         ax.set_xlabel("x (mm)")
         ax.set_ylabel("y (mm)")
@@ -552,7 +572,8 @@ class RunAnalysis:
             Y, dmg = frames[k]
             s = sig.get(k, (np.nan,))[0]
             damage_map(maps / f"damage_{k:04d}.png", X, Y, dmg, kind, amp,
-                       f"{scene.name}: load step {k}, suction {s / 1e3:.4g} kPa")
+                       f"{scene.name}: load step {k}, suction {s / 1e3:.4g} kPa",
+                       settings=CrackSettings.of(scene))
         if not frames:
             return
         last = max(frames)
@@ -560,7 +581,7 @@ class RunAnalysis:
         if kind == "bar" and last in self.bfiles:
             g = scene["geometry"]
             c = bar_cracks(X, dmg, g["length"] / g["grid"][0], g["length"],
-                           scene["material"]["horizon"])
+                           scene["material"]["horizon"], CrackSettings.of(scene).crack_damage)
             centres = sorted(c["primary"] + c["secondary"])
             labels = [f"{'through' if x in c['primary'] else 'partial'} crack, x = "
                       f"{x * 1e3:.1f} mm" for x in centres]
@@ -619,35 +640,33 @@ def bond_crack_size(scene, ids, X, Y, bonds, broken, skeleton_length=None):
     return m
 
 
-DISC_PIXEL = 0.25e-3          # m, edge of the top-view pixels
-DISC_POINT_RADIUS = 0.8e-3    # m, a pixel takes the largest damage of points this close
-DISC_MIN_CELL_AREA = 4e-6     # m^2, smallest intact region counted as a cell
-
-
-def disc_crack_image(X, damage, R):
+def disc_crack_image(X, damage, R, settings=CrackSettings()):
     """Top-view crack image of a disc of radius R: (crack, domain, pixel);
     image row k is y = -R + (k + 0.5) pixel."""
-    pixel = DISC_PIXEL
-    img = rasterise(X[:, :2], damage, DISC_POINT_RADIUS, ((-R, R), (-R, R)), pixel)
+    pixel = settings.pixel
+    img = rasterise(X[:, :2], damage, settings.point_radius, ((-R, R), (-R, R)), pixel)
     ys, xs = np.mgrid[0:img.shape[0], 0:img.shape[1]]
     cx = -R + (xs + 0.5) * pixel
     cy = -R + (ys + 0.5) * pixel
     domain = (cx**2 + cy**2 < R * R) & np.isfinite(img)
-    crack = (np.nan_to_num(img) >= D_CRACK) & domain
+    crack = (np.nan_to_num(img) >= settings.crack_damage) & domain
     return crack, domain, pixel
 
 
 def crack_metrics(scene, X, damage):
+    st = CrackSettings.of(scene)
     if scene.kind == "bar":
         g = scene["geometry"]
         dx = g["length"] / g["grid"][0]
-        c = bar_cracks(X, damage, dx, g["length"], scene["material"]["horizon"])
+        c = bar_cracks(X, damage, dx, g["length"], scene["material"]["horizon"],
+                       st.crack_damage)
         return {"primary": len(c["primary"]), "secondary": len(c["secondary"]),
                 "cracks": len(c["primary"]) + len(c["secondary"]),
                 "primary_x_mm": [x * 1e3 for x in c["primary"]],
                 "secondary_x_mm": [x * 1e3 for x in c["secondary"]], "end_zones": c["end_zones"]}
-    crack, domain, pixel = disc_crack_image(X, damage, scene["geometry"]["diameter"] / 2)
-    m = image_metrics(crack, domain, pixel, ring=8, min_cell_area=DISC_MIN_CELL_AREA)
+    crack, domain, pixel = disc_crack_image(X, damage, scene["geometry"]["diameter"] / 2, st)
+    m = image_metrics(crack, domain, pixel, ring=st.junction_ring,
+                      min_cell_area=st.min_cell_area)
     angles = m.pop("junction_angles")
     m["junction_angle_mean"] = float(np.mean(angles)) if angles else None
     m["junction_angles_deg"] = [round(a, 1) for a in angles]

@@ -286,6 +286,17 @@ SCHEMA: dict[str, dict] = {
                            rule="load steps in 1..steps", check=_map_steps_ok),
         "amplification": F(15.0, "deformation amplification of the maps", None, "> 0",
                            disc=5.0),
+        "crack_damage": F(0.25, "a point is cracked when its damage reaches this (crack "
+                          "classification, crack images)", None, "in (0, 1]"),
+        "pixel": F(0.25e-3, "edge of the pixels of the disc's top-view crack image", "length",
+                   "> 0", kinds=DISC),
+        "point_radius": F(0.8e-3, "a pixel of the disc's crack image takes the largest damage "
+                          "of the points this close", "length", "> pixel", kinds=DISC),
+        "junction_ring": I(8, "radius (pixels) of the ring around a junction of the disc's "
+                           "crack skeleton in which its branches are counted", ">= 2",
+                           kinds=DISC),
+        "min_cell_area": F(4e-6, "smallest intact region of the disc's crack image counted as "
+                           "a cell", "area", "> 0", kinds=DISC),
     },
 }
 
@@ -564,7 +575,7 @@ def check_field(path: str, f: Field, value, scene, table=None):
 
 # --- the doc table ----------------------------------------------------------------
 
-_UNIT_OF = {"length": "m", "pressure": "Pa", "energy/area": "J/m^2", "force/volume^2": "N/m^6",
+_UNIT_OF = {"area": "m^2", "length": "m", "pressure": "Pa", "energy/area": "J/m^2", "force/volume^2": "N/m^6",
             "density": "kg/m^3", "pressure/length": "Pa/m"}
 
 

@@ -28,6 +28,7 @@ def to_micro(value: float, dim: str | None) -> float:
 # unit symbols a scene may write -> (dimension, factor to SI)
 SYMBOLS = {
     "m": ("length", 1.0), "cm": ("length", 1e-2), "mm": ("length", 1e-3), "um": ("length", 1e-6),
+    "m^2": ("area", 1.0), "cm^2": ("area", 1e-4), "mm^2": ("area", 1e-6),
     "Pa": ("pressure", 1.0), "kPa": ("pressure", 1e3), "MPa": ("pressure", 1e6),
     "GPa": ("pressure", 1e9),
     "J/m^2": ("energy/area", 1.0), "N/m": ("energy/area", 1.0), "mJ/m^2": ("energy/area", 1e-3),
