@@ -39,6 +39,17 @@ if(NOT _rc EQUAL 0 OR NOT EXISTS "${LAMMPS_PKG_DIR}/include/lammps/pair.h")
   message(FATAL_ERROR "no LAMMPS wheel found by ${PERI_UNSAT_PYTHON}; run 'make venv' first")
 endif()
 message(STATUS "LAMMPS wheel: ${LAMMPS_PKG_DIR}")
+# the version the plugin is built against, in LAMMPS' own format ("22 Jul 2025"):
+# LAMMPS warns when a plugin built for another version is loaded (the wheel ships
+# no version.h, so it comes from the package's version number)
+execute_process(
+  COMMAND "${PERI_UNSAT_PYTHON}" -c
+          "import datetime, lammps; d = datetime.datetime.strptime(str(lammps.__version__), '%Y%m%d'); print(f'{d.day} {d:%b} {d.year}')"
+  OUTPUT_VARIABLE PERI_UNSAT_LAMMPS_VERSION OUTPUT_STRIP_TRAILING_WHITESPACE RESULT_VARIABLE _rc)
+if(NOT _rc EQUAL 0 OR PERI_UNSAT_LAMMPS_VERSION STREQUAL "")
+  message(FATAL_ERROR "cannot read the LAMMPS wheel's version with ${PERI_UNSAT_PYTHON}")
+endif()
+message(STATUS "LAMMPS version built against: ${PERI_UNSAT_LAMMPS_VERSION}")
 
 # headers only: LAMMPS symbols resolve against the liblammps the host
 # process (lmp or the Python module) has already loaded
@@ -62,6 +73,8 @@ add_library(peri_unsatplugin MODULE
 target_include_directories(peri_unsatplugin PRIVATE lammps_plugin)
 target_link_libraries(peri_unsatplugin PRIVATE lammps_headers)
 target_compile_options(peri_unsatplugin PRIVATE -Wall -Wextra -Wno-unused-parameter)
+target_compile_definitions(peri_unsatplugin PRIVATE
+  PERI_UNSAT_LAMMPS_VERSION="${PERI_UNSAT_LAMMPS_VERSION}")
 set_target_properties(peri_unsatplugin PROPERTIES PREFIX "" SUFFIX ".so"
   LIBRARY_OUTPUT_DIRECTORY "${CMAKE_BINARY_DIR}/plugins")
 install(TARGETS peri_unsatplugin LIBRARY DESTINATION lib/lammps/plugins)

@@ -44,7 +44,9 @@ template <class T> static Compute *compute_creator(LAMMPS *lmp, int argc, char *
 extern "C" void lammpsplugin_init(void *lmp, void *handle, void *regfunc)
 {
   auto reg = (lammpsplugin_regfunc) regfunc;
-  const char *version = ((LAMMPS *) lmp)->version;
+  // the version built against (CMake reads it from the wheel); LAMMPS warns
+  // if it differs from the running one
+  const char *version = PERI_UNSAT_LAMMPS_VERSION;
   const char *author = "peri-unsat developers";
   lammpsplugin_t p;
 

@@ -36,3 +36,20 @@ def test_pair_style_asks_lammps_to_cite_the_lps_model(tmp_path):
     assert p.returncode == 0, p.stdout[-1000:]
     cite = (tmp_path / "log.cite").read_text()
     assert "pair_style peri/unsat" in cite and "Peridynamic States and Constitutive" in cite
+
+
+def test_plugin_reports_the_lammps_version_it_was_built_against(tmp_path):
+    """The plugin's version string is the wheel's version (from CMake, in
+    LAMMPS' '22 Jul 2025' format), not copied from the running LAMMPS, so
+    LAMMPS can warn when it is loaded into another version; here the two
+    agree and no warning is printed."""
+    import datetime
+    import lammps
+    from pydriver import plugin_path
+    from lmp_helpers import run_lmp
+    d = datetime.datetime.strptime(str(lammps.__version__), "%Y%m%d")
+    want = f"{d.day} {d:%b} {d.year}".encode()
+    assert want + b"\0" in plugin_path().read_bytes()
+    p = run_lmp("info\n", tmp_path)
+    assert p.returncode == 0 and "Loaded 1 plugins" in p.stdout
+    assert "for LAMMPS version" not in p.stdout + (p.stderr or "")
