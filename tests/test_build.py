@@ -50,6 +50,8 @@ def test_plugin_reports_the_lammps_version_it_was_built_against(tmp_path):
     d = datetime.datetime.strptime(str(lammps.__version__), "%Y%m%d")
     want = f"{d.day} {d:%b} {d.year}".encode()
     assert want + b"\0" in plugin_path().read_bytes()
-    p = run_lmp("info\n", tmp_path)
-    assert p.returncode == 0 and "Loaded 1 plugins" in p.stdout
-    assert "for LAMMPS version" not in p.stdout + (p.stderr or "")
+    # a verbose load prints "compiled for LAMMPS version X, loaded into ... Y"
+    # when they differ
+    p = run_lmp(f"plugin clear\nplugin load {plugin_path()}\n", tmp_path)
+    assert p.returncode == 0 and "Loading plugin: LPS peridynamic solid" in p.stdout
+    assert "compiled for LAMMPS version" not in p.stdout
