@@ -42,7 +42,7 @@ class CrackSettings:
 # --- dumps: read in pydriver.lammpsio (float64, as written) ---------------------------
 
 from .lammpsio import bond_files, dump_files, frame, read_dump, read_local  # noqa: E402,F401
-from .units import LENGTH, PRESSURE  # noqa: E402
+from .units import KPA, LENGTH, MM, PRESSURE  # noqa: E402
 
 
 # --- metrics from bonds --------------------------------------------------------------
@@ -312,7 +312,7 @@ def _disc_marker(ax, P):
 def disc_panel(ax, X, Y, damage, amp, title=""):
     """A disc's deformed top view (deformation x amp, mm) coloured by damage on
     ax, without ticks; returns the scatter (for a colour bar)."""
-    P = deformed(X, Y, amp) * 1e3
+    P = deformed(X, Y, amp) * MM
     order = np.argsort(P[:, 2])
     sc = ax.scatter(P[order, 0], P[order, 1], c=damage[order], s=_disc_marker(ax, P),
                     cmap="turbo", vmin=0, vmax=1, linewidths=0)
@@ -335,7 +335,7 @@ def _outline_network(ax, X, damage, settings):
     crack, domain, pixel = disc_crack_image(X, damage, R, settings)
     skel = skeletonize(crack)
     ys, xs = np.nonzero(skel)
-    to_mm = lambda k: (-R + (k + 0.5) * pixel) * 1e3
+    to_mm = lambda k: (-R + (k + 0.5) * pixel) * MM
     ax.scatter(to_mm(xs), to_mm(ys), s=1.0, c="k", linewidths=0, zorder=3)
     lab = label(domain & ~crack, connectivity=1)
     areas = np.bincount(lab.ravel()) * pixel * pixel
@@ -353,7 +353,7 @@ def damage_map(path, X, Y, damage, kind, amp, title="", field="damage", dpi=100,
     view with its crack network outlined (skeleton black, cells white; on the
     reference positions)."""
     plt = _plt()
-    P = deformed(X, Y, amp) * 1e3                                 # mm
+    P = deformed(X, Y, amp) * MM                                 # mm
     val = damage if field == "damage" else np.linalg.norm(Y - X, axis=1) * LENGTH   # um
     vmax = 1.0 if field == "damage" else max(float(val.max()), 1e-12)
     cmap = "turbo" if field == "damage" else "viridis"
@@ -395,7 +395,7 @@ def crack_windows(path, X, Y, damage, ids, broken, centres, half_width, amp, tit
     n = max(len(centres), 1)
     fig, axes = plt.subplots(2, n, figsize=(3.2 * n + 1.2, 4.2), dpi=dpi, squeeze=False,
                              constrained_layout=True)
-    P = deformed(X, Y, amp) * 1e3
+    P = deformed(X, Y, amp) * MM
     idx = np.searchsorted(ids, np.asarray(broken, int).reshape(-1, 2))
     sc = None
     for k in range(n):
@@ -416,11 +416,11 @@ def crack_windows(path, X, Y, damage, ids, broken, centres, half_width, amp, tit
             sc = ax.scatter(P[sel, a], P[sel, b], c=damage[sel], s=9, cmap="turbo", vmin=0,
                             vmax=1, linewidths=0, zorder=2)
             ax.set_aspect("equal")
-            ax.set_xlim((xc - half_width) * 1e3, (xc + half_width) * 1e3)
+            ax.set_xlim((xc - half_width) * MM, (xc + half_width) * MM)
             if k == 0:
                 ax.set_ylabel(f"{name} (mm)")
             if row == 0:
-                ax.set_title(labels[k] if labels else f"x = {xc * 1e3:.1f} mm", fontsize=9)
+                ax.set_title(labels[k] if labels else f"x = {xc * MM:.1f} mm", fontsize=9)
             else:
                 ax.set_xlabel("x (mm)")
     if sc is not None:
@@ -447,7 +447,7 @@ def strip(path, frames, X, kind, amp, titles, dpi=100):
         for ax in axes[n:]:
             ax.axis("off")
     for ax, (Y, dmg), t in zip(axes, frames, titles):
-        P = deformed(X, Y, amp) * 1e3
+        P = deformed(X, Y, amp) * MM
         if kind == "bar":
             sc = ax.scatter(P[:, 0], P[:, 2], c=dmg, s=_marker(ax, P, 0), cmap="turbo", vmin=0,
                             vmax=1, linewidths=0)
@@ -572,7 +572,7 @@ class RunAnalysis:
             Y, dmg = frames[k]
             s = sig.get(k, (np.nan,))[0]
             damage_map(maps / f"damage_{k:04d}.png", X, Y, dmg, kind, amp,
-                       f"{scene.name}: load step {k}, suction {s / 1e3:.4g} kPa",
+                       f"{scene.name}: load step {k}, suction {s * KPA:.4g} kPa",
                        settings=CrackSettings.of(scene))
         if not frames:
             return
@@ -584,7 +584,7 @@ class RunAnalysis:
                            scene["material"]["horizon"], CrackSettings.of(scene).crack_damage)
             centres = sorted(c["primary"] + c["secondary"])
             labels = [f"{'through' if x in c['primary'] else 'partial'} crack, x = "
-                      f"{x * 1e3:.1f} mm" for x in centres]
+                      f"{x * MM:.1f} mm" for x in centres]
             crack_windows(maps / f"cracks_{last:04d}.png", X, Y, dmg, self.ref["id"],
                           read_local(self.bfiles[last])[:, :2], centres,
                           4 * scene["material"]["horizon"], amp,
@@ -592,7 +592,7 @@ class RunAnalysis:
         damage_map(maps / f"displacement_{last:04d}.png", X, Y, dmg, kind, amp,
                    f"{scene.name}: displacement at load step {last}", field="displacement")
         strip(maps / "damage_strip.png", [frames[k] for k in chosen], X, kind, amp,
-              [f"step {k}, s = {sig.get(k, (np.nan,))[0] / 1e3:.4g} kPa" for k in chosen])
+              [f"step {k}, s = {sig.get(k, (np.nan,))[0] * KPA:.4g} kPa" for k in chosen])
         suction = frame(self.files[last])["suction"]             # kPa in the dump
         write_vtk(self.rundir / f"{scene.name}.{last:04d}.vtk", Y, X, dmg,
                   None if suction is None else suction / PRESSURE)
@@ -662,8 +662,8 @@ def crack_metrics(scene, X, damage):
                        st.crack_damage)
         return {"primary": len(c["primary"]), "secondary": len(c["secondary"]),
                 "cracks": len(c["primary"]) + len(c["secondary"]),
-                "primary_x_mm": [x * 1e3 for x in c["primary"]],
-                "secondary_x_mm": [x * 1e3 for x in c["secondary"]], "end_zones": c["end_zones"]}
+                "primary_x_mm": [x * MM for x in c["primary"]],
+                "secondary_x_mm": [x * MM for x in c["secondary"]], "end_zones": c["end_zones"]}
     crack, domain, pixel = disc_crack_image(X, damage, scene["geometry"]["diameter"] / 2, st)
     m = image_metrics(crack, domain, pixel, ring=st.junction_ring,
                       min_cell_area=st.min_cell_area)

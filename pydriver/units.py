@@ -15,6 +15,10 @@ FORCE_VOL2 = 1e-27    # N/m^6 -> nN / um^6
 STIFF_AREA = 1e-9     # Pa/m -> kPa / um
 DENSITY = 1e-3        # kg/m^3 -> pg/um^3
 
+# display units of maps, titles and tables (SI -> mm, SI -> kPa)
+MM = 1e3              # m -> mm
+KPA = 1e-3            # Pa -> kPa
+
 # by dimension (the scene schema's `dim`): SI -> micro
 BY_DIMENSION = {"length": LENGTH, "pressure": PRESSURE, "energy/area": ENERGY_AREA,
                 "force/volume^2": FORCE_VOL2, "pressure/length": STIFF_AREA, "density": DENSITY}
