@@ -66,6 +66,7 @@ add_library(peri_unsatplugin MODULE
   lammps_plugin/compute_peri_unsat_atom.cpp
   lammps_plugin/fix_peri_unsat_fracture.cpp
   lammps_plugin/fix_peri_unsat_friction.cpp
+  lammps_plugin/fix_peri_unsat_flow.cpp
   lammps_plugin/fix_peri_unsat_relax_state.cpp
   lammps_plugin/fix_peri_unsat_dynamics.cpp
   lammps_plugin/compute_peri_unsat_bond_local.cpp

@@ -11,6 +11,7 @@
 #include "fix_peri_unsat_bonds.h"
 #include "fix_peri_unsat_suction.h"
 #include "fix_peri_unsat_fracture.h"
+#include "fix_peri_unsat_flow.h"
 #include "fix_peri_unsat_friction.h"
 #include "fix_peri_unsat_dynamics.h"
 #include "fix_peri_unsat_relax_state.h"
@@ -94,6 +95,11 @@ extern "C" void lammpsplugin_init(void *lmp, void *handle, void *regfunc)
   p.name = "peri/unsat/friction";
   p.info = "frictional base: elastic-plastic tangential traction, slip at converged states";
   p.creator.v2 = (lammpsplugin_factory2 *) &fix_creator<FixPeriUnsatFriction>;
+  (*reg)(&p, lmp);
+
+  p.name = "peri/unsat/flow";
+  p.info = "unsaturated peridynamic Darcy flow with evaporation (owns the suction)";
+  p.creator.v2 = (lammpsplugin_factory2 *) &fix_creator<FixPeriUnsatFlow>;
   (*reg)(&p, lmp);
 
   p.style = "command";

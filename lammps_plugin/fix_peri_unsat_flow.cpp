@@ -1,0 +1,449 @@
+/* ----------------------------------------------------------------------
+   peri-unsat: fix peri/unsat/flow (see the header)
+------------------------------------------------------------------------- */
+
+#include "fix_peri_unsat_flow.h"
+
+#include "atom.h"
+#include "comm.h"
+#include "error.h"
+#include "fix_peri_unsat_bonds.h"
+#include "fix_peri_unsat_suction.h"
+#include "group.h"
+#include "input.h"
+#include "variable.h"
+#include "memory.h"
+#include "modify.h"
+#include "pair_peri_unsat.h"
+#include "update.h"
+
+#include <cmath>
+#include <cstring>
+#include <mpi.h>
+#include <vector>
+
+using namespace LAMMPS_NS;
+using namespace FixConst;
+
+static constexpr int MAX_SUBSTEPS = 100000000;    // per timestep: beyond it, an error
+
+/* ---------------------------------------------------------------------- */
+
+FixPeriUnsatFlow::FixPeriUnsatFlow(LAMMPS *lmp, int narg, char **arg) :
+    Fix(lmp, narg, arg), pair(nullptr), fix_bonds(nullptr), fix_suction(nullptr),
+    kappa(nullptr), out(nullptr), nmax(0), initial_var(nullptr)
+{
+  if (!atom->peri_flag || !atom->vfrac)
+    error->all(FLERR, "fix {} peri/unsat/flow needs atom_style peri (volumes)", id);
+  porosity = mobility = storage = s_initial = evap_rate = kelvin = humidity = 0.0;
+  safety = 0.5;
+  have_initial = 0;
+  fixed_bit = evap_bit = 0;
+  int have_n = 0, have_k = 0, have_s = 0;
+  auto value = [&](int iarg) {
+    if (iarg + 1 >= narg)
+      error->all(FLERR, "fix {} peri/unsat/flow: keyword '{}' needs a value", id, arg[iarg]);
+    return utils::numeric(FLERR, arg[iarg + 1], false, lmp);
+  };
+  auto group_bit = [&](int iarg, const char *key) {
+    if (iarg + 1 >= narg)
+      error->all(FLERR, "fix {} peri/unsat/flow: keyword '{}' needs a group", id, key);
+    const int g = group->find(arg[iarg + 1]);
+    if (g < 0)
+      error->all(FLERR, "fix {} peri/unsat/flow: {} group '{}' does not exist", id, key,
+                 arg[iarg + 1]);
+    return group->bitmask[g];
+  };
+  int iarg = 3;
+  while (iarg < narg) {
+    const char *k = arg[iarg];
+    if (strcmp(k, "porosity") == 0) {
+      porosity = value(iarg);
+      if (!(porosity > 0.0 && porosity < 1.0))
+        error->all(FLERR, "fix {} peri/unsat/flow: porosity {} must be in (0, 1)", id, porosity);
+      have_n = 1;
+      iarg += 2;
+    } else if (strcmp(k, "mobility") == 0) {
+      mobility = value(iarg);
+      if (!(mobility > 0.0))
+        error->all(FLERR, "fix {} peri/unsat/flow: mobility {} must be positive (the saturated "
+                   "k_int / mu = K_h / (rho_w g), length^2 / (pressure time))", id, mobility);
+      have_k = 1;
+      iarg += 2;
+    } else if (strcmp(k, "storage") == 0) {
+      storage = value(iarg);
+      if (!(storage > 0.0))
+        error->all(FLERR, "fix {} peri/unsat/flow: storage {} must be positive (the specific "
+                   "storage, 1/pressure: without it saturated soil has no capacity and no "
+                   "stable time step)", id, storage);
+      have_s = 1;
+      iarg += 2;
+    } else if (strcmp(k, "initial") == 0) {
+      if (iarg + 1 >= narg)
+        error->all(FLERR, "fix {} peri/unsat/flow: keyword 'initial' needs a value", id);
+      if (utils::strmatch(arg[iarg + 1], "^v_"))
+        initial_var = utils::strdup(arg[iarg + 1] + 2);    // an atom-style variable
+      else
+        s_initial = value(iarg);
+      have_initial = 1;
+      iarg += 2;
+    } else if (strcmp(k, "fixed") == 0) {
+      fixed_bit = group_bit(iarg, "fixed");
+      iarg += 2;
+    } else if (strcmp(k, "evaporation") == 0) {
+      if (iarg + 2 >= narg)
+        error->all(FLERR, "fix {} peri/unsat/flow: evaporation needs a rate and a group", id);
+      evap_rate = utils::numeric(FLERR, arg[iarg + 1], false, lmp);
+      if (!(evap_rate >= 0.0))
+        error->all(FLERR, "fix {} peri/unsat/flow: evaporation rate {} must be >= 0 (length "
+                   "of water per time)", id, evap_rate);
+      evap_bit = group_bit(iarg + 1, "evaporation");
+      iarg += 3;
+    } else if (strcmp(k, "kelvin") == 0) {
+      kelvin = value(iarg);
+      if (!(kelvin > 0.0))
+        error->all(FLERR, "fix {} peri/unsat/flow: kelvin {} must be positive (rho_w R T / "
+                   "M_w, pressure; 1.35e8 Pa at 20 C)", id, kelvin);
+      iarg += 2;
+    } else if (strcmp(k, "humidity") == 0) {
+      humidity = value(iarg);
+      if (!(humidity >= 0.0 && humidity < 1.0))
+        error->all(FLERR, "fix {} peri/unsat/flow: humidity {} must be in [0, 1)", id,
+                   humidity);
+      iarg += 2;
+    } else if (strcmp(k, "safety") == 0) {
+      safety = value(iarg);
+      if (!(safety > 0.0 && safety <= 1.0))
+        error->all(FLERR, "fix {} peri/unsat/flow: safety {} must be in (0, 1] (a fraction of "
+                   "the explicit stability limit)", id, safety);
+      iarg += 2;
+    } else {
+      error->all(FLERR, "fix {} peri/unsat/flow: unknown keyword '{}'; expected porosity, "
+                 "mobility, storage, initial, fixed, evaporation, kelvin, humidity or safety",
+                 id, k);
+    }
+  }
+  if (!have_n || !have_k || !have_s)
+    error->all(FLERR, "fix {} peri/unsat/flow: porosity, mobility and storage are required "
+               "(fix ID group peri/unsat/flow porosity n mobility k storage Ss ...)", id);
+  if (humidity > 0.0 && kelvin <= 0.0)
+    error->all(FLERR, "fix {} peri/unsat/flow: humidity needs kelvin S0 (the surface "
+               "humidity exp(-s/S0) it is compared with)", id);
+
+  vector_flag = 1;
+  size_vector = 4;
+  global_freq = 1;
+  extvector = 0;
+  peratom_flag = 1;
+  size_peratom_cols = 3;
+  peratom_freq = 1;
+  restart_global = 1;
+  comm_forward = 2;
+  dynamic_group_allow = 0;
+  time_depend = 1;
+
+  evaporated = 0.0;
+  last_substeps = 0;
+  last_dt = 0.0;
+  initialised = 0;
+  grow_arrays(atom->nmax);
+  atom->add_callback(Atom::GROW);
+}
+
+FixPeriUnsatFlow::~FixPeriUnsatFlow()
+{
+  atom->delete_callback(id, Atom::GROW);
+  memory->destroy(kappa);
+  memory->destroy(out);
+  delete[] initial_var;
+}
+
+int FixPeriUnsatFlow::setmask()
+{
+  return END_OF_STEP;
+}
+
+/* ---------------------------------------------------------------------- */
+
+void FixPeriUnsatFlow::init()
+{
+  pair = PairPeriUnsat::require(lmp, "fix peri/unsat/flow");
+  if (!pair->fix_bonds || !pair->fix_suction)
+    error->all(FLERR, "fix {} peri/unsat/flow: pair_style peri/unsat is not initialised", id);
+  fix_bonds = pair->fix_bonds;
+  fix_suction = pair->fix_suction;
+  if (!modify->get_fix_by_style("^suction/ramp$").empty())
+    error->all(FLERR, "fix {} peri/unsat/flow: a fix suction/ramp is defined too; both would "
+               "set the suction. Use the flow fix alone (keyword initial for the start)", id);
+  if (initial_var) {
+    ivar = input->variable->find(initial_var);
+    if (ivar < 0)
+      error->all(FLERR, "fix {} peri/unsat/flow: variable {} (initial) does not exist", id,
+                 initial_var);
+    if (!input->variable->atomstyle(ivar))
+      error->all(FLERR, "fix {} peri/unsat/flow: variable {} (initial) must be atom-style, "
+                 "one suction per atom", id, initial_var);
+  }
+  if (modify->get_fix_by_style("^peri/unsat/flow$").size() > 1)
+    error->all(FLERR, "fix {} peri/unsat/flow: only one flow fix may own the suction", id);
+}
+
+void FixPeriUnsatFlow::setup(int)
+{
+  if (!initialised && !fix_suction->restored && have_initial) {
+    const int nlocal = atom->nlocal;
+    std::vector<double> v(nlocal > 0 ? nlocal : 1, s_initial);
+    if (initial_var) input->variable->compute_atom(ivar, igroup, v.data(), 1, 0);
+    for (int i = 0; i < nlocal; i++)
+      if (atom->mask[i] & groupbit) {
+        if (!std::isfinite(v[i]))
+          error->one(FLERR, "fix {} peri/unsat/flow: initial suction of atom {} is {}", id,
+                     atom->tag[i], v[i]);
+        fix_suction->suction[i] = v[i];
+      }
+  }
+  initialised = 1;
+}
+
+void FixPeriUnsatFlow::compute_kappa()
+{
+  const int nlocal = atom->nlocal;
+  const int *mask = atom->mask;
+  const double *vfrac = atom->vfrac;
+  for (int i = 0; i < nlocal; i++) {
+    kappa[i] = 0.0;
+    if (!(mask[i] & groupbit)) continue;
+    double vsum = 0.0;
+    for (int k = 0; k < fix_bonds->npartner[i]; k++) {
+      const int j = fix_bonds->partner_index(i, k, "fix peri/unsat/flow");
+      if (mask[j] & groupbit) vsum += vfrac[j];
+    }
+    kappa[i] = (vsum > 0.0) ? 6.0 * mobility / vsum : 0.0;
+  }
+}
+
+/* ----------------------------------------------------------------------
+   the constitutive pieces, from the pair's van Genuchten curve of type t
+------------------------------------------------------------------------- */
+
+double FixPeriUnsatFlow::theta_of(int t, double s) const
+{
+  return porosity * pair->saturation(t, s) - storage * s;
+}
+
+double FixPeriUnsatFlow::capacity(int t, double s) const
+{
+  double c = storage;
+  if (s > 0.0) {
+    const double sa = pair->vg_sa[t], n = pair->vg_n[t];
+    const double m = 1.0 - 1.0 / n, x = std::pow(s / sa, n);
+    c += porosity * (pair->vg_s2[t] - pair->vg_s1[t]) * m * n * x / s *
+        std::pow(1.0 + x, -m - 1.0);
+  }
+  return c;
+}
+
+double FixPeriUnsatFlow::rel_perm(int t, double s) const
+{
+  if (s <= 0.0) return 1.0;
+  const double s1 = pair->vg_s1[t], s2 = pair->vg_s2[t];
+  if (s2 <= s1) return 1.0;
+  const double m = 1.0 - 1.0 / pair->vg_n[t];
+  double se = (pair->saturation(t, s) - s1) / (s2 - s1);
+  se = std::min(1.0, std::max(0.0, se));
+  const double a = 1.0 - std::pow(1.0 - std::pow(se, 1.0 / m), m);
+  return std::sqrt(se) * a * a;
+}
+
+// theta(s) is strictly decreasing (Ss > 0): safeguarded Newton on a bracket
+double FixPeriUnsatFlow::suction_of(int t, double th, double s_guess) const
+{
+  const double th0 = theta_of(t, 0.0);
+  if (th >= th0) return (th0 - th) / storage;    // wetter than saturated: pore pressure
+  double lo = 0.0, hi = std::max(s_guess, pair->vg_sa[t]);
+  while (theta_of(t, hi) > th) {
+    lo = hi;
+    hi *= 2.0;
+    if (!std::isfinite(hi))
+      error->one(FLERR, "fix {} peri/unsat/flow: no suction gives water content {}", id, th);
+  }
+  // converged when theta(s) matches to 1e-15 of the saturated water content
+  // (a suction error of 1e-15 th0 / C) or the bracket closes
+  const double tol = 1e-15 * th0;
+  double s = std::min(std::max(s_guess, lo), hi);
+  for (int it = 0; it < 200; it++) {
+    const double g = theta_of(t, s) - th;
+    if (std::fabs(g) <= tol) return s;
+    if (g > 0.0) lo = s; else hi = s;
+    double snew = s + g / capacity(t, s);
+    if (!(snew > lo && snew < hi)) snew = 0.5 * (lo + hi);
+    if (hi - lo <= 1e-15 * hi) return snew;
+    s = snew;
+  }
+  return s;
+}
+
+double FixPeriUnsatFlow::evaporation(int i, double s) const
+{
+  if (!evap_bit || !(atom->mask[i] & evap_bit) || evap_rate <= 0.0) return 0.0;
+  double f = 1.0;
+  if (kelvin > 0.0) {
+    const double rh = std::exp(-std::max(s, 0.0) / kelvin);
+    f = std::max(0.0, (rh - humidity) / (1.0 - humidity));
+  }
+  const double v = atom->vfrac[i];
+  return evap_rate * f * std::cbrt(v * v) / v;
+}
+
+/* ---------------------------------------------------------------------- */
+
+void FixPeriUnsatFlow::end_of_step()
+{
+  advance(update->dt);
+}
+
+int FixPeriUnsatFlow::advance(double dt)
+{
+  const int nlocal = atom->nlocal;
+  const int *mask = atom->mask;
+  const int *type = atom->type;
+  const double *vfrac = atom->vfrac;
+  double *s = fix_suction->suction;
+  if (atom->nmax > nmax) grow_arrays(atom->nmax);
+
+  compute_kappa();    // local atoms (sorting and migration reorder them); ghosts by comm
+  double left = dt;
+  int nsub = 0;
+  double evap_step = 0.0;
+  while (left > 0.0) {
+    comm->forward_comm(this);
+    double limit = left;
+    for (int i = 0; i < nlocal; i++) {
+      out[i][0] = out[i][2] = 0.0;
+      if (!(mask[i] & groupbit)) continue;
+      const int ti = type[i];
+      const double kri = rel_perm(ti, s[i]);
+      double q = 0.0, w = 0.0;
+      for (int k = 0; k < fix_bonds->npartner[i]; k++) {
+        if (fix_bonds->partner[i][k] <= 0) continue;    // broken: an air-filled crack
+        const int j = fix_bonds->partner_index(i, k, "fix peri/unsat/flow");
+        if (!(mask[j] & groupbit)) continue;
+        const double r0 = fix_bonds->r0[i][k];
+        const double c = 0.5 * (kappa[i] + kappa[j]) * 0.5 * (kri + rel_perm(type[j], s[j])) *
+            vfrac[j] / (r0 * r0);
+        q += c * (s[i] - s[j]);    // p_j - p_i = s_i - s_j
+        w += c;
+      }
+      const double e = evaporation(i, s[i]);
+      out[i][0] = q;
+      out[i][2] = e;
+      if (mask[i] & fixed_bit) continue;
+      const double cap = capacity(ti, s[i]);
+      if (w > 0.0) limit = std::min(limit, safety * cap / w);
+      if (e > 0.0) limit = std::min(limit, safety * 0.1 * (std::fabs(s[i]) + pair->vg_sa[ti]) *
+                                               cap / e);
+    }
+    double h;
+    MPI_Allreduce(&limit, &h, 1, MPI_DOUBLE, MPI_MIN, world);
+    if (!(h > 0.0) || !std::isfinite(h))
+      error->all(FLERR, "fix {} peri/unsat/flow: no stable sub-step ({}) at time step {}", id,
+                 h, update->ntimestep);
+    if (left - h <= 1e-12 * dt) h = left;
+    for (int i = 0; i < nlocal; i++) {
+      if (!(mask[i] & groupbit)) continue;
+      const double th = theta_of(type[i], s[i]);
+      out[i][1] = th;
+      evap_step += h * out[i][2] * vfrac[i];
+      if (mask[i] & fixed_bit) continue;
+      const double th_new = th + h * (out[i][0] - out[i][2]);
+      s[i] = suction_of(type[i], th_new, s[i]);
+      if (!std::isfinite(s[i]))
+        error->one(FLERR, "fix {} peri/unsat/flow: suction of atom {} is not finite", id,
+                   atom->tag[i]);
+    }
+    left -= h;
+    last_dt = h;
+    if (++nsub > MAX_SUBSTEPS)
+      error->all(FLERR, "fix {} peri/unsat/flow: more than {} sub-steps in one timestep of {}; "
+                 "the time step is far beyond the flow's stable step {}", id, MAX_SUBSTEPS, dt,
+                 h);
+  }
+  for (int i = 0; i < nlocal; i++)
+    if (mask[i] & groupbit) out[i][1] = theta_of(type[i], s[i]);
+  double all;
+  MPI_Allreduce(&evap_step, &all, 1, MPI_DOUBLE, MPI_SUM, world);
+  evaporated += all;
+  last_substeps = nsub;
+  return nsub;
+}
+
+/* ---------------------------------------------------------------------- */
+
+double FixPeriUnsatFlow::compute_vector(int n)
+{
+  if (n == 0) {
+    double w = 0.0, all;
+    const double *s = fix_suction->suction;
+    for (int i = 0; i < atom->nlocal; i++)
+      if (atom->mask[i] & groupbit) w += theta_of(atom->type[i], s[i]) * atom->vfrac[i];
+    MPI_Allreduce(&w, &all, 1, MPI_DOUBLE, MPI_SUM, world);
+    return all;
+  }
+  if (n == 1) return evaporated;
+  if (n == 2) return last_substeps;
+  return last_dt;
+}
+
+int FixPeriUnsatFlow::pack_forward_comm(int n, int *list, double *buf, int, int *)
+{
+  const double *s = fix_suction->suction;
+  int m = 0;
+  for (int i = 0; i < n; i++) {
+    buf[m++] = s[list[i]];
+    buf[m++] = kappa[list[i]];
+  }
+  return m;
+}
+
+void FixPeriUnsatFlow::unpack_forward_comm(int n, int first, double *buf)
+{
+  double *s = fix_suction->suction;
+  int m = 0;
+  for (int i = first; i < first + n; i++) {
+    s[i] = buf[m++];
+    kappa[i] = buf[m++];
+  }
+}
+
+void FixPeriUnsatFlow::grow_arrays(int n)
+{
+  memory->grow(kappa, n, "peri/unsat/flow:kappa");
+  memory->grow(out, n, 3, "peri/unsat/flow:out");
+  for (int i = nmax; i < n; i++) {
+    kappa[i] = 0.0;
+    out[i][0] = out[i][1] = out[i][2] = 0.0;
+  }
+  nmax = n;
+  array_atom = out;
+}
+
+void FixPeriUnsatFlow::write_restart(FILE *fp)
+{
+  if (comm->me != 0) return;
+  double list[2] = {evaporated, (double) initialised};
+  int size = 2 * sizeof(double);
+  fwrite(&size, sizeof(int), 1, fp);
+  fwrite(list, sizeof(double), 2, fp);
+}
+
+void FixPeriUnsatFlow::restart(char *buf)
+{
+  auto *list = (double *) buf;
+  evaporated = list[0];
+  initialised = static_cast<int>(list[1]);
+}
+
+double FixPeriUnsatFlow::memory_usage()
+{
+  return (double) nmax * 4 * sizeof(double);
+}

@@ -1,0 +1,92 @@
+/* -*- c++ -*- ----------------------------------------------------------
+   peri-unsat: fix peri/unsat/flow, unsaturated peridynamic Darcy flow.
+
+     fix ID group peri/unsat/flow porosity n mobility k storage Ss
+         [initial s0 | v_name] [fixed GROUP] [evaporation E GROUP] [kelvin S0]
+         [humidity RH] [safety f]
+
+   Owns the per-atom matric suction s of its group (written into the pair's
+   PERI_UNSAT_SUCTION, which the pair and the fracture fix read) and advances
+   it in physical time, update->dt per timestep (`run N` with `timestep` in
+   time units), by the water balance of paper eq. 3 with eqs. 14-15:
+
+       d theta_i / dt = sum_j kappa_ij kr_ij (p_j - p_i) / |xi|^2 V_j - e_i,
+       p = -s,  theta(s) = n S_r(s) - Ss s,
+
+   over the intact reference bonds of i to atoms of the group (a broken bond
+   is an air-filled crack: no liquid crosses it).  kappa_ij = (kappa_i +
+   kappa_j)/2 with kappa_i = 6 k / sum_j V_j (unit influence, the sum over
+   those bonds): the discrete form of kappa = 9 k / (2 pi delta^3), which
+   reproduces Darcy's law k lap(p) for quadratic fields (doc/model.md, item
+   9).  kr_ij is the mean of the van Genuchten-Mualem relative permeability
+   of the two ends, kr = Se^(1/2) [1 - (1 - Se^(1/m))^m]^2, Se = (S_r - S1) /
+   (S2 - S1), from the pair's curve of each type.  k is the saturated
+   mobility k_int / mu = K_h / (rho_w g); Ss > 0 the specific storage (the
+   water released per unit suction at saturation).
+   e_i = E f(s_i) V_i^(2/3) / V_i is the evaporation of the atoms of the
+   evaporation group (potential rate E, length per time, through the face
+   V_i^(2/3) of their cell); with kelvin S0 the surface humidity is
+   exp(-s/S0) (Kelvin's law, S0 = rho_w R T / M_w, 1.35e8 Pa at 20 C) and
+   f = max(0, (exp(-s/S0) - RH) / (1 - RH)), else f = 1.
+   Explicit, mass-conservative: theta is updated (the fluxes are
+   antisymmetric, so total water changes only by evaporation) and s found from
+   theta; each timestep is split into sub-steps no longer than `safety` times
+   the stable step min_i C_i / sum_j w_ij (C = n |dS_r/ds| + Ss) and than the
+   step that raises an evaporating atom's suction by a tenth of s + sa.
+   Output: vector [total water volume sum theta V, water evaporated, sub-steps
+   of the last timestep, last sub-step length]; per-atom array [water
+   inflow rate q_i, theta_i, evaporation rate e_i] (1/time).
+------------------------------------------------------------------------- */
+
+#ifndef PERI_UNSAT_FIX_FLOW_H
+#define PERI_UNSAT_FIX_FLOW_H
+
+#include "fix.h"
+
+namespace LAMMPS_NS {
+
+class FixPeriUnsatFlow : public Fix {
+ public:
+  FixPeriUnsatFlow(class LAMMPS *, int, char **);
+  ~FixPeriUnsatFlow() override;
+  int setmask() override;
+  void init() override;
+  void setup(int) override;
+  void end_of_step() override;
+  double compute_vector(int) override;
+  int pack_forward_comm(int, int *, double *, int, int *) override;
+  void unpack_forward_comm(int, int, double *) override;
+  void grow_arrays(int) override;
+  void write_restart(FILE *) override;
+  void restart(char *) override;
+  double memory_usage() override;
+
+  // advance the suction field by dt (time units) in stable sub-steps;
+  // returns the number of sub-steps.  Collective.
+  int advance(double dt);
+
+ private:
+  double porosity, mobility, storage, s_initial, evap_rate, kelvin, humidity, safety;
+  int have_initial, fixed_bit, evap_bit, initialised;
+  double evaporated;        // water volume evaporated so far (all ranks)
+  int last_substeps;
+  double last_dt;
+  class PairPeriUnsat *pair;
+  class FixPeriUnsatBonds *fix_bonds;
+  class FixPeriUnsatSuction *fix_suction;
+  double *kappa;            // kappa_i, local and ghost
+  double **out;             // per-atom output: q, theta, e
+  int nmax;
+  char *initial_var;        // atom-style variable of the initial suction, or nullptr
+  int ivar;
+  double theta_of(int itype, double s) const;
+  double capacity(int itype, double s) const;    // -d theta / ds
+  double rel_perm(int itype, double s) const;
+  double suction_of(int itype, double theta, double s_guess) const;
+  double evaporation(int i, double s) const;     // e_i (1/time)
+  void compute_kappa();
+};
+
+}    // namespace LAMMPS_NS
+
+#endif

@@ -1,0 +1,299 @@
+"""fix peri/unsat/flow against independent references: the quadratic-field
+calibration of its operator (closed form), 1D transient diffusion (series
+solution), mass conservation with and without evaporation, the linear steady
+state between two prescribed suctions, time-step safety, 1 vs 2 ranks and
+restart.  Saturated tests use an air-entry suction so large that S_r = 1 and
+kr = 1 to 1e-9: the equation is then linear, C ds/dt = k lap(s) with C = Ss."""
+
+import numpy as np
+import pytest
+
+from lmp_helpers import irregular_cloud, read_dump, run_lmp, write_data
+
+K, G = 4.9e7, 1.88e7                  # Pa (E = 50 MPa, nu = 0.33)
+MOB = 1e-13                           # k / mu, m^2 / (Pa s)
+SS = 1e-7                             # specific storage, 1/Pa
+SAT = "1e15 2.0 0.0 1.0"              # van Genuchten sa n S1 S2: S_r = 1 (saturated)
+
+
+def lattice(nx, ny, nz, h):
+    g = [np.arange(n) * h for n in (nx, ny, nz)]
+    X = np.array(np.meshgrid(*g, indexing="ij")).reshape(3, -1).T
+    return X, np.full(len(X), h ** 3)
+
+
+def flow_input(delta, vg=SAT, flow="", before="", after="", steps=1, dt=1e-12,
+               dump="out.dump", data="points.data", boundary="m m m"):
+    return f"""units si
+boundary {boundary}
+atom_style peri
+atom_modify map array
+read_data {data}
+pair_style peri/unsat
+pair_coeff * * {K} {G} {delta} {vg}
+{before}
+fix flow all peri/unsat/flow porosity 0.4 mobility {MOB} storage {SS} {flow}
+timestep {dt}
+thermo_style custom step f_flow[1] f_flow[2] f_flow[3] f_flow[4]
+thermo_modify format float %.17g
+run {steps}
+write_dump all custom {dump} id x y z f_PERI_UNSAT_SUCTION f_flow[1] f_flow[2] f_flow[3] modify format float %.17g
+{after}"""
+
+
+def thermo_rows(text):
+    """The thermo rows (step, then the four flow outputs) of every run."""
+    rows, inside = [], False
+    for ln in text.splitlines():
+        w = ln.split()
+        if w[:2] == ["Step", "f_flow[1]"]:
+            inside = True
+        elif w[:2] == ["Loop", "time"]:
+            inside = False
+        elif inside and w:
+            rows.append([float(v) for v in w[1:]])
+    return rows
+
+
+def thermo_last(text):
+    return thermo_rows(text)[-1]
+
+
+# --- 1. the operator reproduces Darcy's law for quadratic fields -------------------------
+
+A = np.array([[2.0, 0.5, 0.0], [0.5, 1.0, 0.3], [0.0, 0.3, 3.0]]) * 1e9     # Pa / m^2
+
+
+def quadratic_variable(c):
+    terms = []
+    names = "xyz"
+    for a in range(3):
+        for b in range(3):
+            terms.append(f"0.5*{float(A[a, b])!r}*(({names[a]}-{float(c[a])!r})"
+                         f"*({names[b]}-{float(c[b])!r}))")
+    return "variable s0 atom 1e5+" + "+".join(terms)
+
+
+@pytest.mark.parametrize("cloud", ["lattice", "irregular"])
+def test_inflow_of_a_quadratic_field_is_minus_k_trace(rundir, cloud):
+    """q_i = sum kappa (p_j - p_i)/|xi|^2 V_j = k lap(p) = -k tr(A) in the interior
+    (exact on the lattice by cubic symmetry; on a cloud jittered by 0.2 spacings
+    with volumes 0.6-1.4 h^3, within 2 % on average and 8 % at any point)."""
+    h = 1e-3
+    if cloud == "lattice":
+        X, V = lattice(13, 13, 13, h)
+    else:
+        X, V = irregular_cloud(n_side=13, spacing=h, jitter=0.2, seed=4)
+    write_data(rundir / "points.data", X, V)
+    c = X.mean(0)
+    # a horizon between lattice distances: no bond length equals it, so every
+    # family has the lattice's cubic symmetry
+    p = run_lmp(flow_input(3.1e-3, flow="initial v_s0", before=quadratic_variable(c)), rundir)
+    assert p.returncode == 0, p.stdout[-3000:]
+    d = read_dump(rundir / "out.dump")
+    P = np.c_[d["x"], d["y"], d["z"]]
+    inner = np.all(np.abs(P - c) <= 0.5 * h + 1e-9 + (0.6 * h if cloud == "irregular" else 0),
+                   axis=1)
+    assert inner.sum() >= 1
+    q = d["f_flow[1]"][inner]
+    expect = -MOB * np.trace(A)
+    if cloud == "lattice":
+        assert np.abs(q / expect - 1).max() < 1e-9, q / expect
+    else:
+        assert abs(np.mean(q / expect) - 1) < 0.02 and np.abs(q / expect - 1).max() < 0.08, \
+            q / expect
+
+
+# --- 2. 1D transient diffusion against the series solution -----------------------------
+
+def write_box(path, X, V, bounds):
+    """A data file with the box given (periodic directions need exact bounds)."""
+    lines = ["peri-unsat test points", "", f"{len(X)} atoms", "1 atom types", ""]
+    for (lo, hi), ax in zip(bounds, "xyz"):
+        lines.append(f"{lo!r} {hi!r} {ax}lo {ax}hi")
+    lines += ["", "Atoms # peri", ""]
+    for i, (p, v) in enumerate(zip(X, V), start=1):
+        lines.append(f"{i} 1 {float(v)!r} 1800.0 {float(p[0])!r} {float(p[1])!r} {float(p[2])!r}")
+    path.write_text("\n".join(lines) + "\n")
+
+
+def series(x, t, L, D, S, nterms=200):
+    """s(x, t) for s(0) = S held, ds/dx(L) = 0, s(x, 0) = 0."""
+    out = np.full_like(x, S)
+    for n in range(nterms):
+        lam = (2 * n + 1) * np.pi / (2 * L)
+        out -= S * 4 / ((2 * n + 1) * np.pi) * np.sin(lam * x) * np.exp(-lam * lam * D * t)
+    return out
+
+
+def diffusion_error(rundir, h, m=3, L=30e-3, t_end=None, S=1e4):
+    """Bar of soil x in (0, L) with a held layer x in (-delta, 0) at suction S;
+    error max |s - series| / S along the bar at t_end."""
+    delta = m * h
+    nx = int(round((L + delta) / h))
+    nw = 2 * m + 1                     # periodic cross-section: complete families, no image twice
+    X, V = lattice(nx, nw, nw, h)
+    X[:, 0] -= delta - 0.5 * h
+    X[:, 1:] += 0.5 * h
+    write_box(rundir / "points.data", X, V, [(-delta - h, L + h), (0, nw * h), (0, nw * h)])
+    D = MOB / SS
+    t_end = t_end or 0.1 * L * L / D
+    steps = 100
+    before = f"region held block INF 0 INF INF INF INF units box\ngroup held region held\n" \
+             f"variable s0 atom {S}*(x<0)"
+    p = run_lmp(flow_input(delta, flow="initial v_s0 fixed held", before=before, steps=steps,
+                           dt=t_end / steps, boundary="m p p"), rundir)
+    assert p.returncode == 0, p.stdout[-3000:]
+    d = read_dump(rundir / "out.dump")
+    x = d["x"]
+    soil = x > 0
+    ref = series(x[soil], t_end, L, D, S)
+    return np.abs(d["f_PERI_UNSAT_SUCTION"][soil] - ref).max() / S, thermo_last(p.stdout)
+
+
+@pytest.mark.slow
+def test_transient_diffusion_converges_to_the_series_solution(rundir):
+    errs = []
+    for h in (2e-3, 1e-3, 0.5e-3):
+        (rundir / f"h{h}").mkdir()
+        e, _ = diffusion_error(rundir / f"h{h}", h)
+        errs.append(e)
+    assert errs[-1] < 0.03, errs                                   # 0.085, 0.043, 0.025
+    assert errs[0] > errs[1] > errs[2], errs                       # falls with h (delta = 3 h)
+    rate = np.log(errs[0] / errs[2]) / np.log(4.0)
+    assert rate > 0.5, (errs, rate)
+
+
+# --- 3. mass conservation ----------------------------------------------------------------
+
+UNSAT = "20e3 1.5 0.05 1.0"
+
+
+def test_water_is_conserved_without_boundary_flux_and_lost_only_by_evaporation(rundir):
+    X, V = irregular_cloud(n_side=8, spacing=1e-3, jitter=0.2, seed=2)
+    write_data(rundir / "points.data", X, V)
+    field = "variable s0 atom 30e3+20e3*sin(2000*x)*cos(1500*y)+10e3*z/0.007"
+    p = run_lmp(flow_input(3e-3, vg=UNSAT, flow="initial v_s0", before=field, steps=40,
+                           dt=20.0, dump="closed.dump"), rundir, name="in.closed")
+    assert p.returncode == 0, p.stdout[-3000:]
+    w = np.array([r[0] for r in thermo_rows(p.stdout)])
+    assert np.abs(w - w[0]).max() <= 1e-12 * w[0]
+    s = read_dump(rundir / "closed.dump")["f_PERI_UNSAT_SUCTION"]
+    assert s.std() < 0.5 * 20e3 * 0.7                          # it did diffuse
+    top = "region top block INF INF INF INF 0.0055 INF units box\ngroup top region top\n"
+    p = run_lmp(flow_input(3e-3, vg=UNSAT, flow="initial v_s0 evaporation 1e-7 top "
+                           "kelvin 1.35e8 humidity 0.5", before=field + "\n" + top, steps=40,
+                           dt=20.0, dump="open.dump"), rundir, name="in.open")
+    assert p.returncode == 0, p.stdout[-3000:]
+    rows = thermo_rows(p.stdout)
+    w0 = rows[0][0]
+    lost = [(w0 - r[0], r[1]) for r in rows]
+    assert lost[-1][1] > 0
+    for dw, ev in lost:
+        assert dw == pytest.approx(ev, rel=1e-9, abs=1e-12 * w0)
+
+
+# --- 4. steady state between two prescribed suctions ------------------------------------
+
+@pytest.mark.slow
+def test_steady_state_between_two_held_suctions_is_linear(rundir):
+    """Prescribed suctions 5 and 25 kPa at x = 0 and L, imposed the peridynamic
+    way: held layers two horizons thick carrying the boundary data's linear
+    extension (so that the held points next to the soil have whole families).
+    The steady state is the linear profile, to round-off."""
+    h, delta, L = 1e-3, 3.1e-3, 20e-3
+    pad = 2 * 3 * h
+    nx = int(round((L + 2 * pad) / h))
+    X, V = lattice(nx, 3, 3, h)
+    X[:, 0] -= pad - 0.5 * h
+    write_data(rundir / "points.data", X, V, margin=delta)
+    before = ("region a block INF 0 INF INF INF INF units box\n"
+              f"region b block {L} INF INF INF INF INF units box\n"
+              "group a region a\ngroup b region b\ngroup held union a b\n"
+              f"variable s0 atom (x<0)*(5e3+20e3*x/{L})+(x>{L})*(5e3+20e3*x/{L})"
+              f"+(x>=0)*(x<={L})*15e3")
+    D = MOB / SS
+    p = run_lmp(flow_input(delta, flow="initial v_s0 fixed held", before=before, steps=60,
+                           dt=0.1 * L * L / D), rundir)
+    assert p.returncode == 0, p.stdout[-3000:]
+    d = read_dump(rundir / "out.dump")
+    x, s = d["x"], d["f_PERI_UNSAT_SUCTION"]
+    bulk = (x > 0) & (x < L)
+    lin = 5e3 + 20e3 * x[bulk] / L
+    assert np.abs(s[bulk] - lin).max() < 1e-6 * 20e3, np.abs(s[bulk] - lin).max()
+
+
+# --- 6. time-step safety, ranks, restart, errors -----------------------------------------
+
+def test_a_huge_timestep_is_subdivided_never_a_nan(rundir):
+    X, V = lattice(8, 4, 4, 1e-3)
+    write_data(rundir / "points.data", X, V)
+    field = "variable s0 atom 10e3+40e3*(x>0.004)"
+    top = "region top block INF INF INF INF 0.0025 INF units box\ngroup top region top\n"
+    p = run_lmp(flow_input(3e-3, vg=UNSAT, flow="initial v_s0 evaporation 1e-6 top",
+                           before=field + "\n" + top, steps=2, dt=1e5), rundir)
+    assert p.returncode == 0, p.stdout[-3000:]
+    water, evap, nsub, last = thermo_last(p.stdout)
+    assert nsub > 10 and 0 < last < 1e5
+    s = read_dump(rundir / "out.dump")["f_PERI_UNSAT_SUCTION"]
+    assert np.all(np.isfinite(s)) and s.min() > 0
+
+
+def test_two_ranks_and_restart_give_the_same_field(rundir):
+    X, V = irregular_cloud(n_side=8, spacing=1e-3, jitter=0.2, seed=5)
+    write_data(rundir / "points.data", X, V)
+    field = "variable s0 atom 30e3+20e3*sin(2000*x)\n" \
+            "region top block INF INF INF INF 0.0055 INF units box\ngroup top region top"
+    flow = "initial v_s0 evaporation 1e-7 top"
+    one = run_lmp(flow_input(3e-3, vg=UNSAT, flow=flow, before=field, steps=20, dt=50.0,
+                             dump="one.dump"), rundir, name="in.one")
+    two = run_lmp(flow_input(3e-3, vg=UNSAT, flow=flow, before=field, steps=20, dt=50.0,
+                             dump="two.dump"), rundir, nprocs=2, name="in.two")
+    assert one.returncode == 0 and two.returncode == 0, two.stdout[-3000:]
+    a = read_dump(rundir / "one.dump")["f_PERI_UNSAT_SUCTION"]
+    b = read_dump(rundir / "two.dump")["f_PERI_UNSAT_SUCTION"]
+    assert np.abs(a - b).max() <= 1e-9 * np.abs(a).max()
+    half = run_lmp(flow_input(3e-3, vg=UNSAT, flow=flow, before=field, steps=10, dt=50.0,
+                              dump="half.dump", after="write_restart half.restart"), rundir,
+                   name="in.half")
+    assert half.returncode == 0, half.stdout[-3000:]
+    cont = f"""read_restart half.restart
+region top block INF INF INF INF 0.0055 INF units box
+group top region top
+fix flow all peri/unsat/flow porosity 0.4 mobility {MOB} storage {SS} {flow}
+timestep 50.0
+thermo_style custom step f_flow[1] f_flow[2]
+run 10
+write_dump all custom cont.dump id f_PERI_UNSAT_SUCTION modify format float %.17g
+"""
+    p = run_lmp(cont.replace("initial v_s0 ", ""), rundir, name="in.cont")
+    assert p.returncode == 0, p.stdout[-3000:]
+    c = read_dump(rundir / "cont.dump")["f_PERI_UNSAT_SUCTION"]
+    assert np.abs(a - c).max() <= 1e-12 * np.abs(a).max()
+
+
+@pytest.mark.parametrize("flow,words", [
+    ("mobility 1e-13 storage 1e-7", "porosity, mobility and storage are required"),
+    ("porosity 1.2 mobility 1e-13 storage 1e-7", "porosity 1.2 must be in (0, 1)"),
+    ("porosity 0.4 mobility 1e-13 storage 0", "storage 0 must be positive"),
+    ("porosity 0.4 mobility -1 storage 1e-7", "mobility -1 must be positive"),
+    ("porosity 0.4 mobility 1e-13 storage 1e-7 humidity 0.5", "humidity needs kelvin"),
+    ("porosity 0.4 mobility 1e-13 storage 1e-7 evaporation 1e-7 nowhere",
+     "evaporation group 'nowhere' does not exist"),
+    ("porosity 0.4 mobility 1e-13 storage 1e-7 drip 3", "unknown keyword 'drip'"),
+])
+def test_bad_input_is_a_clear_error(rundir, flow, words):
+    X, V = lattice(4, 4, 4, 1e-3)
+    write_data(rundir / "points.data", X, V)
+    text = flow_input(3e-3).replace(
+        f"porosity 0.4 mobility {MOB} storage {SS} ", flow + " ")
+    p = run_lmp(text, rundir)
+    assert p.returncode != 0 and "ERROR" in p.stdout and words in p.stdout, p.stdout[-1500:]
+    assert "Segmentation" not in p.stdout
+
+
+def test_flow_and_a_ramp_together_are_refused(rundir):
+    X, V = lattice(4, 4, 4, 1e-3)
+    write_data(rundir / "points.data", X, V)
+    p = run_lmp(flow_input(3e-3, before="fix ramp all suction/ramp 0 1e4 2"), rundir)
+    assert p.returncode != 0 and "both would set the suction" in p.stdout
