@@ -297,3 +297,91 @@ def test_flow_and_a_ramp_together_are_refused(rundir):
     write_data(rundir / "points.data", X, V)
     p = run_lmp(flow_input(3e-3, before="fix ramp all suction/ramp 0 1e4 2"), rundir)
     assert p.returncode != 0 and "both would set the suction" in p.stdout
+
+
+# --- 5. unsaturated drying of a column against an independent Richards solver ------------
+
+VG = (20e3, 1.5, 0.05, 1.0)            # sa, n, S1, S2 of the column's soil
+POR = 0.4
+
+
+def vg_theta(s):
+    sa, n, s1, s2 = VG
+    m = 1 - 1 / n
+    return POR * (s1 + (s2 - s1) * (1 + (np.maximum(s, 0) / sa) ** n) ** -m) - SS * s
+
+
+def vg_kr(s):
+    sa, n, s1, s2 = VG
+    m = 1 - 1 / n
+    se = (1 + (np.maximum(s, 0) / sa) ** n) ** -m
+    return np.sqrt(se) * (1 - (1 - se ** (1 / m)) ** m) ** 2
+
+
+def vg_capacity(s):
+    """-d theta/ds of vg_theta."""
+    sa, n, s1, s2 = VG
+    m = 1 - 1 / n
+    x = (np.maximum(s, 1e-300) / sa) ** n
+    return POR * (s2 - s1) * m * n * x / np.maximum(s, 1e-300) * (1 + x) ** (-m - 1) + SS
+
+
+def richards_fd(H, S0, S_top, t_end, ncell=100):
+    """Cell-centred, mass-conservative explicit finite differences of Richards'
+    equation d theta/dt = -dJ/dx, J = -k kr dp/dx = k kr ds/dx (p = -s), on
+    (0, H): J = 0 at x = 0, s = S_top on the face x = H; face permeability the
+    mean of the two sides'; steps at 0.4 of the explicit limit; s from theta by
+    bisection.  Independent of the plugin (numpy only)."""
+    dx = H / ncell
+    x = (np.arange(ncell) + 0.5) * dx
+    s = np.full(ncell, S0, float)
+    th = vg_theta(s)
+    dist = np.r_[np.full(ncell - 1, dx), 0.5 * dx]
+    t = 0.0
+    while t < t_end:
+        sg = np.r_[s, S_top]
+        krg = vg_kr(sg)
+        kf = 0.5 * (krg[:-1] + krg[1:]) * MOB
+        J = kf * (sg[1:] - sg[:-1]) / dist                # at the faces above the cells
+        div = -(J - np.r_[0.0, J[:-1]]) / dx
+        h = min(0.4 * np.min(vg_capacity(s) * dx * dist / (2 * kf)), t_end - t)
+        th = th + h * div
+        lo, hi = np.zeros(ncell), np.full(ncell, 1e9)
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            wet = vg_theta(mid) > th
+            lo, hi = np.where(wet, mid, lo), np.where(wet, hi, mid)
+        s = 0.5 * (lo + hi)
+        t += h
+    return x, s
+
+
+@pytest.mark.slow
+def test_unsaturated_column_dries_like_richards(rundir):
+    h, m = 1e-3, 3
+    delta = m * h * 1.02
+    H, pad = 20e-3, 2 * m * h
+    S0, S_top = 20e3, 200e3
+    nw = 2 * m + 1
+    nx = int(round((H + pad) / h))
+    X, V = lattice(nx, nw, nw, h)
+    X[:, 0] += 0.5 * h
+    X[:, 1:] += 0.5 * h
+    write_box(rundir / "points.data", X, V, [(-h, H + pad + h), (0, nw * h), (0, nw * h)])
+    t_end = 2e4
+    before = (f"region top block {H} INF INF INF INF INF units box\ngroup top region top\n"
+              f"variable s0 atom {S0}+({S_top}-{S0})*(x>{H})")
+    vg = " ".join(repr(float(v)) for v in VG)
+    p = run_lmp(flow_input(delta, vg=vg, flow="initial v_s0 fixed top", before=before,
+                           steps=20, dt=t_end / 20, boundary="m p p"), rundir)
+    assert p.returncode == 0, p.stdout[-3000:]
+    d = read_dump(rundir / "out.dump")
+    x, s = d["x"], d["f_PERI_UNSAT_SUCTION"]
+    col = x < H
+    xf, sf = richards_fd(H, S0, S_top, t_end)
+    ref = np.interp(x[col], xf, sf)
+    err = np.abs(s[col] - ref).max() / (S_top - S0)
+    # measured 0.042 of the suction range (h = 1 mm, delta = 3 h: the nonlocal
+    # boundary layer at the held top, first order in h as in the saturated test)
+    assert err < 0.05, err
+    assert s[col].max() > S0 + 0.2 * (S_top - S0)         # a drying front went in
