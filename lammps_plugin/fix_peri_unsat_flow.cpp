@@ -146,6 +146,7 @@ FixPeriUnsatFlow::FixPeriUnsatFlow(LAMMPS *lmp, int narg, char **arg) :
   last_substeps = 0;
   last_dt = 0.0;
   initialised = 0;
+  paused = 0;
   grow_arrays(atom->nmax);
   atom->add_callback(Atom::GROW);
 }
@@ -299,7 +300,20 @@ double FixPeriUnsatFlow::evaporation(int i, double s) const
 
 void FixPeriUnsatFlow::end_of_step()
 {
-  advance(update->dt);
+  if (!paused) advance(update->dt);
+}
+
+double FixPeriUnsatFlow::mean_suction() const
+{
+  double loc[2] = {0.0, 0.0}, all[2];
+  const double *s = fix_suction->suction;
+  for (int i = 0; i < atom->nlocal; i++)
+    if (atom->mask[i] & groupbit) {
+      loc[0] += s[i];
+      loc[1] += 1.0;
+    }
+  MPI_Allreduce(loc, all, 2, MPI_DOUBLE, MPI_SUM, world);
+  return all[1] > 0.0 ? all[0] / all[1] : 0.0;
 }
 
 int FixPeriUnsatFlow::advance(double dt)

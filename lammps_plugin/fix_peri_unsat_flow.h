@@ -64,6 +64,8 @@ class FixPeriUnsatFlow : public Fix {
   // advance the suction field by dt (time units) in stable sub-steps;
   // returns the number of sub-steps.  Collective.
   int advance(double dt);
+  double mean_suction() const;    // over the group (all ranks; collective)
+  int paused;                     // 1: end_of_step does not advance (set by peri/unsat/relax)
 
  private:
   double porosity, mobility, storage, s_initial, evap_rate, kelvin, humidity, safety;

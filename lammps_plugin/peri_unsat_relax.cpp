@@ -22,6 +22,10 @@
      budget  B                        force evaluations per load step (10 x maxeval)
      unconverged stop | continue      after a load step that cannot reach equilibrium:
                                       end the load stepping (default) or go on
+     flow    dt                       with fix peri/unsat/flow: each load step first
+                                      advances the flow by dt (time units), then relaxes
+                                      at the suction field it leaves (the table's suction
+                                      is then the mean over the soil)
      dstress ds                       split every load step into equal sub-steps (in
                                       suction) that raise the suction stress S_r s by at
                                       most ds (pressure units; at most 4096 sub-steps)
@@ -54,6 +58,7 @@
 #include "fix_peri_unsat_suction.h"
 #include "fix_peri_unsat_dynamics.h"
 #include "fix_peri_unsat_fracture.h"
+#include "fix_peri_unsat_flow.h"
 #include "fix_peri_unsat_friction.h"
 #include "fix_peri_unsat_relax_state.h"
 #include "fix_suction_ramp.h"
@@ -132,7 +137,7 @@ void RelaxPeriUnsat::parse(int narg, char **arg)
   int iarg = 1;
   auto is_keyword = [](const std::string &w) {
     for (const char *k : {"mode", "check", "mass", "safety", "dstress", "passes", "ftol", "ftol/pass", "maxiter", "maxeval", "budget", "unconverged",
-                          "adapt", "warm", "dmax", "verbose", "every", "line"})
+                          "adapt", "warm", "dmax", "verbose", "every", "line", "flow"})
       if (w == k) return true;
     return false;
   };
@@ -161,6 +166,11 @@ void RelaxPeriUnsat::parse(int narg, char **arg)
       else if (strcmp(val, "dynamic") == 0) staggered = dynamic = 1;
       else
         error->all(FLERR, "peri/unsat/relax: mode '{}' must be staggered, single or dynamic", val);
+    } else if (key == "flow") {
+      flow_dt = utils::numeric(FLERR, val, false, lmp);
+      if (!(flow_dt > 0.0) || !std::isfinite(flow_dt))
+        error->all(FLERR, "peri/unsat/relax: flow {} must be positive (the physical time of "
+                   "one load step, time units)", val);
     } else if (key == "dstress") {
       dstress = utils::numeric(FLERR, val, false, lmp);
       if (!(dstress > 0.0) || !std::isfinite(dstress))
@@ -308,6 +318,7 @@ void RelaxPeriUnsat::command(int narg, char **arg)
     if (load_step(istep)) break;
 
   for (auto *r : ramps) r->release();
+  for (auto *f : flows) f->paused = 0;
   if (dyn) {    // a later run of the user's must not integrate with it
     modify->delete_fix("PERI_UNSAT_DYNAMICS");
     dyn = nullptr;
@@ -355,6 +366,20 @@ void RelaxPeriUnsat::setup_styles()
   frictions.clear();
   for (auto *f : modify->get_fix_by_style("^peri/unsat/friction$"))
     frictions.push_back(dynamic_cast<FixPeriUnsatFriction *>(f));
+  flows.clear();
+  for (auto *f : modify->get_fix_by_style("^peri/unsat/flow$"))
+    flows.push_back(dynamic_cast<FixPeriUnsatFlow *>(f));
+  if (flow_dt > 0.0 && flows.empty())
+    error->all(FLERR, "peri/unsat/relax: flow {} needs a fix peri/unsat/flow", flow_dt);
+  if (!flows.empty() && flow_dt <= 0.0)
+    error->all(FLERR, "peri/unsat/relax: fix {} peri/unsat/flow is defined; give 'flow dt', the "
+               "physical time of one load step", flows[0]->id);
+  if (!flows.empty() && (dstress > 0.0 || adapt > 0.0))
+    error->all(FLERR, "peri/unsat/relax: dstress and adapt sub-step a suction ramp; with fix "
+               "peri/unsat/flow the load step is its time step 'flow dt'");
+  for (auto *f : flows) f->paused = 1;    // the relaxations' own runs are not drying time
+  // the flow needs the bond families and its initial field before it advances
+  if (!flows.empty() && !pair->fix_bonds->built) quietly("run 0 post no");
 }
 
 /* ----------------------------------------------------------------------
@@ -421,6 +446,7 @@ int RelaxPeriUnsat::load_step(int istep)
     sp.kshow = sp.knext.back();
   }
   sp.t0 = sp.tnote = platform::walltime();
+  for (auto *f : flows) f->advance(flow_dt);    // the drying of this load step
 
   if (dynamic || adapt <= 0.0 || fractures.empty() || ramps.empty() || nsteps == 0)
     equal_substeps(sp);
@@ -581,6 +607,8 @@ int RelaxPeriUnsat::finish_step(Step &sp)
   if (!ramps.empty()) {
     s_show = ramps[0]->current_suction();
     sr_show = ramps[0]->compute_vector(3);
+  } else if (!flows.empty()) {
+    s_show = flows[0]->mean_suction();
   }
   std::string flag;
   if (st.stop != CONVERGED)

@@ -31,6 +31,7 @@ class RelaxPeriUnsat : public Command {
   int physical_mass = 0;  // dynamic: 1 = rho V and the stable dt, 0 = fictitious masses (ADR)
   double safety = 0.9;    // dynamic: fraction of the stable time step
   double dstress = 0.0;   // > 0: sub-steps raise the suction stress S_r s by at most this
+  double flow_dt = 0.0;   // > 0: each load step advances the flow fixes by this time
   int max_passes = 1000;
   double ftol_rel = 1.0e-6;
   double ftol_pass = -1.0;    // relative tolerance of passes after a break (< 0: = ftol)
@@ -67,6 +68,7 @@ class RelaxPeriUnsat : public Command {
   // what command() drives and the scales it works in (setup_styles, setup_scales)
   std::vector<class FixSuctionRamp *> ramps;
   std::vector<class FixPeriUnsatFracture *> fractures;
+  std::vector<class FixPeriUnsatFlow *> flows;
   int nsteps = 0;
   double vbar = 0.0, spacing = 0.0, area = 0.0, kmax = 0.0;
   struct Totals {

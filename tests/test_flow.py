@@ -385,3 +385,77 @@ def test_unsaturated_column_dries_like_richards(rundir):
     # boundary layer at the held top, first order in h as in the saturated test)
     assert err < 0.05, err
     assert s[col].max() > S0 + 0.2 * (S_top - S0)         # a drying front went in
+
+
+# --- coupling: peri/unsat/relax with 'flow dt' ----------------------------------------------
+
+def drying_block(flow, relax, extra=""):
+    """A free 6 x 4 x 3 mm soil block (1 mm lattice, units micro: um, kPa, us),
+    drying from its top layer; mobility 1e-13 m^2/(Pa s) = 1e-4 um^2/(kPa us)."""
+    return f"""units micro
+boundary m m m
+atom_style peri
+atom_modify map array
+lattice sc 1000.0
+region box block -0.5 5.5 -0.5 3.5 -0.5 2.5
+create_box 1 box
+create_atoms 1 box
+set group all volume 1.0e9
+set group all density 1.8
+pair_style peri/unsat
+pair_coeff 1 1 4.9e4 1.88e4 3015.0 20.0 1.5 0.05 1.0
+region top block INF INF INF INF 1500 INF units box
+group top region top
+fix flow all peri/unsat/flow porosity 0.4 mobility 1e-4 storage 1e-4 {flow}
+{relax}
+write_dump all custom state.dump id x y z f_PERI_UNSAT_SUCTION modify format float %.17g
+{extra}"""
+
+
+def test_relax_with_flow_relaxes_each_load_step_at_the_dried_field(rundir):
+    """Three load steps of 1000 s: the suction field is the flow's alone (the same
+    as drying for 3000 s without mechanics), the mean suction rises in the table,
+    and each state is the equilibrium of its field: relaxing that field again from
+    the reference positions (no flow) gives the same positions."""
+    from pydriver import relax_table as rt
+    flow = "initial 10.0 evaporation 1e-7 top"           # 10 kPa, 1e-7 m/s
+    p = run_lmp(drying_block(flow, "peri/unsat/relax 3 flow 1e9"), rundir,
+                name="in.relax")
+    assert p.returncode == 0, p.stdout[-3000:]
+    rows = rt.read(p.stdout)
+    assert [r["step"] for r in rows] == [1, 2, 3] and all(r["converged"] for r in rows)
+    s_mean = [r["suction"] for r in rows]
+    assert s_mean[0] > 10.0 and s_mean[0] < s_mean[1] < s_mean[2]
+    a = read_dump(rundir / "state.dump")
+    (rundir / "state.dump").rename(rundir / "coupled.dump")
+    # the same drying without mechanics
+    p = run_lmp(drying_block(flow, "timestep 1e9\nrun 3"), rundir, name="in.flow")
+    assert p.returncode == 0, p.stdout[-3000:]
+    b = read_dump(rundir / "state.dump")
+    assert np.abs(a["f_PERI_UNSAT_SUCTION"] - b["f_PERI_UNSAT_SUCTION"]).max() <= \
+        1e-12 * a["f_PERI_UNSAT_SUCTION"].max()
+    assert a["f_PERI_UNSAT_SUCTION"].max() > 1.5 * a["f_PERI_UNSAT_SUCTION"].min()   # a gradient
+    # that field, relaxed from scratch without drying
+    table = "\n".join(f"{int(i)} {float(v)!r}" for i, v in zip(a["id"], a["f_PERI_UNSAT_SUCTION"]))
+    (rundir / "s.txt").write_text(f"# suction\n{len(a['id'])}\n{table}\n")
+    again = drying_block("initial v_s", "peri/unsat/relax 1 flow 1e-30")
+    again = again.replace("fix flow all", "variable s atomfile s.txt\nfix flow all")
+    p = run_lmp(again, rundir, name="in.again")
+    assert p.returncode == 0, p.stdout[-3000:]
+    c = read_dump(rundir / "state.dump")
+    u = np.c_[a["x"], a["y"], a["z"]]
+    w = np.c_[c["x"], c["y"], c["z"]]
+    X = np.c_[a["x"], a["y"], a["z"]]
+    disp = np.abs(u - np.round(X / 1000) * 1000).max()
+    assert disp > 0.1                                         # um: the drying moved the block
+    # measured: 0.70 um largest displacement, the two states 6e-7 um apart
+    assert np.abs(u - w).max() <= 1e-4 * disp, (np.abs(u - w).max(), disp)
+
+
+def test_relax_flow_keyword_errors(rundir):
+    p = run_lmp(drying_block("initial 10.0", "peri/unsat/relax 2"), rundir)
+    assert p.returncode != 0 and "give 'flow dt'" in p.stdout
+    p = run_lmp(drying_block("initial 10.0", "peri/unsat/relax 2 flow 1e9 dstress 1"), rundir)
+    assert p.returncode != 0 and "the load step is its time step" in p.stdout
+    p = run_lmp(drying_block("initial 10.0", "peri/unsat/relax 2 flow -1"), rundir)
+    assert p.returncode != 0 and "flow -1 must be positive" in p.stdout
