@@ -36,6 +36,7 @@ FixPeriUnsatFlow::FixPeriUnsatFlow(LAMMPS *lmp, int narg, char **arg) :
   if (!atom->peri_flag || !atom->vfrac)
     error->all(FLERR, "fix {} peri/unsat/flow needs atom_style peri (volumes)", id);
   porosity = mobility = storage = s_initial = evap_rate = kelvin = humidity = 0.0;
+  crack_damage = 0.0;
   safety = 0.5;
   have_initial = 0;
   fixed_bit = evap_bit = 0;
@@ -99,6 +100,12 @@ FixPeriUnsatFlow::FixPeriUnsatFlow(LAMMPS *lmp, int narg, char **arg) :
                    "of water per time)", id, evap_rate);
       evap_bit = group_bit(iarg + 1, "evaporation");
       iarg += 3;
+    } else if (strcmp(k, "cracks") == 0) {
+      crack_damage = value(iarg);
+      if (!(crack_damage > 0.0 && crack_damage <= 1.0))
+        error->all(FLERR, "fix {} peri/unsat/flow: cracks {} must be in (0, 1] (the damage "
+                   "from which a point's crack faces evaporate too)", id, crack_damage);
+      iarg += 2;
     } else if (strcmp(k, "kelvin") == 0) {
       kelvin = value(iarg);
       if (!(kelvin > 0.0))
@@ -119,13 +126,15 @@ FixPeriUnsatFlow::FixPeriUnsatFlow(LAMMPS *lmp, int narg, char **arg) :
       iarg += 2;
     } else {
       error->all(FLERR, "fix {} peri/unsat/flow: unknown keyword '{}'; expected porosity, "
-                 "mobility, storage, initial, fixed, evaporation, kelvin, humidity or safety",
+                 "mobility, storage, initial, fixed, evaporation, cracks, kelvin, humidity or safety",
                  id, k);
     }
   }
   if (!have_n || !have_k || !have_s)
     error->all(FLERR, "fix {} peri/unsat/flow: porosity, mobility and storage are required "
                "(fix ID group peri/unsat/flow porosity n mobility k storage Ss ...)", id);
+  if (crack_damage > 0.0 && !evap_bit)
+    error->all(FLERR, "fix {} peri/unsat/flow: cracks needs evaporation E GROUP (its rate)", id);
   if (humidity > 0.0 && kelvin <= 0.0)
     error->all(FLERR, "fix {} peri/unsat/flow: humidity needs kelvin S0 (the surface "
                "humidity exp(-s/S0) it is compared with)", id);
@@ -286,7 +295,10 @@ double FixPeriUnsatFlow::suction_of(int t, double th, double s_guess) const
 
 double FixPeriUnsatFlow::evaporation(int i, double s) const
 {
-  if (!evap_bit || !(atom->mask[i] & evap_bit) || evap_rate <= 0.0) return 0.0;
+  if (evap_rate <= 0.0 || !(atom->mask[i] & groupbit)) return 0.0;
+  const bool exposed = (evap_bit && (atom->mask[i] & evap_bit)) ||
+      (crack_damage > 0.0 && pair->damage && pair->damage[i] >= crack_damage);
+  if (!exposed) return 0.0;
   double f = 1.0;
   if (kelvin > 0.0) {
     const double rh = std::exp(-std::max(s, 0.0) / kelvin);

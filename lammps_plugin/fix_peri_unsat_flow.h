@@ -2,7 +2,7 @@
    peri-unsat: fix peri/unsat/flow, unsaturated peridynamic Darcy flow.
 
      fix ID group peri/unsat/flow porosity n mobility k storage Ss
-         [initial s0 | v_name] [fixed GROUP] [evaporation E GROUP] [kelvin S0]
+         [initial s0 | v_name] [fixed GROUP] [evaporation E GROUP] [cracks D] [kelvin S0]
          [humidity RH] [safety f]
 
    Owns the per-atom matric suction s of its group (written into the pair's
@@ -24,8 +24,9 @@
    mobility k_int / mu = K_h / (rho_w g); Ss > 0 the specific storage (the
    water released per unit suction at saturation).
    e_i = E f(s_i) V_i^(2/3) / V_i is the evaporation of the atoms of the
-   evaporation group (potential rate E, length per time, through the face
-   V_i^(2/3) of their cell); with kelvin S0 the surface humidity is
+   evaporation group and, with cracks D, of every atom whose damage reaches D
+   (its crack faces are exposed to the air) (potential rate E, length per
+   time, through the face V_i^(2/3) of their cell); with kelvin S0 the surface humidity is
    exp(-s/S0) (Kelvin's law, S0 = rho_w R T / M_w, 1.35e8 Pa at 20 C) and
    f = max(0, (exp(-s/S0) - RH) / (1 - RH)), else f = 1.
    Explicit, mass-conservative: theta is updated (the fluxes are
@@ -69,6 +70,7 @@ class FixPeriUnsatFlow : public Fix {
 
  private:
   double porosity, mobility, storage, s_initial, evap_rate, kelvin, humidity, safety;
+  double crack_damage;      // > 0: atoms this damaged evaporate too (their crack faces)
   int have_initial, fixed_bit, evap_bit, initialised;
   double evaporated;        // water volume evaporated so far (all ranks)
   int last_substeps;

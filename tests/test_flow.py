@@ -459,3 +459,27 @@ def test_relax_flow_keyword_errors(rundir):
     assert p.returncode != 0 and "the load step is its time step" in p.stdout
     p = run_lmp(drying_block("initial 10.0", "peri/unsat/relax 2 flow -1"), rundir)
     assert p.returncode != 0 and "flow -1 must be positive" in p.stdout
+
+
+def test_crack_faces_evaporate_with_the_cracks_keyword(rundir):
+    """Bonds across a plane broken (half the block pulled away): the damaged
+    points below the top layer evaporate too, the intact ones do not."""
+    flow = "initial 10.0 evaporation 1e-7 top cracks 0.2"
+    extra = "write_dump all custom crack.dump id z c_pa[5] f_flow[3] modify format float %.17g"
+    text = drying_block(flow, "compute pa all peri/unsat/atom\n"
+                        "region right block 2500 INF INF INF INF INF units box\n"
+                        "group right region right\n"
+                        "fix crack all peri/unsat/fracture pair 1 1 stretch 1e-3\n"
+                        "run 0 post no\ndisplace_atoms right move 100 0 0 units box\n"
+                        "region left block INF 500 INF INF INF INF units box\n"
+                        "group left region left\ngroup ends union left right\n"
+                        "fix hold ends setforce 0.0 0.0 0.0\n"
+                        "peri/unsat/relax 0 flow 1e6 mode single\ntimestep 1e6\nrun 1", extra)
+    p = run_lmp(text, rundir)
+    assert p.returncode == 0, p.stdout[-3000:]
+    d = read_dump(rundir / "crack.dump")
+    low = d["z"] < 1500
+    damaged = low & (d["c_pa[5]"] >= 0.2)
+    intact = low & (d["c_pa[5]"] < 0.2)
+    assert damaged.sum() > 0 and intact.sum() > 0
+    assert np.all(d["f_flow[3]"][damaged] > 0) and np.all(d["f_flow[3]"][intact] == 0)
