@@ -140,7 +140,7 @@ FixPeriUnsatFlow::FixPeriUnsatFlow(LAMMPS *lmp, int narg, char **arg) :
                "humidity exp(-s/S0) it is compared with)", id);
 
   vector_flag = 1;
-  size_vector = 4;
+  size_vector = 5;
   global_freq = 1;
   extvector = 0;
   peratom_flag = 1;
@@ -156,6 +156,7 @@ FixPeriUnsatFlow::FixPeriUnsatFlow(LAMMPS *lmp, int narg, char **arg) :
   last_dt = 0.0;
   initialised = 0;
   paused = 0;
+  nadvance = 0;
   grow_arrays(atom->nmax);
   atom->add_callback(Atom::GROW);
 }
@@ -400,6 +401,7 @@ int FixPeriUnsatFlow::advance(double dt)
   MPI_Allreduce(&evap_step, &all, 1, MPI_DOUBLE, MPI_SUM, world);
   evaporated += all;
   last_substeps = nsub;
+  nadvance++;
   return nsub;
 }
 
@@ -417,7 +419,8 @@ double FixPeriUnsatFlow::compute_vector(int n)
   }
   if (n == 1) return evaporated;
   if (n == 2) return last_substeps;
-  return last_dt;
+  if (n == 3) return last_dt;
+  return (double) nadvance;
 }
 
 int FixPeriUnsatFlow::pack_forward_comm(int n, int *list, double *buf, int, int *)
@@ -456,10 +459,10 @@ void FixPeriUnsatFlow::grow_arrays(int n)
 void FixPeriUnsatFlow::write_restart(FILE *fp)
 {
   if (comm->me != 0) return;
-  double list[2] = {evaporated, (double) initialised};
-  int size = 2 * sizeof(double);
+  double list[3] = {evaporated, (double) initialised, (double) nadvance};
+  int size = 3 * sizeof(double);
   fwrite(&size, sizeof(int), 1, fp);
-  fwrite(list, sizeof(double), 2, fp);
+  fwrite(list, sizeof(double), 3, fp);
 }
 
 void FixPeriUnsatFlow::restart(char *buf)
@@ -467,6 +470,7 @@ void FixPeriUnsatFlow::restart(char *buf)
   auto *list = (double *) buf;
   evaporated = list[0];
   initialised = static_cast<int>(list[1]);
+  nadvance = static_cast<bigint>(list[2]);
 }
 
 double FixPeriUnsatFlow::memory_usage()

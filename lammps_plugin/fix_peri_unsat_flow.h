@@ -35,7 +35,8 @@
    the stable step min_i C_i / sum_j w_ij (C = n |dS_r/ds| + Ss) and than the
    step that raises an evaporating atom's suction by a tenth of s + sa.
    Output: vector [total water volume sum theta V, water evaporated, sub-steps
-   of the last timestep, last sub-step length]; per-atom array [water
+   of the last timestep, last sub-step length, advances so far (the load step
+   under peri/unsat/relax ... flow dt)]; per-atom array [water
    inflow rate q_i, theta_i, evaporation rate e_i] (1/time).
 ------------------------------------------------------------------------- */
 
@@ -74,6 +75,7 @@ class FixPeriUnsatFlow : public Fix {
   int have_initial, fixed_bit, evap_bit, initialised;
   double evaporated;        // water volume evaporated so far (all ranks)
   int last_substeps;
+  bigint nadvance;          // advances so far (timesteps, or load steps of peri/unsat/relax)
   double last_dt;
   class PairPeriUnsat *pair;
   class FixPeriUnsatBonds *fix_bonds;

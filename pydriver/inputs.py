@@ -39,6 +39,28 @@ def soil_cracks(scene) -> bool:
     return soil["energy"] > 0 or soil["critical_stretch"] > 0
 
 
+def flow_lines(scene, geom) -> str:
+    """fix peri/unsat/flow of a drying scene: the soil dries through its top
+    layer (and its crack faces), from suction_start, in units micro."""
+    fp = scene.flow_parameters()
+    soil_z = geom.X[geom.soil, 2]
+    ztop = (soil_z.max() - 0.5 * geom.info["layer"]) * LENGTH
+    cracks = (f" cracks {_fmt(fp['crack_damage'])}"
+              if fp["crack_damage"] > 0 and fp["evaporation"] > 0 else "")
+    return (f"# drying: top layer (z > {ztop:.6g} um) evaporates {fp['evaporation']:.4g} m/s "
+            f"potential, K_h {scene['flow']['conductivity']:.4g} m/s, {fp['step_time']:.6g} s "
+            "per load step\n"
+            f"region          toplayer block INF INF INF INF {_fmt(ztop)} INF units box\n"
+            "group           toplayer region toplayer\n"
+            "group           top intersect toplayer soil\n"
+            f"fix             flow soil peri/unsat/flow porosity {_fmt(fp['porosity'])} "
+            f"mobility {_fmt(fp['mobility'] * units.MOBILITY)} "
+            f"storage {_fmt(fp['storage'] * units.COMPLIANCE)} "
+            f"initial {_fmt(scene['loading']['suction_start'] * PRESSURE)} "
+            f"evaporation {_fmt(fp['evaporation'] * units.VELOCITY)} top{cracks} "
+            f"kelvin {_fmt(fp['kelvin'] * PRESSURE)} humidity {_fmt(fp['humidity'])}\n")
+
+
 def input_text(scene, geom, data_name: str, dump_dir: str = "dumps", alt_dir: str | None = None) -> str:
     if alt_dir:      # dumps next to the data, from either directory
         dump_dir = "${dumpdir}"
@@ -61,7 +83,8 @@ def input_text(scene, geom, data_name: str, dump_dir: str = "dumps", alt_dir: st
         _fmt(fr["sequential"]), " select local" if fr["select"] == "local" else "",
         f" seed {scene['scene']['seed']}" if scatter else "",
         " ".join(pair_command(p, fr[p]) for p in FRACTURE_PAIRS), pair_off())
-    dump = (f"write_dump soil custom {dump_dir}/{name}.$(f_dry[1]:%04.0f).dump {DUMP_COLUMNS} "
+    counter = "f_flow[5]" if scene["flow"]["enabled"] else "f_dry[1]"    # the load step k
+    dump = (f"write_dump soil custom {dump_dir}/{name}.$({counter}:%04.0f).dump {DUMP_COLUMNS} "
             "modify format float %.10g")
     sK, sG = _fmt(K * PRESSURE), _fmt(G * PRESSURE)
     ah = scene["container"]["adhesion_horizon"]
@@ -81,6 +104,8 @@ def input_text(scene, geom, data_name: str, dump_dir: str = "dumps", alt_dir: st
         maxiter += f" check {sv['check']}"
     if sv["mass"] != lookup("solver.mass").default:
         maxiter += f" mass {sv['mass']}"
+    flow_dt = (f" flow {_fmt(scene.flow_parameters()['step_time'] * units.TIME)}"
+               if scene["flow"]["enabled"] else "")
     read_data = f"read_data       {data_name}"
     if alt_dir:      # runs from its own directory or from the one above (lmp -in inputs/x.in)
         read_data = (f'if "$(is_file({data_name}))" then "read_data {data_name}" '
@@ -117,7 +142,11 @@ neighbor        {_fmt(0.1 * delta)} bin
 """
     if present - {geo.SOIL}:
         text += "fix             hold container setforce 0.0 0.0 0.0\n"
-    text += f"""fix             dry soil suction/ramp {_fmt(lo['suction_start'] * PRESSURE)} {_fmt(lo['suction_end'] * PRESSURE)} {lo['steps']}
+    flow = scene["flow"]["enabled"]
+    if flow:
+        text += flow_lines(scene, geom)
+    else:
+        text += f"""fix             dry soil suction/ramp {_fmt(lo['suction_start'] * PRESSURE)} {_fmt(lo['suction_end'] * PRESSURE)} {lo['steps']}
 """
     if soil_cracks(scene):
         text += frac + "\n"
@@ -135,7 +164,7 @@ neighbor        {_fmt(0.1 * delta)} bin
     # bonds: the soil-soil reference list once, the broken ones with every dump
     bonds = (f"write_dump soil local {dump_dir}/{name}.bonds.dump index c_bonds[1] c_bonds[2] "
              "c_bonds[6] modify format float %.10g")
-    broken = (f"write_dump soil local {dump_dir}/{name}.broken.$(f_dry[1]:%04.0f).dump index "
+    broken = (f"write_dump soil local {dump_dir}/{name}.broken.$({counter}:%04.0f).dump index "
               "c_broken[1] c_broken[2] c_broken[4] c_broken[5] c_broken[7] modify format float "
               "%.10g")
     text += f"""compute         pa all peri/unsat/atom
@@ -144,15 +173,15 @@ compute         broken soil peri/unsat/bond/local broken
 min_style       {sv['min_style']}
 
 shell           mkdir {dump_dir}
-thermo_style    custom step f_dry[1] f_dry[4] pe
+thermo_style    custom step {"f_flow[5] f_flow[1]" if flow else "f_dry[1] f_dry[4]"} pe
 run             0 post no                          # families, load step 0, reference dumps
-{dump.replace('$(f_dry[1]:%04.0f)', '0000')}
+{dump.replace(f'$({counter}:%04.0f)', '0000')}
 {bonds}
-peri/unsat/relax {lo['steps']} mode {sv['mode']} ftol {_fmt(sv['ftol'])} passes {sv['passes']} dmax {_fmt(sv['dmax_fraction'] * spacing)}{maxiter} every {out['dump_every']} "{dump}" "{broken}"
+peri/unsat/relax {lo['steps']} mode {sv['mode']} ftol {_fmt(sv['ftol'])} passes {sv['passes']} dmax {_fmt(sv['dmax_fraction'] * spacing)}{maxiter}{flow_dt} every {out['dump_every']} "{dump}" "{broken}"
 """
     if lo["steps"] % out["dump_every"]:
         for d in (dump, broken):
-            text += d.replace("$(f_dry[1]:%04.0f)", f"{lo['steps']:04d}") + "\n"
+            text += d.replace(f"$({counter}:%04.0f)", f"{lo['steps']:04d}") + "\n"
     return text
 
 

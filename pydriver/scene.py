@@ -23,6 +23,9 @@ from .schema import (KINDS, MAX_SHRINKAGE_STRAIN, MAX_STEPS, REQUIRED, SCHEMA,  
                      SceneError, Field)
 
 GRAVITY = 9.81                  # m/s^2: the self-weight normal stress of a frictional base
+WATER_DENSITY = 1000.0          # kg/m^3
+WATER_MOLAR_MASS = 0.018015     # kg/mol (Kelvin's law)
+GAS_CONSTANT = 8.314462618      # J/(mol K)
 
 
 # solver presets: the fields each sets unless the scene sets them; dstress is
@@ -113,6 +116,20 @@ class Scene:
                 "cohesion": c["base_cohesion"], "friction": c["base_friction"],
                 "normal": sn, "strength": c["base_cohesion"] + c["base_friction"] * sn}
 
+    def flow_parameters(self) -> dict:
+        """The flow fix's parameters in SI: mobility k = K_h / (rho_w g), the
+        specific storage (default 1/K), the Kelvin suction scale
+        S0 = rho_w R T / M_w, the time of one load step."""
+        f, lo = self["flow"], self["loading"]
+        K, _ = self.bulk_shear()
+        return {"porosity": f["porosity"],
+                "mobility": f["conductivity"] / (WATER_DENSITY * GRAVITY),
+                "storage": f["storage"] or 1.0 / K,
+                "evaporation": f["evaporation"], "humidity": f["humidity"],
+                "kelvin": WATER_DENSITY * GAS_CONSTANT * f["temperature"] / WATER_MOLAR_MASS,
+                "crack_damage": f["crack_damage"],
+                "step_time": lo["duration"] / lo["steps"]}
+
     def n_soil(self) -> int:
         g = self["geometry"]
         return int(math.prod(g["grid"])) if self.kind == "bar" else g["points"]
@@ -180,6 +197,8 @@ def validate(raw: dict, source: str = "<dict>") -> Scene:
         given = raw.get("solver", {})
         for key, value in PRESETS[preset].items():
             if key == "dstress_sa":
+                if data["flow"]["enabled"]:
+                    continue            # a flow scene's load step is its time step
                 key, value = "dstress", value * data["material"]["vg_sa"]
             if key not in given:
                 data["solver"][key] = value

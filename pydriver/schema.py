@@ -126,6 +126,7 @@ def _scatter_words(kind, table):
 
 BAR, DISC = ("bar",), ("disc",)
 FRICTIONAL = ("container.base", ("frictional",))
+FLOW = ("flow.enabled", (True,))
 DYNAMIC = ("solver.mode", ("dynamic",))
 QUASI_STATIC = ("solver.mode", ("staggered", "single"))
 
@@ -253,6 +254,26 @@ SCHEMA: dict[str, dict] = {
         "suction_end": F(250e3, "suction at the last load step", "pressure", ">= suction_start",
                          disc=4e6),
         "steps": I(250, "load steps", f"in 1..{MAX_STEPS}", disc=200),
+        "duration": F(0.0, "drying time of a flow scene (each load step is duration / steps; "
+                      "the suction then comes from the flow, starting at suction_start, and "
+                      "suction_end only bounds the small-strain check)", "time", ">= 0"),
+    },
+    "flow": {
+        "enabled": B(False, "drying from the top surface by unsaturated flow (fix "
+                     "peri/unsat/flow) instead of a uniform suction ramp"),
+        "porosity": F(0.4, "porosity", None, "in (0, 1)", applies=FLOW),
+        "conductivity": F(1e-9, "saturated hydraulic conductivity K_h", "velocity", "> 0",
+                          applies=FLOW),
+        "storage": F(0.0, "specific storage (0 = 1/K, the drained compressibility of the "
+                     "skeleton)", "compliance", ">= 0", applies=FLOW),
+        "evaporation": F(3e-3 / 86400, "potential evaporation rate from the top surface "
+                         "(3 mm/day)", "velocity", ">= 0", applies=FLOW),
+        "humidity": F(0.5, "relative humidity of the air (Kelvin's law at the surface)", None,
+                      "in [0, 1)", applies=FLOW),
+        "temperature": F(293.15, "temperature of Kelvin's law", "temperature", "> 0",
+                         applies=FLOW),
+        "crack_damage": F(0.5, "points whose damage reaches this evaporate through their "
+                          "crack faces too (0 = off)", None, "in [0, 1]", applies=FLOW),
     },
     "solver": {
         "preset": C(("none", "fast", "balanced", "accurate"), "none",
@@ -352,6 +373,12 @@ MAX_SHRINKAGE_STRAIN = 0.05     # the model is small-strain
 SCENE_RULES = [
     SceneRule("solver.dstress", "dstress and adapt both sub-step the load; set one of them to 0",
               _dstress_adapt),
+    SceneRule("loading.duration", "a flow scene (flow.enabled = true) needs a drying time > 0",
+              lambda sc: not sc["flow"]["enabled"] or sc["loading"]["duration"] > 0),
+    SceneRule("solver.dstress", "dstress and adapt sub-step a suction ramp; a flow scene's load "
+              "step is its time step: set both to 0",
+              lambda sc: not sc["flow"]["enabled"]
+              or (sc["solver"]["dstress"] == 0 and sc["solver"]["adapt"] == 0)),
     SceneRule("container.base", "a frictional base needs the base (container.bed = true)",
               lambda sc: sc["container"]["base"] != "frictional" or sc["container"]["bed"]),
     SceneRule("output.map_steps", "must be dumped steps (multiples of dump_every, or the last "
@@ -559,7 +586,7 @@ def check_field(path: str, f: Field, value, scene, table=None):
         other, allowed = f.applies
         s, _, k = other.partition(".")
         if scene[s][k] not in allowed and value != f.default_for(scene.kind):
-            raise SceneError(f"{path}: applies where {other} is {' or '.join(allowed)}, not "
+            raise SceneError(f"{path}: applies where {other} is {' or '.join(map(str, allowed))}, not "
                              f"{scene[s][k]!r}; got {value!r}")
     if not f.rule or f.kind in ("list3int", "str", "choice", "bool") and f.check is None:
         return
@@ -575,7 +602,8 @@ def check_field(path: str, f: Field, value, scene, table=None):
 
 # --- the doc table ----------------------------------------------------------------
 
-_UNIT_OF = {"area": "m^2", "length": "m", "pressure": "Pa", "energy/area": "J/m^2", "force/volume^2": "N/m^6",
+_UNIT_OF = {"time": "s", "velocity": "m/s", "compliance": "1/Pa", "temperature": "K",
+            "area": "m^2", "length": "m", "pressure": "Pa", "energy/area": "J/m^2", "force/volume^2": "N/m^6",
             "density": "kg/m^3", "pressure/length": "Pa/m"}
 
 
@@ -605,7 +633,7 @@ def table() -> str:
             rule = ", ".join(f.choices)
         if f.applies is not None:
             rule = (rule + "; " if rule else "") + \
-                f"only where {f.applies[0]} is {' or '.join(f.applies[1])}"
+                f"only where {f.applies[0]} is {' or '.join(map(str, f.applies[1]))}"
         rows.append(f"| `{path}` | {d} | {_UNIT_OF.get(f.dim, '')} | {rule} | {f.doc} |")
     rows += ["", "Rules across fields (reported under the first name):", ""]
     rows += [f"- `{r.path}`: {r.rule}" for r in SCENE_RULES]

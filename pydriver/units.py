@@ -14,6 +14,10 @@ ENERGY_AREA = 1e3     # J/m^2 -> 1e-15 J / um^2
 FORCE_VOL2 = 1e-27    # N/m^6 -> nN / um^6
 STIFF_AREA = 1e-9     # Pa/m -> kPa / um
 DENSITY = 1e-3        # kg/m^3 -> pg/um^3
+TIME = 1e6            # s -> us
+VELOCITY = 1.0        # m/s -> um/us
+MOBILITY = 1e9        # m^2/(Pa s) -> um^2/(kPa us)
+COMPLIANCE = 1e3      # 1/Pa -> 1/kPa
 
 # display units of maps, titles and tables (SI -> mm, SI -> kPa)
 MM = 1e3              # m -> mm
@@ -21,7 +25,8 @@ KPA = 1e-3            # Pa -> kPa
 
 # by dimension (the scene schema's `dim`): SI -> micro
 BY_DIMENSION = {"length": LENGTH, "pressure": PRESSURE, "energy/area": ENERGY_AREA,
-                "force/volume^2": FORCE_VOL2, "pressure/length": STIFF_AREA, "density": DENSITY}
+                "force/volume^2": FORCE_VOL2, "pressure/length": STIFF_AREA, "density": DENSITY,
+                "time": TIME, "velocity": VELOCITY, "compliance": COMPLIANCE}
 
 
 def to_micro(value: float, dim: str | None) -> float:
@@ -39,6 +44,10 @@ SYMBOLS = {
     "N/m^6": ("force/volume^2", 1.0),
     "kg/m^3": ("density", 1.0),
     "Pa*m^0.5": ("toughness", 1.0), "kPa*m^0.5": ("toughness", 1e3),
+    "s": ("time", 1.0), "min": ("time", 60.0), "h": ("time", 3600.0), "day": ("time", 86400.0),
+    "m/s": ("velocity", 1.0), "mm/h": ("velocity", 1e-3 / 3600), "mm/day": ("velocity", 1e-3 / 86400),
+    "1/Pa": ("compliance", 1.0), "1/kPa": ("compliance", 1e-3), "1/MPa": ("compliance", 1e-6),
+    "K": ("temperature", 1.0),
     "Pa/m": ("pressure/length", 1.0), "kPa/mm": ("pressure/length", 1e6),
     "MPa/m": ("pressure/length", 1e6), "GPa/m": ("pressure/length", 1e9),
 }

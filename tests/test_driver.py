@@ -712,3 +712,36 @@ def test_per_pair_fracture_fields_reach_their_pair_of_the_fix():
         validate(bar(fracture={"adhesion": {"scatter": "weibull", "scatter_value": 0.5}}))
     with pytest.raises(SceneError, match="fracture.scatter: renamed fracture.soil.scatter"):
         validate(bar(fracture={"scatter": "normal"}))
+
+
+def test_a_flow_scene_dries_from_its_top_and_relaxes_each_load_step(tmp_path):
+    """flow.enabled: the writer replaces the uniform ramp by fix peri/unsat/flow
+    (top layer evaporating, K_h -> k / (rho_w g), storage 1/K) and gives the
+    relax command the load step's time; the run dries the top first."""
+    from pydriver import geometry as geo
+    sc = load(DATA / "tiny_bar.toml").with_params({
+        "flow.enabled": True, "loading.duration": "1 day", "loading.steps": 4,
+        "loading.suction_start": "30 kPa", "output.dump_every": 2, "output.map_steps": [4],
+        "flow.evaporation": "20 mm/day"})
+    text = inputs.input_text(sc, geo.build(sc), "t.data")
+    assert "suction/ramp" not in text
+    line = next(ln for ln in text.splitlines() if "peri/unsat/flow" in ln).split()
+    kw = dict(zip(line[4::2], line[5::2]))
+    K = sc.bulk_shear()[0]
+    assert float(kw["mobility"]) == pytest.approx(1e-9 / (1000 * 9.81) * 1e9)   # um^2/(kPa us)
+    assert float(kw["storage"]) == pytest.approx(1e3 / K)
+    assert float(kw["initial"]) == pytest.approx(30.0)
+    assert "flow 2.16e+10 " in text                                             # 6 h in us
+    res = runner.run(sc, tmp_path / "run", progress=False)
+    assert res["converged"] and res["load_steps"] == 4
+    steps = runner.read_steps(tmp_path / "run")
+    s = [r["suction"] for r in steps]
+    assert s[0] > 30.0 and all(b > a for a, b in zip(s, s[1:]))                 # kPa, the mean
+    d = post.frame(tmp_path / "run" / "dumps" / "tiny.0004.dump")
+    z = d["x"][:, 2]
+    top, bottom = d["suction"][z > z.max() - 1], d["suction"][z < z.min() + 1]
+    assert top.mean() > bottom.mean() > 30.0
+    with pytest.raises(SceneError, match="loading.duration: a flow scene"):
+        load(DATA / "tiny_bar.toml").with_params({"flow.enabled": True})
+    with pytest.raises(SceneError, match="flow.porosity: applies where flow.enabled is True"):
+        load(DATA / "tiny_bar.toml").with_params({"flow.porosity": 0.3})
