@@ -31,7 +31,7 @@ static constexpr int MAX_SUBSTEPS = 100000000;    // per timestep: beyond it, an
 
 FixPeriUnsatFlow::FixPeriUnsatFlow(LAMMPS *lmp, int narg, char **arg) :
     Fix(lmp, narg, arg), pair(nullptr), fix_bonds(nullptr), fix_suction(nullptr),
-    kappa(nullptr), out(nullptr), nmax(0), initial_var(nullptr)
+    kappa(nullptr), out(nullptr), nmax(0), krel(nullptr), nmax_kr(0), initial_var(nullptr)
 {
   if (!atom->peri_flag || !atom->vfrac)
     error->all(FLERR, "fix {} peri/unsat/flow needs atom_style peri (volumes)", id);
@@ -166,6 +166,7 @@ FixPeriUnsatFlow::~FixPeriUnsatFlow()
   atom->delete_callback(id, Atom::GROW);
   memory->destroy(kappa);
   memory->destroy(out);
+  memory->destroy(krel);
   delete[] initial_var;
 }
 
@@ -344,19 +345,25 @@ int FixPeriUnsatFlow::advance(double dt)
   double evap_step = 0.0;
   while (left > 0.0) {
     comm->forward_comm(this);
+    const int nall = atom->nlocal + atom->nghost;
+    if (nall > nmax_kr) {
+      memory->grow(krel, nall, "peri/unsat/flow:krel");
+      nmax_kr = nall;
+    }
+    for (int i = 0; i < nall; i++) krel[i] = (mask[i] & groupbit) ? rel_perm(type[i], s[i]) : 0.0;
     double limit = left;
     for (int i = 0; i < nlocal; i++) {
       out[i][0] = out[i][2] = 0.0;
       if (!(mask[i] & groupbit)) continue;
       const int ti = type[i];
-      const double kri = rel_perm(ti, s[i]);
+      const double kri = krel[i];
       double q = 0.0, w = 0.0;
       for (int k = 0; k < fix_bonds->npartner[i]; k++) {
         if (fix_bonds->partner[i][k] <= 0) continue;    // broken: an air-filled crack
         const int j = fix_bonds->partner_index(i, k, "fix peri/unsat/flow");
         if (!(mask[j] & groupbit)) continue;
         const double r0 = fix_bonds->r0[i][k];
-        const double c = 0.5 * (kappa[i] + kappa[j]) * 0.5 * (kri + rel_perm(type[j], s[j])) *
+        const double c = 0.5 * (kappa[i] + kappa[j]) * 0.5 * (kri + krel[j]) *
             vfrac[j] / (r0 * r0);
         q += c * (s[i] - s[j]);    // p_j - p_i = s_i - s_j
         w += c;

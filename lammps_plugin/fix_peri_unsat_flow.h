@@ -83,6 +83,8 @@ class FixPeriUnsatFlow : public Fix {
   double *kappa;            // kappa_i, local and ghost
   double **out;             // per-atom output: q, theta, e
   int nmax;
+  double *krel;             // kr of local and ghost atoms, per sub-step
+  int nmax_kr;
   char *initial_var;        // atom-style variable of the initial suction, or nullptr
   int ivar;
   double theta_of(int itype, double s) const;
