@@ -174,6 +174,12 @@ def test_shipped_scenes_are_valid():
     for name in ("bar", "disc"):
         s = load(REPO / "inputs" / f"{name}.toml")
         assert s.kind == name
+    names = sorted(f.stem for f in (REPO / "inputs").glob("*.toml"))
+    assert {"bar", "bar_drying", "disc", "disc_40MPa"} <= set(names)
+    for name in names:                                 # every shipped scene loads
+        load(REPO / "inputs" / f"{name}.toml")
+    dry = load(REPO / "inputs" / "bar_drying.toml")
+    assert dry["flow"]["enabled"] and dry.flow_parameters()["step_time"] == pytest.approx(172.8)
 
 
 # --- geometry -----------------------------------------------------------------------
