@@ -15,6 +15,7 @@
 #include "memory.h"
 #include "modify.h"
 #include "pair_peri_unsat.h"
+#include "platform.h"
 #include "update.h"
 
 #include <cmath>
@@ -140,7 +141,7 @@ FixPeriUnsatFlow::FixPeriUnsatFlow(LAMMPS *lmp, int narg, char **arg) :
                "humidity exp(-s/S0) it is compared with)", id);
 
   vector_flag = 1;
-  size_vector = 5;
+  size_vector = 7;
   global_freq = 1;
   extvector = 0;
   peratom_flag = 1;
@@ -157,6 +158,8 @@ FixPeriUnsatFlow::FixPeriUnsatFlow(LAMMPS *lmp, int narg, char **arg) :
   initialised = 0;
   paused = 0;
   nadvance = 0;
+  substeps_total = 0;
+  wall_total = 0.0;
   grow_arrays(atom->nmax);
   atom->add_callback(Atom::GROW);
 }
@@ -339,6 +342,7 @@ int FixPeriUnsatFlow::advance(double dt)
   double *s = fix_suction->suction;
   if (atom->nmax > nmax) grow_arrays(atom->nmax);
 
+  const double t0 = platform::walltime();
   compute_kappa();    // local atoms (sorting and migration reorder them); ghosts by comm
   double left = dt;
   int nsub = 0;
@@ -408,7 +412,9 @@ int FixPeriUnsatFlow::advance(double dt)
   MPI_Allreduce(&evap_step, &all, 1, MPI_DOUBLE, MPI_SUM, world);
   evaporated += all;
   last_substeps = nsub;
+  substeps_total += nsub;
   nadvance++;
+  wall_total += platform::walltime() - t0;
   return nsub;
 }
 
@@ -427,7 +433,9 @@ double FixPeriUnsatFlow::compute_vector(int n)
   if (n == 1) return evaporated;
   if (n == 2) return last_substeps;
   if (n == 3) return last_dt;
-  return (double) nadvance;
+  if (n == 4) return (double) nadvance;
+  if (n == 5) return (double) substeps_total;
+  return wall_total;
 }
 
 int FixPeriUnsatFlow::pack_forward_comm(int n, int *list, double *buf, int, int *)

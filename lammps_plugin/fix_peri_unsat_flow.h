@@ -36,7 +36,8 @@
    step that raises an evaporating atom's suction by a tenth of s + sa.
    Output: vector [total water volume sum theta V, water evaporated, sub-steps
    of the last timestep, last sub-step length, advances so far (the load step
-   under peri/unsat/relax ... flow dt)]; per-atom array [water
+   under peri/unsat/relax ... flow dt), sub-steps so far, wall seconds spent
+   in the flow so far (these two since the start of this LAMMPS run)]; per-atom array [water
    inflow rate q_i, theta_i, evaporation rate e_i] (1/time).
 ------------------------------------------------------------------------- */
 
@@ -76,6 +77,8 @@ class FixPeriUnsatFlow : public Fix {
   double evaporated;        // water volume evaporated so far (all ranks)
   int last_substeps;
   bigint nadvance;          // advances so far (timesteps, or load steps of peri/unsat/relax)
+  bigint substeps_total;    // sub-steps so far (this run of LAMMPS)
+  double wall_total;        // wall seconds spent advancing (this run of LAMMPS, rank 0's)
   double last_dt;
   class PairPeriUnsat *pair;
   class FixPeriUnsatBonds *fix_bonds;
