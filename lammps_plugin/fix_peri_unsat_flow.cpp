@@ -27,6 +27,7 @@ using namespace LAMMPS_NS;
 using namespace FixConst;
 
 static constexpr int MAX_SUBSTEPS = 100000000;    // per timestep: beyond it, an error
+static constexpr double OPEN_FRACTION = 0.65;     // evaporation auto: family volume below this
 
 /* ---------------------------------------------------------------------- */
 
@@ -38,6 +39,7 @@ FixPeriUnsatFlow::FixPeriUnsatFlow(LAMMPS *lmp, int narg, char **arg) :
     error->all(FLERR, "fix {} peri/unsat/flow needs atom_style peri (volumes)", id);
   porosity = mobility = storage = s_initial = evap_rate = kelvin = humidity = 0.0;
   crack_damage = 0.0;
+  evap_auto = 0;
   safety = 0.5;
   have_initial = 0;
   fixed_bit = evap_bit = 0;
@@ -99,7 +101,10 @@ FixPeriUnsatFlow::FixPeriUnsatFlow(LAMMPS *lmp, int narg, char **arg) :
       if (!(evap_rate >= 0.0))
         error->all(FLERR, "fix {} peri/unsat/flow: evaporation rate {} must be >= 0 (length "
                    "of water per time)", id, evap_rate);
-      evap_bit = group_bit(iarg + 1, "evaporation");
+      if (strcmp(arg[iarg + 2], "auto") == 0)
+        evap_auto = 1;    // the points whose family misses neighbours: open to the air
+      else
+        evap_bit = group_bit(iarg + 1, "evaporation");
       iarg += 3;
     } else if (strcmp(k, "cracks") == 0) {
       crack_damage = value(iarg);
@@ -134,7 +139,7 @@ FixPeriUnsatFlow::FixPeriUnsatFlow(LAMMPS *lmp, int narg, char **arg) :
   if (!have_n || !have_k || !have_s)
     error->all(FLERR, "fix {} peri/unsat/flow: porosity, mobility and storage are required "
                "(fix ID group peri/unsat/flow porosity n mobility k storage Ss ...)", id);
-  if (crack_damage > 0.0 && !evap_bit)
+  if (crack_damage > 0.0 && !evap_bit && !evap_auto)
     error->all(FLERR, "fix {} peri/unsat/flow: cracks needs evaporation E GROUP (its rate)", id);
   if (humidity > 0.0 && kelvin <= 0.0)
     error->all(FLERR, "fix {} peri/unsat/flow: humidity needs kelvin S0 (the surface "
@@ -225,6 +230,17 @@ void FixPeriUnsatFlow::compute_kappa()
   const int nlocal = atom->nlocal;
   const int *mask = atom->mask;
   const double *vfrac = atom->vfrac;
+  if (evap_auto) {
+    // open to the air: a point whose reference family (container points
+    // included) holds less than OPEN_FRACTION of the fullest family's volume
+    double vmax = 0.0, all;
+    for (int i = 0; i < nlocal; i++)
+      if (mask[i] & groupbit) vmax = std::max(vmax, fix_bonds->vref[i]);
+    MPI_Allreduce(&vmax, &all, 1, MPI_DOUBLE, MPI_MAX, world);
+    open_face.assign(nlocal, 0);
+    for (int i = 0; i < nlocal; i++)
+      open_face[i] = (mask[i] & groupbit) && fix_bonds->vref[i] < OPEN_FRACTION * all;
+  }
   for (int i = 0; i < nlocal; i++) {
     kappa[i] = 0.0;
     if (!(mask[i] & groupbit)) continue;
@@ -302,6 +318,7 @@ double FixPeriUnsatFlow::evaporation(int i, double s) const
 {
   if (evap_rate <= 0.0 || !(atom->mask[i] & groupbit)) return 0.0;
   const bool exposed = (evap_bit && (atom->mask[i] & evap_bit)) ||
+      (evap_auto && open_face[i]) ||
       (crack_damage > 0.0 && pair->damage && pair->damage[i] >= crack_damage);
   if (!exposed) return 0.0;
   double f = 1.0;

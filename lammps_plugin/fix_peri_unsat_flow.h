@@ -2,7 +2,7 @@
    peri-unsat: fix peri/unsat/flow, unsaturated peridynamic Darcy flow.
 
      fix ID group peri/unsat/flow porosity n mobility k storage Ss
-         [initial s0 | v_name] [fixed GROUP] [evaporation E GROUP] [cracks D] [kelvin S0]
+         [initial s0 | v_name] [fixed GROUP] [evaporation E GROUP|auto] [cracks D] [kelvin S0]
          [humidity RH] [safety f]
 
    Owns the per-atom matric suction s of its group (written into the pair's
@@ -46,6 +46,8 @@
 
 #include "fix.h"
 
+#include <vector>
+
 namespace LAMMPS_NS {
 
 class FixPeriUnsatFlow : public Fix {
@@ -73,6 +75,8 @@ class FixPeriUnsatFlow : public Fix {
  private:
   double porosity, mobility, storage, s_initial, evap_rate, kelvin, humidity, safety;
   double crack_damage;      // > 0: atoms this damaged evaporate too (their crack faces)
+  int evap_auto;            // evaporation E auto: the points open to the air evaporate
+  std::vector<char> open_face;    // per local atom, with evap_auto
   int have_initial, fixed_bit, evap_bit, initialised;
   double evaporated;        // water volume evaporated so far (all ranks)
   int last_substeps;

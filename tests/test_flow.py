@@ -483,3 +483,45 @@ def test_crack_faces_evaporate_with_the_cracks_keyword(rundir):
     intact = low & (d["c_pa[5]"] < 0.2)
     assert damaged.sum() > 0 and intact.sum() > 0
     assert np.all(d["f_flow[3]"][damaged] > 0) and np.all(d["f_flow[3]"][intact] == 0)
+
+
+def test_evaporation_auto_finds_the_faces_open_to_the_air(rundir):
+    """A soil block (type 1) on a base of container points (type 2, bonded to it,
+    outside the flow's group): with 'evaporation E auto' the points on the top
+    and the free sides evaporate, those resting on the base and those inside
+    do not.  A surface point's family holds about half the volume of a full
+    one, the next layer's about 3/4; the rule is < 0.65 of the fullest."""
+    text = f"""units micro
+boundary m m m
+atom_style peri
+atom_modify map array
+lattice sc 1000.0
+region box block -0.5 7.5 -0.5 7.5 -4.5 4.5
+create_box 2 box
+region soil block -0.5 7.5 -0.5 7.5 -0.5 4.5
+region base block -0.5 7.5 -0.5 7.5 -4.5 -0.5
+create_atoms 1 region soil
+create_atoms 2 region base
+set group all volume 1.0e9
+set group all density 1.8
+group soil type 1
+pair_style peri/unsat
+pair_coeff * * 4.9e4 1.88e4 3015.0 20.0 1.5 0.05 1.0
+fix hold all setforce 0.0 0.0 0.0
+fix flow soil peri/unsat/flow porosity 0.4 mobility 1e-4 storage 1e-4 initial 30.0 evaporation 1e-7 auto
+timestep 1e6
+run 1
+write_dump soil custom auto.dump id x y z f_flow[3] modify format float %.17g
+"""
+    p = run_lmp(text, rundir)
+    assert p.returncode == 0, p.stdout[-3000:]
+    d = read_dump(rundir / "auto.dump")
+    x, y, z, e = d["x"], d["y"], d["z"], d["f_flow[3]"]
+    edge = np.minimum(np.minimum(x, 7000 - x), np.minimum(y, 7000 - y))    # to a free side
+    top = (z > 3500) & (edge > 1500)                  # the top face, away from the sides
+    side = (edge < 500) & (z > 500) & (z < 3500)      # the side faces, away from top and base
+    inner = (edge > 1500) & (z < 2500)                # two spacings from every free face
+    base = inner & (z < 500)                          # resting on the base
+    assert top.sum() and side.sum() and base.sum() >= 9
+    assert np.all(e[top] > 0) and np.all(e[side] > 0)
+    assert np.all(e[inner] == 0)
