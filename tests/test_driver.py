@@ -175,7 +175,7 @@ def test_shipped_scenes_are_valid():
         s = load(REPO / "inputs" / f"{name}.toml")
         assert s.kind == name
     names = sorted(f.stem for f in (REPO / "inputs").glob("*.toml"))
-    assert {"bar", "bar_drying", "disc", "disc_40MPa"} <= set(names)
+    assert {"bar", "bar_drying", "disc", "disc_40MPa", "disc_drying"} <= set(names)
     for name in names:                                 # every shipped scene loads
         load(REPO / "inputs" / f"{name}.toml")
     dry = load(REPO / "inputs" / "bar_drying.toml")
