@@ -31,6 +31,8 @@ def main(argv=None):
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("rundir")
     ap.add_argument("--figure", default=None)
+    ap.add_argument("--bins", type=int, default=8,
+                    help="height bins for points not in layers (default 8)")
     args = ap.parse_args(argv)
     run = Path(args.rundir)
     rec = next(json.loads(f.read_text()) for f in run.glob("*.json")
@@ -41,8 +43,13 @@ def main(argv=None):
     ref = post.frame(files[0])
     z0 = np.round(ref["x"][:, 2], 3)
     layers = np.unique(z0)
+    if len(layers) > args.bins:             # irregular points (disc): equal height bins
+        edges = np.linspace(z0.min(), z0.max() + 1e-9, args.bins + 1)
+        k = np.clip(np.digitize(z0, edges) - 1, 0, args.bins - 1)
+        layers = 0.5 * (edges[:-1] + edges[1:])
+        z0 = layers[k]
     zmap = dict(zip(ref["id"], z0))
-    print(f"{name}: {len(layers)} point layers at z = "
+    print(f"{name}: {len(layers)} point layers (or height bins) at z = "
           + ", ".join(f"{z / LENGTH * MM:.3g}" for z in layers) + " mm")
     print(f"{'step':>5} {'time h':>7} " + " ".join(f"{'s(z%d) kPa' % k:>11}" for k in
                                                   range(len(layers)))
