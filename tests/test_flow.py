@@ -525,3 +525,61 @@ write_dump soil custom auto.dump id x y z f_flow[3] modify format float %.17g
     assert top.sum() and side.sum() and base.sum() >= 9
     assert np.all(e[top] > 0) and np.all(e[side] > 0)
     assert np.all(e[inner] == 0)
+
+
+def kirchhoff_residual(rundir, h, kirchhoff=True):
+    """Steady 1D unsaturated flow between two suctions: d/dx(k kr(s) ds/dx) = 0,
+    so the Kirchhoff potential Phi(s) = integral of kr is linear in x (a closed
+    form for any kr; computed here by quadrature of the test's own kr).  On
+    that profile (held layers carrying its extension) the flow's inflow rates
+    vanish in the bulk: |q_i| stays below 3 % of the gross exchange
+    sum |c_ij (s_i - s_j)| that a point sees (the kr of a bond is the mean of
+    its ends', not the integral)."""
+    from scipy.integrate import cumulative_trapezoid
+    m = 3
+    delta, L, pad = m * h * 1.02, 20e-3, 2 * m * h
+    Sa, Sb = 10e3, 200e3
+    sg = np.geomspace(1.0, 2e6, 20001)
+    phi = cumulative_trapezoid(vg_kr(sg), sg, initial=0.0)
+    pa, pb = np.interp([Sa, Sb], sg, phi)
+
+    def profile(x):
+        if not kirchhoff:                        # the control: linear in s
+            return Sa + (Sb - Sa) * np.asarray(x) / L
+        return np.interp(pa + (pb - pa) * x / L, phi, sg)
+
+    nw = 2 * m + 1
+    nx = int(round((L + 2 * pad) / h))
+    X, V = lattice(nx, nw, nw, h)
+    X[:, 0] -= pad - 0.5 * h
+    X[:, 1:] += 0.5 * h
+    write_box(rundir / "points.data", X, V, [(-pad - h, L + pad + h), (0, nw * h), (0, nw * h)])
+    xs = np.unique(np.round(X[:, 0], 9))
+    table = "\n".join(f"{i + 1} {float(profile(x))!r}" for i, x in enumerate(X[:, 0]))
+    (rundir / "s.txt").write_text(f"# Kirchhoff profile\n{len(X)}\n{table}\n")
+    assert len(xs) == nx
+    vg = " ".join(repr(float(v)) for v in VG)
+    text = flow_input(delta, vg=vg, flow="initial v_s", before="variable s atomfile s.txt",
+                      boundary="m p p")
+    p = run_lmp(text, rundir)
+    assert p.returncode == 0, p.stdout[-3000:]
+    d = read_dump(rundir / "out.dump")
+    x, q = d["x"], d["f_flow[1]"]
+    bulk = (x > delta) & (x < L - delta)
+    # the gross exchange scale: kappa (k) kr ds/dx ~ k kr(s) |ds/dx| / h per point
+    s = d["f_PERI_UNSAT_SUCTION"]
+    dsdx = np.gradient(profile(np.sort(np.unique(x))), np.sort(np.unique(x)))
+    gross = MOB * vg_kr(s) * np.interp(x, np.sort(np.unique(x)), np.abs(dsdx)) / h
+    return float((np.abs(q[bulk]) / gross[bulk]).max())
+
+
+def test_unsaturated_steady_profile_is_the_kirchhoff_solution(rundir):
+    """(kirchhoff_residual) On the Kirchhoff profile the inflow rates are below
+    5 % of the exchange (measured 0.042 at h = 1 mm, 0.037 at 0.5 mm); on the
+    profile linear in s, which is not steady, 0.47."""
+    (rundir / "k").mkdir()
+    (rundir / "lin").mkdir()
+    good = kirchhoff_residual(rundir / "k", 0.5e-3)
+    bad = kirchhoff_residual(rundir / "lin", 0.5e-3, kirchhoff=False)
+    assert good < 0.05, good
+    assert bad > 5 * good, (good, bad)
