@@ -94,11 +94,16 @@ class PeriSystem:
         self.lmp.close()
 
 
-def write_data(path: Path, X, V, types=None, ntypes=1, margin=1e-3, density=1800.0):
-    """LAMMPS data file for atom_style peri: id type volume density x y z."""
+def write_data(path: Path, X, V, types=None, ntypes=1, margin=1e-3, density=1800.0,
+               bounds=None):
+    """LAMMPS data file for atom_style peri: id type volume density x y z; the box
+    is the points' extent plus margin, or bounds [(lo, hi)] * 3 (periodic
+    directions need exact bounds)."""
     X = np.asarray(X, float)
     types = np.ones(len(X), int) if types is None else np.asarray(types, int)
     lo, hi = X.min(0) - margin, X.max(0) + margin
+    if bounds is not None:
+        lo, hi = np.array([b[0] for b in bounds]), np.array([b[1] for b in bounds])
     lines = ["peri-unsat test points", "", f"{len(X)} atoms", f"{ntypes} atom types", ""]
     for k, ax in enumerate("xyz"):
         lines.append(f"{float(lo[k])!r} {float(hi[k])!r} {ax}lo {ax}hi")

@@ -106,17 +106,6 @@ def test_inflow_of_a_quadratic_field_is_minus_k_trace(rundir, cloud):
 
 # --- 2. 1D transient diffusion against the series solution -----------------------------
 
-def write_box(path, X, V, bounds):
-    """A data file with the box given (periodic directions need exact bounds)."""
-    lines = ["peri-unsat test points", "", f"{len(X)} atoms", "1 atom types", ""]
-    for (lo, hi), ax in zip(bounds, "xyz"):
-        lines.append(f"{lo!r} {hi!r} {ax}lo {ax}hi")
-    lines += ["", "Atoms # peri", ""]
-    for i, (p, v) in enumerate(zip(X, V), start=1):
-        lines.append(f"{i} 1 {float(v)!r} 1800.0 {float(p[0])!r} {float(p[1])!r} {float(p[2])!r}")
-    path.write_text("\n".join(lines) + "\n")
-
-
 def series(x, t, L, D, S, nterms=200):
     """s(x, t) for s(0) = S held, ds/dx(L) = 0, s(x, 0) = 0."""
     out = np.full_like(x, S)
@@ -135,7 +124,7 @@ def diffusion_error(rundir, h, m=3, L=30e-3, t_end=None, S=1e4):
     X, V = lattice(nx, nw, nw, h)
     X[:, 0] -= delta - 0.5 * h
     X[:, 1:] += 0.5 * h
-    write_box(rundir / "points.data", X, V, [(-delta - h, L + h), (0, nw * h), (0, nw * h)])
+    write_data(rundir / "points.data", X, V, bounds=[(-delta - h, L + h), (0, nw * h), (0, nw * h)])
     D = MOB / SS
     t_end = t_end or 0.1 * L * L / D
     steps = 100
@@ -367,7 +356,7 @@ def test_unsaturated_column_dries_like_richards(rundir):
     X, V = lattice(nx, nw, nw, h)
     X[:, 0] += 0.5 * h
     X[:, 1:] += 0.5 * h
-    write_box(rundir / "points.data", X, V, [(-h, H + pad + h), (0, nw * h), (0, nw * h)])
+    write_data(rundir / "points.data", X, V, bounds=[(-h, H + pad + h), (0, nw * h), (0, nw * h)])
     t_end = 2e4
     before = (f"region top block {H} INF INF INF INF INF units box\ngroup top region top\n"
               f"variable s0 atom {S0}+({S_top}-{S0})*(x>{H})")
@@ -553,7 +542,7 @@ def kirchhoff_residual(rundir, h, kirchhoff=True):
     X, V = lattice(nx, nw, nw, h)
     X[:, 0] -= pad - 0.5 * h
     X[:, 1:] += 0.5 * h
-    write_box(rundir / "points.data", X, V, [(-pad - h, L + pad + h), (0, nw * h), (0, nw * h)])
+    write_data(rundir / "points.data", X, V, bounds=[(-pad - h, L + pad + h), (0, nw * h), (0, nw * h)])
     xs = np.unique(np.round(X[:, 0], 9))
     table = "\n".join(f"{i + 1} {float(profile(x))!r}" for i, x in enumerate(X[:, 0]))
     (rundir / "s.txt").write_text(f"# Kirchhoff profile\n{len(X)}\n{table}\n")
