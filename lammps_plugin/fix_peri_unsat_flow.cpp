@@ -40,6 +40,9 @@ FixPeriUnsatFlow::FixPeriUnsatFlow(LAMMPS *lmp, int narg, char **arg) :
   porosity = mobility = storage = s_initial = evap_rate = kelvin = humidity = 0.0;
   crack_damage = 0.0;
   evap_auto = 0;
+  implicit = 0;
+  comm_vec = 0;
+  cg_p = nullptr;
   safety = 0.5;
   have_initial = 0;
   fixed_bit = evap_bit = 0;
@@ -124,6 +127,11 @@ FixPeriUnsatFlow::FixPeriUnsatFlow(LAMMPS *lmp, int narg, char **arg) :
         error->all(FLERR, "fix {} peri/unsat/flow: humidity {} must be in [0, 1)", id,
                    humidity);
       iarg += 2;
+    } else if (strcmp(k, "implicit") == 0) {
+      if (iarg + 1 >= narg)
+        error->all(FLERR, "fix {} peri/unsat/flow: keyword 'implicit' needs yes or no", id);
+      implicit = utils::logical(FLERR, arg[iarg + 1], false, lmp);
+      iarg += 2;
     } else if (strcmp(k, "safety") == 0) {
       safety = value(iarg);
       if (!(safety > 0.0 && safety <= 1.0))
@@ -132,7 +140,8 @@ FixPeriUnsatFlow::FixPeriUnsatFlow(LAMMPS *lmp, int narg, char **arg) :
       iarg += 2;
     } else {
       error->all(FLERR, "fix {} peri/unsat/flow: unknown keyword '{}'; expected porosity, "
-                 "mobility, storage, initial, fixed, evaporation, cracks, kelvin, humidity or safety",
+                 "mobility, storage, initial, fixed, evaporation, cracks, kelvin, humidity, implicit or "
+                 "safety",
                  id, k);
     }
   }
@@ -175,6 +184,7 @@ FixPeriUnsatFlow::~FixPeriUnsatFlow()
   memory->destroy(kappa);
   memory->destroy(out);
   memory->destroy(krel);
+  memory->destroy(cg_p);
   delete[] initial_var;
 }
 
@@ -364,7 +374,31 @@ int FixPeriUnsatFlow::advance(double dt)
   double left = dt;
   int nsub = 0;
   double evap_step = 0.0;
-  while (left > 0.0) {
+  if (implicit) {
+    // backward Euler over the whole timestep; a step whose Picard iteration
+    // does not converge is halved, and steps grow back after easy ones
+    double h = dt;
+    while (left > 0.0) {
+      h = std::min(h, left);
+      double ev = 0.0;
+      const int it = implicit_step(h, ev);
+      if (it < 0) {
+        h *= 0.5;
+        if (h < 1e-12 * dt)
+          error->all(FLERR, "fix {} peri/unsat/flow: implicit step does not converge even at "
+                     "{} of the timestep {}", id, h / dt, dt);
+        continue;
+      }
+      evap_step += ev;
+      left -= h;
+      last_dt = h;
+      if (++nsub > MAX_SUBSTEPS)
+        error->all(FLERR, "fix {} peri/unsat/flow: more than {} implicit steps in one timestep",
+                   id, MAX_SUBSTEPS);
+      if (it <= 4) h *= 2.0;
+    }
+  }
+  while (!implicit && left > 0.0) {
     comm->forward_comm(this);
     const int nall = atom->nlocal + atom->nghost;
     if (nall > nmax_kr) {
@@ -435,6 +469,131 @@ int FixPeriUnsatFlow::advance(double dt)
   return nsub;
 }
 
+/* ----------------------------------------------------------------------
+   one backward-Euler step of length h, modified Picard (Celia et al. 1990):
+   with c_ij, kr and e frozen at the iterate s, solve
+     (C_i + h W_i) d_i - h sum_j c_ij d_j = theta(s_i) - theta_n,i - h (q_i - e_i)
+   (rows times V_i: a symmetric M-matrix) by Jacobi-preconditioned CG and set
+   s += d, until max |d| / (|s| + sa) < 1e-10.  The residual then is the
+   discrete water balance, so total water changes only by evaporation.
+------------------------------------------------------------------------- */
+
+int FixPeriUnsatFlow::implicit_step(double h, double &evap)
+{
+  const int nlocal = atom->nlocal;
+  const int *mask = atom->mask;
+  const int *type = atom->type;
+  const double *vfrac = atom->vfrac;
+  double *s = fix_suction->suction;
+  std::vector<double> s0(nlocal), th0(nlocal), diag(nlocal), b(nlocal), x(nlocal), r(nlocal),
+      z(nlocal), ap(nlocal);
+  std::vector<int> start(nlocal + 1), nb;
+  std::vector<double> coef;
+  for (int i = 0; i < nlocal; i++) {
+    s0[i] = s[i];
+    th0[i] = (mask[i] & groupbit) ? theta_of(type[i], s[i]) : 0.0;
+  }
+  auto unknown = [&](int i) { return (mask[i] & groupbit) && !(mask[i] & fixed_bit); };
+  for (int it = 0; it < 60; it++) {
+    comm_vec = 0;
+    comm->forward_comm(this);
+    const int nall = atom->nlocal + atom->nghost;
+    if (nall > nmax_kr) {
+      memory->grow(krel, nall, "peri/unsat/flow:krel");
+      nmax_kr = nall;
+    }
+    for (int i = 0; i < nall; i++) krel[i] = (mask[i] & groupbit) ? rel_perm(type[i], s[i]) : 0.0;
+    nb.clear();
+    coef.clear();
+    double local_evap = 0.0;
+    for (int i = 0; i < nlocal; i++) {
+      start[i] = (int) nb.size();
+      out[i][0] = out[i][2] = 0.0;
+      diag[i] = 1.0;
+      b[i] = 0.0;
+      if (!(mask[i] & groupbit)) continue;
+      double q = 0.0, w = 0.0;
+      for (int k = 0; k < fix_bonds->npartner[i]; k++) {
+        if (fix_bonds->partner[i][k] <= 0) continue;
+        const int j = fix_bonds->partner_index(i, k, "fix peri/unsat/flow");
+        if (!(mask[j] & groupbit)) continue;
+        const double r0 = fix_bonds->r0[i][k];
+        const double c = 0.5 * (kappa[i] + kappa[j]) * 0.5 * (krel[i] + krel[j]) * vfrac[j] /
+            (r0 * r0);
+        q += c * (s[i] - s[j]);
+        w += c;
+        nb.push_back(j);
+        coef.push_back(h * c * vfrac[i]);
+      }
+      const double e = evaporation(i, s[i]);
+      out[i][0] = q;
+      out[i][2] = e;
+      local_evap += h * e * vfrac[i];
+      if (!unknown(i)) continue;
+      diag[i] = vfrac[i] * (capacity(type[i], s[i]) + h * w);
+      b[i] = vfrac[i] * (theta_of(type[i], s[i]) - th0[i] - h * (q - e));
+    }
+    start[nlocal] = (int) nb.size();
+    // CG on the unknowns; p is zero on fixed and outside atoms (ghosts by comm)
+    auto dot = [&](const std::vector<double> &u, const std::vector<double> &v) {
+      double loc = 0.0, all;
+      for (int i = 0; i < nlocal; i++)
+        if (unknown(i)) loc += u[i] * v[i];
+      MPI_Allreduce(&loc, &all, 1, MPI_DOUBLE, MPI_SUM, world);
+      return all;
+    };
+    for (int i = 0; i < nlocal; i++) {
+      x[i] = 0.0;
+      r[i] = unknown(i) ? b[i] : 0.0;
+      z[i] = r[i] / diag[i];
+      cg_p[i] = z[i];
+    }
+    const double bnorm = std::sqrt(dot(b, b));
+    double rz = dot(r, z);
+    for (int cg = 0; cg < 10000 && bnorm > 0.0; cg++) {
+      comm_vec = 1;
+      comm->forward_comm(this);
+      comm_vec = 0;
+      for (int i = 0; i < nlocal; i++) {
+        ap[i] = 0.0;
+        if (!unknown(i)) continue;
+        double sum = diag[i] * cg_p[i];
+        for (int m = start[i]; m < start[i + 1]; m++) sum -= coef[m] * cg_p[nb[m]];
+        ap[i] = sum;
+      }
+      std::vector<double> pl(cg_p, cg_p + nlocal);
+      const double alpha = rz / dot(pl, ap);
+      for (int i = 0; i < nlocal; i++)
+        if (unknown(i)) {
+          x[i] += alpha * cg_p[i];
+          r[i] -= alpha * ap[i];
+        }
+      if (std::sqrt(dot(r, r)) <= 1e-13 * bnorm) break;
+      for (int i = 0; i < nlocal; i++) z[i] = unknown(i) ? r[i] / diag[i] : 0.0;
+      const double rz_new = dot(r, z);
+      const double beta = rz_new / rz;
+      rz = rz_new;
+      for (int i = 0; i < nlocal; i++) cg_p[i] = unknown(i) ? z[i] + beta * cg_p[i] : 0.0;
+    }
+    double change = 0.0, all;
+    for (int i = 0; i < nlocal; i++)
+      if (unknown(i)) {
+        s[i] += x[i];
+        change = std::max(change, std::fabs(x[i]) / (std::fabs(s[i]) + pair->vg_sa[type[i]]));
+      }
+    MPI_Allreduce(&change, &all, 1, MPI_DOUBLE, MPI_MAX, world);
+    if (!std::isfinite(all)) break;
+    if (all < 1e-10) {
+      double ev;
+      MPI_Allreduce(&local_evap, &ev, 1, MPI_DOUBLE, MPI_SUM, world);
+      evap = ev;
+      return it + 1;
+    }
+  }
+  for (int i = 0; i < nlocal; i++) s[i] = s0[i];    // not converged: the caller halves h
+  return -1;
+}
+
 /* ---------------------------------------------------------------------- */
 
 double FixPeriUnsatFlow::compute_vector(int n)
@@ -459,6 +618,10 @@ int FixPeriUnsatFlow::pack_forward_comm(int n, int *list, double *buf, int, int 
 {
   const double *s = fix_suction->suction;
   int m = 0;
+  if (comm_vec) {
+    for (int i = 0; i < n; i++) buf[m++] = cg_p[list[i]];
+    return m;
+  }
   for (int i = 0; i < n; i++) {
     buf[m++] = s[list[i]];
     buf[m++] = kappa[list[i]];
@@ -470,6 +633,10 @@ void FixPeriUnsatFlow::unpack_forward_comm(int n, int first, double *buf)
 {
   double *s = fix_suction->suction;
   int m = 0;
+  if (comm_vec) {
+    for (int i = first; i < first + n; i++) cg_p[i] = buf[m++];
+    return;
+  }
   for (int i = first; i < first + n; i++) {
     s[i] = buf[m++];
     kappa[i] = buf[m++];
@@ -479,6 +646,7 @@ void FixPeriUnsatFlow::unpack_forward_comm(int n, int first, double *buf)
 void FixPeriUnsatFlow::grow_arrays(int n)
 {
   memory->grow(kappa, n, "peri/unsat/flow:kappa");
+  memory->grow(cg_p, n, "peri/unsat/flow:cg_p");
   memory->grow(out, n, 3, "peri/unsat/flow:out");
   for (int i = nmax; i < n; i++) {
     kappa[i] = 0.0;

@@ -3,6 +3,7 @@
 
      fix ID group peri/unsat/flow porosity n mobility k storage Ss
          [initial s0 | v_name] [fixed GROUP] [evaporation E GROUP|auto] [cracks D] [kelvin S0]
+         [implicit yes|no]
          [humidity RH] [safety f]
 
    Owns the per-atom matric suction s of its group (written into the pair's
@@ -75,6 +76,10 @@ class FixPeriUnsatFlow : public Fix {
  private:
   double porosity, mobility, storage, s_initial, evap_rate, kelvin, humidity, safety;
   double crack_damage;      // > 0: atoms this damaged evaporate too (their crack faces)
+  int implicit;             // 1: backward Euler (modified Picard + CG) instead of sub-steps
+  int comm_vec;             // forward communication: 0 = suction and kappa, 1 = cg_p
+  double *cg_p;             // CG search direction, local and ghost
+  int implicit_step(double h, double &evap);    // Picard iterations, or -1 (s restored)
   int evap_auto;            // evaporation E auto: the points open to the air evaporate
   std::vector<char> open_face;    // per local atom, with evap_auto
   int have_initial, fixed_bit, evap_bit, initialised;

@@ -58,7 +58,8 @@ def flow_lines(scene, geom) -> str:
             f"storage {_fmt(fp['storage'] * units.COMPLIANCE)} "
             f"initial {_fmt(scene['loading']['suction_start'] * PRESSURE)} "
             f"evaporation {_fmt(fp['evaporation'] * units.VELOCITY)} top{cracks} "
-            f"kelvin {_fmt(fp['kelvin'] * PRESSURE)} humidity {_fmt(fp['humidity'])}\n")
+            f"kelvin {_fmt(fp['kelvin'] * PRESSURE)} humidity {_fmt(fp['humidity'])}"
+            + (" implicit yes" if scene["flow"]["implicit"] else "") + "\n")
 
 
 def input_text(scene, geom, data_name: str, dump_dir: str = "dumps", alt_dir: str | None = None) -> str:

@@ -274,6 +274,8 @@ SCHEMA: dict[str, dict] = {
                          applies=FLOW),
         "crack_damage": F(0.5, "points whose damage reaches this evaporate through their "
                           "crack faces too (0 = off)", None, "in [0, 1]", applies=FLOW),
+        "implicit": B(False, "backward Euler for the flow (one step per load step, for starts "
+                      "from saturation) instead of explicit sub-steps", applies=FLOW),
     },
     "solver": {
         "preset": C(("none", "fast", "balanced", "accurate"), "none",

@@ -738,6 +738,9 @@ def test_a_flow_scene_dries_from_its_top_and_relaxes_each_load_step(tmp_path):
     assert float(kw["storage"]) == pytest.approx(1e3 / K)
     assert float(kw["initial"]) == pytest.approx(30.0)
     assert "flow 2.16e+10 " in text                                             # 6 h in us
+    assert "implicit" not in line
+    imp = sc.with_params({"flow.implicit": True})
+    assert " implicit yes" in inputs.input_text(imp, geo.build(imp), "t.data")
     res = runner.run(sc, tmp_path / "run", progress=False)
     assert res["converged"] and res["load_steps"] == 4
     steps = runner.read_steps(tmp_path / "run")

@@ -572,3 +572,57 @@ def test_unsaturated_steady_profile_is_the_kirchhoff_solution(rundir):
     bad = kirchhoff_residual(rundir / "lin", 0.5e-3, kirchhoff=False)
     assert good < 0.05, good
     assert bad > 5 * good, (good, bad)
+
+
+# --- implicit yes: backward Euler, for steps far beyond the explicit limit --------------
+
+def test_implicit_diffusion_matches_the_series_and_the_explicit_solution(rundir):
+    """The series test with 'implicit yes': one backward-Euler step per timestep
+    (the explicit run needs 4 sub-steps each); the error stays that of the
+    space discretisation (0.0448 against the explicit 0.0435 at h = 1 mm)."""
+    orig = flow_input
+    try:
+        globals()["flow_input"] = lambda delta, **kw: orig(
+            delta, **{**kw, "flow": kw.get("flow", "") + " implicit yes"})
+        e, last = diffusion_error(rundir, 1e-3)
+    finally:
+        globals()["flow_input"] = orig
+    assert last[2] == 1                       # one step per timestep
+    assert e < 0.05, e
+
+
+def test_implicit_from_saturation_with_huge_steps_conserves_water(rundir):
+    """From s = 0 (capacity = Ss only, an explicit sub-step of ~1e-3 s here) in
+    steps of 1000 s: no NaN, the top dries first, and the water lost equals the
+    water evaporated to the Picard tolerance."""
+    X, V = lattice(6, 4, 4, 1e-3)
+    write_data(rundir / "points.data", X, V)
+    top = "region top block INF INF INF INF 0.0025 INF units box\ngroup top region top\n"
+    p = run_lmp(flow_input(3e-3, vg=UNSAT, flow="initial 0.0 evaporation 1e-7 top kelvin "
+                           "1.35e8 humidity 0.5 implicit yes", before=top, steps=20, dt=1000.0),
+                rundir)
+    assert p.returncode == 0, p.stdout[-3000:]
+    rows = thermo_rows(p.stdout)
+    w0 = rows[0][0]
+    for r in rows[1:]:
+        assert w0 - r[0] == pytest.approx(r[1], rel=1e-6, abs=1e-9 * w0)
+    d = read_dump(rundir / "out.dump")
+    s, z = d["f_PERI_UNSAT_SUCTION"], d["z"]
+    assert np.all(np.isfinite(s)) and s.min() > 0
+    assert s[z > 0.0025].mean() > s[z < 0.0005].mean()
+
+
+def test_implicit_two_ranks_agree(rundir):
+    X, V = irregular_cloud(n_side=8, spacing=1e-3, jitter=0.2, seed=5)
+    write_data(rundir / "points.data", X, V)
+    field = "variable s0 atom 30e3+20e3*sin(2000*x)\n" \
+            "region top block INF INF INF INF 0.0055 INF units box\ngroup top region top"
+    flow = "initial v_s0 evaporation 1e-7 top implicit yes"
+    one = run_lmp(flow_input(3e-3, vg=UNSAT, flow=flow, before=field, steps=5, dt=2000.0,
+                             dump="one.dump"), rundir, name="in.one")
+    two = run_lmp(flow_input(3e-3, vg=UNSAT, flow=flow, before=field, steps=5, dt=2000.0,
+                             dump="two.dump"), rundir, nprocs=2, name="in.two")
+    assert one.returncode == 0 and two.returncode == 0, two.stdout[-3000:]
+    a = read_dump(rundir / "one.dump")["f_PERI_UNSAT_SUCTION"]
+    b = read_dump(rundir / "two.dump")["f_PERI_UNSAT_SUCTION"]
+    assert np.abs(a - b).max() <= 1e-8 * np.abs(a).max()
