@@ -39,6 +39,8 @@ FixPeriUnsatFlow::FixPeriUnsatFlow(LAMMPS *lmp, int narg, char **arg) :
     error->all(FLERR, "fix {} peri/unsat/flow needs atom_style peri (volumes)", id);
   porosity = mobility = storage = s_initial = evap_rate = kelvin = humidity = 0.0;
   crack_damage = 0.0;
+  flux_rate = 0.0;
+  flux_bit = 0;
   evap_auto = 0;
   implicit = 0;
   comm_vec = 0;
@@ -109,6 +111,15 @@ FixPeriUnsatFlow::FixPeriUnsatFlow(LAMMPS *lmp, int narg, char **arg) :
       else
         evap_bit = group_bit(iarg + 1, "evaporation");
       iarg += 3;
+    } else if (strcmp(k, "flux") == 0) {
+      if (iarg + 2 >= narg)
+        error->all(FLERR, "fix {} peri/unsat/flow: flux needs a rate and a group", id);
+      flux_rate = utils::numeric(FLERR, arg[iarg + 1], false, lmp);
+      if (!std::isfinite(flux_rate))
+        error->all(FLERR, "fix {} peri/unsat/flow: flux {} must be finite (length of water "
+                   "per time, positive into the soil)", id, arg[iarg + 1]);
+      flux_bit = group_bit(iarg + 1, "flux");
+      iarg += 3;
     } else if (strcmp(k, "cracks") == 0) {
       crack_damage = value(iarg);
       if (!(crack_damage > 0.0 && crack_damage <= 1.0))
@@ -140,7 +151,8 @@ FixPeriUnsatFlow::FixPeriUnsatFlow(LAMMPS *lmp, int narg, char **arg) :
       iarg += 2;
     } else {
       error->all(FLERR, "fix {} peri/unsat/flow: unknown keyword '{}'; expected porosity, "
-                 "mobility, storage, initial, fixed, evaporation, cracks, kelvin, humidity, implicit or "
+                 "mobility, storage, initial, fixed, evaporation, flux, cracks, kelvin, humidity, implicit "
+                 "or "
                  "safety",
                  id, k);
     }
@@ -326,18 +338,24 @@ double FixPeriUnsatFlow::suction_of(int t, double th, double s_guess) const
 
 double FixPeriUnsatFlow::evaporation(int i, double s) const
 {
-  if (evap_rate <= 0.0 || !(atom->mask[i] & groupbit)) return 0.0;
+  if (!(atom->mask[i] & groupbit)) return 0.0;
+  double e = 0.0;
+  if (flux_bit && (atom->mask[i] & flux_bit)) {    // a prescribed flux, positive inwards
+    const double v = atom->vfrac[i];
+    e -= flux_rate * std::cbrt(v * v) / v;
+  }
+  if (evap_rate <= 0.0) return e;
   const bool exposed = (evap_bit && (atom->mask[i] & evap_bit)) ||
       (evap_auto && open_face[i]) ||
       (crack_damage > 0.0 && pair->damage && pair->damage[i] >= crack_damage);
-  if (!exposed) return 0.0;
+  if (!exposed) return e;
   double f = 1.0;
   if (kelvin > 0.0) {
     const double rh = std::exp(-std::max(s, 0.0) / kelvin);
     f = std::max(0.0, (rh - humidity) / (1.0 - humidity));
   }
   const double v = atom->vfrac[i];
-  return evap_rate * f * std::cbrt(v * v) / v;
+  return e + evap_rate * f * std::cbrt(v * v) / v;
 }
 
 /* ---------------------------------------------------------------------- */
@@ -429,8 +447,8 @@ int FixPeriUnsatFlow::advance(double dt)
       if (mask[i] & fixed_bit) continue;
       const double cap = capacity(ti, s[i]);
       if (w > 0.0) limit = std::min(limit, safety * cap / w);
-      if (e > 0.0) limit = std::min(limit, safety * 0.1 * (std::fabs(s[i]) + pair->vg_sa[ti]) *
-                                               cap / e);
+      if (e != 0.0) limit = std::min(limit, safety * 0.1 * (std::fabs(s[i]) + pair->vg_sa[ti]) *
+                                               cap / std::fabs(e));
     }
     double h;
     MPI_Allreduce(&limit, &h, 1, MPI_DOUBLE, MPI_MIN, world);

@@ -3,7 +3,7 @@
 
      fix ID group peri/unsat/flow porosity n mobility k storage Ss
          [initial s0 | v_name] [fixed GROUP] [evaporation E GROUP|auto] [cracks D] [kelvin S0]
-         [implicit yes|no]
+         [flux F GROUP] [implicit yes|no]
          [humidity RH] [safety f]
 
    Owns the per-atom matric suction s of its group (written into the pair's
@@ -35,7 +35,7 @@
    theta; each timestep is split into sub-steps no longer than `safety` times
    the stable step min_i C_i / sum_j w_ij (C = n |dS_r/ds| + Ss) and than the
    step that raises an evaporating atom's suction by a tenth of s + sa.
-   Output: vector [total water volume sum theta V, water evaporated, sub-steps
+   Output: vector [total water volume sum theta V, water out by evaporation and fluxes, sub-steps
    of the last timestep, last sub-step length, advances so far (the load step
    under peri/unsat/relax ... flow dt), sub-steps so far, wall seconds spent
    in the flow so far (these two since the start of this LAMMPS run)]; per-atom array [water
@@ -81,9 +81,11 @@ class FixPeriUnsatFlow : public Fix {
   double *cg_p;             // CG search direction, local and ghost
   int implicit_step(double h, double &evap);    // Picard iterations, or -1 (s restored)
   int evap_auto;            // evaporation E auto: the points open to the air evaporate
+  double flux_rate;         // prescribed water flux into the flux group (length per time)
+  int flux_bit;
   std::vector<char> open_face;    // per local atom, with evap_auto
   int have_initial, fixed_bit, evap_bit, initialised;
-  double evaporated;        // water volume evaporated so far (all ranks)
+  double evaporated;        // water volume out by evaporation and fluxes so far (all ranks)
   int last_substeps;
   bigint nadvance;          // advances so far (timesteps, or load steps of peri/unsat/relax)
   bigint substeps_total;    // sub-steps so far (this run of LAMMPS)

@@ -626,3 +626,25 @@ def test_implicit_two_ranks_agree(rundir):
     a = read_dump(rundir / "one.dump")["f_PERI_UNSAT_SUCTION"]
     b = read_dump(rundir / "two.dump")["f_PERI_UNSAT_SUCTION"]
     assert np.abs(a - b).max() <= 1e-8 * np.abs(a).max()
+
+
+@pytest.mark.parametrize("implicit", ["no", "yes"])
+def test_a_prescribed_flux_adds_exactly_its_water(rundir, implicit):
+    """flux F GROUP: water F V_i^(2/3) per point of the group enters (F > 0) or
+    leaves (F < 0); a closed body gains F x face area x time (by hand), reported
+    as negative 'water evaporated'; wetting lowers the suction."""
+    X, V = lattice(6, 4, 4, 1e-3)
+    write_data(rundir / "points.data", X, V)
+    base = "region base block INF INF INF INF INF 0.0005 units box\ngroup base region base\n"
+    F, dt, n = 2e-8, 100.0, 10
+    p = run_lmp(flow_input(3e-3, vg=UNSAT, flow=f"initial 50e3 flux {F} base implicit "
+                           f"{implicit}", before=base, steps=n, dt=dt), rundir)
+    assert p.returncode == 0, p.stdout[-3000:]
+    rows = thermo_rows(p.stdout)
+    gained = rows[-1][0] - rows[0][0]
+    area = 24 * (1e-3) ** 2                             # 6 x 4 points of 1 mm^2 faces
+    assert gained == pytest.approx(F * area * n * dt, rel=1e-6)
+    assert rows[-1][1] == pytest.approx(-gained, rel=1e-9)
+    d = read_dump(rundir / "out.dump")
+    s, z = d["f_PERI_UNSAT_SUCTION"], d["z"]
+    assert s[z < 0.0005].mean() < s[z > 0.0025].mean() < 50e3
