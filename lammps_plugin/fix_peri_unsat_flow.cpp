@@ -63,29 +63,45 @@ FixPeriUnsatFlow::FixPeriUnsatFlow(LAMMPS *lmp, int narg, char **arg) :
                  arg[iarg + 1]);
     return group->bitmask[g];
   };
+  // the keywords taking one number: where it goes, its rule (checked by ok)
+  // and, for the message, the rule and what the value is
+  struct Number {
+    const char *name;
+    double *value;
+    int *given;
+    bool (*ok)(double);
+    const char *rule, *what;
+  };
+  const Number numbers[] = {
+      {"porosity", &porosity, &have_n, [](double v) { return v > 0.0 && v < 1.0; },
+       "in (0, 1)", nullptr},
+      {"mobility", &mobility, &have_k, [](double v) { return v > 0.0; }, "positive",
+       "the saturated k_int / mu = K_h / (rho_w g), length^2 / (pressure time)"},
+      {"storage", &storage, &have_s, [](double v) { return v > 0.0; }, "positive",
+       "the specific storage, 1/pressure: without it saturated soil has no capacity and no "
+       "stable time step"},
+      {"cracks", &crack_damage, nullptr, [](double v) { return v > 0.0 && v <= 1.0; },
+       "in (0, 1]", "the damage from which a point's crack faces evaporate too"},
+      {"kelvin", &kelvin, nullptr, [](double v) { return v > 0.0; }, "positive",
+       "rho_w R T / M_w, pressure; 1.35e8 Pa at 20 C"},
+      {"humidity", &humidity, nullptr, [](double v) { return v >= 0.0 && v < 1.0; },
+       "in [0, 1)", nullptr},
+      {"safety", &safety, nullptr, [](double v) { return v > 0.0 && v <= 1.0; }, "in (0, 1]",
+       "a fraction of the explicit stability limit"}};
   int iarg = 3;
   while (iarg < narg) {
     const char *k = arg[iarg];
-    if (strcmp(k, "porosity") == 0) {
-      porosity = value(iarg);
-      if (!(porosity > 0.0 && porosity < 1.0))
-        error->all(FLERR, "fix {} peri/unsat/flow: porosity {} must be in (0, 1)", id, porosity);
-      have_n = 1;
-      iarg += 2;
-    } else if (strcmp(k, "mobility") == 0) {
-      mobility = value(iarg);
-      if (!(mobility > 0.0))
-        error->all(FLERR, "fix {} peri/unsat/flow: mobility {} must be positive (the saturated "
-                   "k_int / mu = K_h / (rho_w g), length^2 / (pressure time))", id, mobility);
-      have_k = 1;
-      iarg += 2;
-    } else if (strcmp(k, "storage") == 0) {
-      storage = value(iarg);
-      if (!(storage > 0.0))
-        error->all(FLERR, "fix {} peri/unsat/flow: storage {} must be positive (the specific "
-                   "storage, 1/pressure: without it saturated soil has no capacity and no "
-                   "stable time step)", id, storage);
-      have_s = 1;
+    const Number *num = nullptr;
+    for (const auto &n : numbers)
+      if (strcmp(k, n.name) == 0) num = &n;
+    if (num) {
+      const double v = value(iarg);
+      if (!num->ok(v))
+        error->all(FLERR, "fix {} peri/unsat/flow: {} {} must be {}{}{}{}", id, num->name, v,
+                   num->rule, num->what ? " (" : "", num->what ? num->what : "",
+                   num->what ? ")" : "");
+      *num->value = v;
+      if (num->given) *num->given = 1;
       iarg += 2;
     } else if (strcmp(k, "initial") == 0) {
       if (iarg + 1 >= narg)
@@ -120,40 +136,15 @@ FixPeriUnsatFlow::FixPeriUnsatFlow(LAMMPS *lmp, int narg, char **arg) :
                    "per time, positive into the soil)", id, arg[iarg + 1]);
       flux_bit = group_bit(iarg + 1, "flux");
       iarg += 3;
-    } else if (strcmp(k, "cracks") == 0) {
-      crack_damage = value(iarg);
-      if (!(crack_damage > 0.0 && crack_damage <= 1.0))
-        error->all(FLERR, "fix {} peri/unsat/flow: cracks {} must be in (0, 1] (the damage "
-                   "from which a point's crack faces evaporate too)", id, crack_damage);
-      iarg += 2;
-    } else if (strcmp(k, "kelvin") == 0) {
-      kelvin = value(iarg);
-      if (!(kelvin > 0.0))
-        error->all(FLERR, "fix {} peri/unsat/flow: kelvin {} must be positive (rho_w R T / "
-                   "M_w, pressure; 1.35e8 Pa at 20 C)", id, kelvin);
-      iarg += 2;
-    } else if (strcmp(k, "humidity") == 0) {
-      humidity = value(iarg);
-      if (!(humidity >= 0.0 && humidity < 1.0))
-        error->all(FLERR, "fix {} peri/unsat/flow: humidity {} must be in [0, 1)", id,
-                   humidity);
-      iarg += 2;
     } else if (strcmp(k, "implicit") == 0) {
       if (iarg + 1 >= narg)
         error->all(FLERR, "fix {} peri/unsat/flow: keyword 'implicit' needs yes or no", id);
       implicit = utils::logical(FLERR, arg[iarg + 1], false, lmp);
       iarg += 2;
-    } else if (strcmp(k, "safety") == 0) {
-      safety = value(iarg);
-      if (!(safety > 0.0 && safety <= 1.0))
-        error->all(FLERR, "fix {} peri/unsat/flow: safety {} must be in (0, 1] (a fraction of "
-                   "the explicit stability limit)", id, safety);
-      iarg += 2;
     } else {
       error->all(FLERR, "fix {} peri/unsat/flow: unknown keyword '{}'; expected porosity, "
-                 "mobility, storage, initial, fixed, evaporation, flux, cracks, kelvin, humidity, implicit "
-                 "or "
-                 "safety",
+                 "mobility, storage, initial, fixed, evaporation, flux, cracks, kelvin, humidity, "
+                 "implicit or safety",
                  id, k);
     }
   }

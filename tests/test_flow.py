@@ -228,19 +228,29 @@ def test_a_huge_timestep_is_subdivided_never_a_nan(rundir):
     assert np.all(np.isfinite(s)) and s.min() > 0
 
 
-def test_two_ranks_and_restart_give_the_same_field(rundir):
+RANKS_FIELD = ("variable s0 atom 30e3+20e3*sin(2000*x)\n"
+               "region top block INF INF INF INF 0.0055 INF units box\ngroup top region top")
+
+
+def on_one_and_two_ranks(rundir, flow, steps, dt):
+    """The suction field after `steps` timesteps of dt on a jittered cloud drying
+    from its top, on one and on two ranks."""
     X, V = irregular_cloud(n_side=8, spacing=1e-3, jitter=0.2, seed=5)
     write_data(rundir / "points.data", X, V)
-    field = "variable s0 atom 30e3+20e3*sin(2000*x)\n" \
-            "region top block INF INF INF INF 0.0055 INF units box\ngroup top region top"
+    out = []
+    for n in (1, 2):
+        p = run_lmp(flow_input(3e-3, vg=UNSAT, flow=flow, before=RANKS_FIELD, steps=steps,
+                               dt=dt, dump=f"ranks{n}.dump"), rundir, nprocs=n,
+                    name=f"in.ranks{n}")
+        assert p.returncode == 0, p.stdout[-3000:]
+        out.append(read_dump(rundir / f"ranks{n}.dump")["f_PERI_UNSAT_SUCTION"])
+    return out
+
+
+def test_two_ranks_and_restart_give_the_same_field(rundir):
+    field = RANKS_FIELD
     flow = "initial v_s0 evaporation 1e-7 top"
-    one = run_lmp(flow_input(3e-3, vg=UNSAT, flow=flow, before=field, steps=20, dt=50.0,
-                             dump="one.dump"), rundir, name="in.one")
-    two = run_lmp(flow_input(3e-3, vg=UNSAT, flow=flow, before=field, steps=20, dt=50.0,
-                             dump="two.dump"), rundir, nprocs=2, name="in.two")
-    assert one.returncode == 0 and two.returncode == 0, two.stdout[-3000:]
-    a = read_dump(rundir / "one.dump")["f_PERI_UNSAT_SUCTION"]
-    b = read_dump(rundir / "two.dump")["f_PERI_UNSAT_SUCTION"]
+    a, b = on_one_and_two_ranks(rundir, flow, 20, 50.0)
     assert np.abs(a - b).max() <= 1e-9 * np.abs(a).max()
     half = run_lmp(flow_input(3e-3, vg=UNSAT, flow=flow, before=field, steps=10, dt=50.0,
                               dump="half.dump", after="write_restart half.restart"), rundir,
@@ -613,18 +623,8 @@ def test_implicit_from_saturation_with_huge_steps_conserves_water(rundir):
 
 
 def test_implicit_two_ranks_agree(rundir):
-    X, V = irregular_cloud(n_side=8, spacing=1e-3, jitter=0.2, seed=5)
-    write_data(rundir / "points.data", X, V)
-    field = "variable s0 atom 30e3+20e3*sin(2000*x)\n" \
-            "region top block INF INF INF INF 0.0055 INF units box\ngroup top region top"
-    flow = "initial v_s0 evaporation 1e-7 top implicit yes"
-    one = run_lmp(flow_input(3e-3, vg=UNSAT, flow=flow, before=field, steps=5, dt=2000.0,
-                             dump="one.dump"), rundir, name="in.one")
-    two = run_lmp(flow_input(3e-3, vg=UNSAT, flow=flow, before=field, steps=5, dt=2000.0,
-                             dump="two.dump"), rundir, nprocs=2, name="in.two")
-    assert one.returncode == 0 and two.returncode == 0, two.stdout[-3000:]
-    a = read_dump(rundir / "one.dump")["f_PERI_UNSAT_SUCTION"]
-    b = read_dump(rundir / "two.dump")["f_PERI_UNSAT_SUCTION"]
+    a, b = on_one_and_two_ranks(rundir, "initial v_s0 evaporation 1e-7 top implicit yes", 5,
+                                2000.0)
     assert np.abs(a - b).max() <= 1e-8 * np.abs(a).max()
 
 
