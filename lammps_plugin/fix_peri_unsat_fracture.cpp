@@ -2,7 +2,7 @@
    peri-unsat: fix peri/unsat/fracture
 
    fix ID group peri/unsat/fracture [sequential b] [select global|local] [seed S]
-       pair I J [energy G0] [stretch s_c] [scatter weibull m | normal cov] [pair ...]
+       pair I J [energy G0] [stretch s_c] [scatter weibull m | normal cov [per bond|point]] [pair ...]
 
    The bond force density of bond ij is T = t_ij + t_ji = omega (r0 (A_i + A_j)
    + e (B_i + B_j)) (see pair_peri_unsat.cpp).  Its mechanical extension is
@@ -44,7 +44,7 @@ static constexpr double MY_PI = 3.14159265358979323846;
 
 FixPeriUnsatFracture::FixPeriUnsatFracture(LAMMPS *lmp, int narg, char **arg) :
     Fix(lmp, narg, arg), g0(nullptr), scrit(nullptr), wcrit(nullptr), scatter(nullptr),
-    spar(nullptr), ratio(nullptr),
+    spar(nullptr), spoint(nullptr), ratio(nullptr),
     nratio_rows(0), nratio_cols(0), mbond(nullptr), mnear(nullptr), commvec(nullptr),
     nmaxatom(0), pair(nullptr), fix_bonds(nullptr)
 {
@@ -61,10 +61,12 @@ FixPeriUnsatFracture::FixPeriUnsatFracture(LAMMPS *lmp, int narg, char **arg) :
   memory->create(wcrit, n, n, "peri/unsat/fracture:wcrit");
   memory->create(scatter, n, n, "peri/unsat/fracture:scatter");
   memory->create(spar, n, n, "peri/unsat/fracture:spar");
+  memory->create(spoint, n, n, "peri/unsat/fracture:spoint");
   for (int i = 0; i < n; i++)
     for (int j = 0; j < n; j++) {
       g0[i][j] = scrit[i][j] = wcrit[i][j] = spar[i][j] = 0.0;
       scatter[i][j] = SCATTER_NONE;
+      spoint[i][j] = 0;
     }
   seed = 1;
 
@@ -111,7 +113,7 @@ FixPeriUnsatFracture::FixPeriUnsatFracture(LAMMPS *lmp, int narg, char **arg) :
     iarg += 3;
     double gval = 0.0, sval = 0.0;
     int nkey = 0;
-    int skind = SCATTER_NONE;
+    int skind = SCATTER_NONE, sperpoint = 0;
     double sp = 0.0;
     while (iarg < narg && strcmp(arg[iarg], "pair") != 0 && strcmp(arg[iarg], "sequential") != 0 &&
            strcmp(arg[iarg], "select") != 0 && strcmp(arg[iarg], "seed") != 0) {
@@ -134,6 +136,15 @@ FixPeriUnsatFracture::FixPeriUnsatFracture(LAMMPS *lmp, int narg, char **arg) :
                      arg[iarg + 1]);
         }
         iarg += 3;
+        if (iarg < narg && strcmp(arg[iarg], "per") == 0) {
+          if (iarg + 2 > narg) utils::missing_cmd_args(FLERR, "fix peri/unsat/fracture scatter per", error);
+          if (strcmp(arg[iarg + 1], "bond") == 0) sperpoint = 0;
+          else if (strcmp(arg[iarg + 1], "point") == 0) sperpoint = 1;
+          else
+            error->all(FLERR, "fix peri/unsat/fracture: scatter per '{}' must be bond or point",
+                       arg[iarg + 1]);
+          iarg += 2;
+        }
         continue;
       }
       if (iarg + 2 > narg) utils::missing_cmd_args(FLERR, "fix peri/unsat/fracture", error);
@@ -172,6 +183,7 @@ FixPeriUnsatFracture::FixPeriUnsatFracture(LAMMPS *lmp, int narg, char **arg) :
         scrit[i][j] = scrit[j][i] = sval;
         scatter[i][j] = scatter[j][i] = skind;
         spar[i][j] = spar[j][i] = sp;
+        spoint[i][j] = spoint[j][i] = sperpoint;
       }
   }
 
@@ -194,6 +206,7 @@ FixPeriUnsatFracture::~FixPeriUnsatFracture()
   memory->destroy(mnear);
   memory->destroy(scatter);
   memory->destroy(spar);
+  memory->destroy(spoint);
 }
 
 int FixPeriUnsatFracture::setmask()
@@ -440,6 +453,8 @@ bigint FixPeriUnsatFracture::evaluate(int do_break, int all_at_once)
    3 standard deviations.  Uniform numbers come from a 64-bit mix (splitmix64)
    of the seed, the lower and the higher tag and a draw counter, so the factor
    is the same on every rank, for both ends of the bond and after a restart.
+   Per point: each point draws one factor (its tag with 0) and a bond takes
+   the smaller of its two ends' (weakest link: a weak point is a flaw).
 ------------------------------------------------------------------------- */
 
 static inline uint64_t mix64(uint64_t z)
@@ -456,12 +471,9 @@ static inline double uniform01(uint64_t seed, uint64_t a, uint64_t b, uint64_t d
   return ((double) (h >> 11) + 0.5) * (1.0 / 9007199254740992.0);    // in (0, 1)
 }
 
-double FixPeriUnsatFracture::strength_factor(tagint ti, tagint tj, int itype, int jtype) const
+double FixPeriUnsatFracture::draw_factor(uint64_t a, uint64_t b, int kind, double p) const
 {
-  const uint64_t a = (uint64_t) MIN(std::abs(ti), std::abs(tj));
-  const uint64_t b = (uint64_t) MAX(std::abs(ti), std::abs(tj));
-  const double p = spar[itype][jtype];
-  if (scatter[itype][jtype] == SCATTER_WEIBULL) {
+  if (kind == SCATTER_WEIBULL) {
     const double u = uniform01(seed, a, b, 0);
     return std::pow(-std::log(u), 1.0 / p) / std::tgamma(1.0 + 1.0 / p);
   }
@@ -470,6 +482,17 @@ double FixPeriUnsatFracture::strength_factor(tagint ti, tagint tj, int itype, in
     const double z = std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * MY_PI * u2);
     if (std::fabs(z) <= 3.0) return 1.0 + p * z;
   }
+}
+
+double FixPeriUnsatFracture::strength_factor(tagint ti, tagint tj, int itype, int jtype) const
+{
+  const uint64_t a = (uint64_t) MIN(std::abs(ti), std::abs(tj));
+  const uint64_t b = (uint64_t) MAX(std::abs(ti), std::abs(tj));
+  const int kind = scatter[itype][jtype];
+  const double p = spar[itype][jtype];
+  // a point's draw pairs its tag with 0, which no bond's (lower, higher) pair has
+  if (spoint[itype][jtype]) return MIN(draw_factor(a, 0, kind, p), draw_factor(b, 0, kind, p));
+  return draw_factor(a, b, kind, p);
 }
 
 /* ----------------------------------------------------------------------

@@ -48,6 +48,7 @@ class FixPeriUnsatFracture : public Fix {
   double **wcrit;   // 4 G0 / (pi delta_IJ^4), set in init()
   int **scatter;    // strength scatter of I-J bonds: SCATTER_NONE, _WEIBULL or _NORMAL
   double **spar;    // its parameter: Weibull modulus m, or coefficient of variation
+  int **spoint;     // 1: the factor is drawn per point, a bond takes the smaller of its ends'
   bigint seed;      // seed of the per-bond strength factors
   double band;      // break bonds with ratio >= max(1, (1 - band) * max ratio); 1 = all
   double **ratio;   // scratch: criterion ratio of each bond at this evaluation
@@ -68,8 +69,10 @@ class FixPeriUnsatFracture : public Fix {
 
  public:
   // strength factor of the bond between atoms with tags ti and tj (type pair
-  // I-J): a pure function of the seed and the two tags, mean 1
+  // I-J): a pure function of the seed and the two tags; mean 1 per bond, or
+  // (per point) the smaller of the two points' factors, each of mean 1
   double strength_factor(tagint ti, tagint tj, int itype, int jtype) const;
+  double draw_factor(uint64_t a, uint64_t b, int kind, double p) const;
   enum { SCATTER_NONE = 0, SCATTER_WEIBULL = 1, SCATTER_NORMAL = 2 };
   bigint count_broken();
 };

@@ -43,6 +43,13 @@ def _grid(lo, hi, n):
     return lo + (np.arange(n) + 0.5) * d, d
 
 
+def bar_notch_centres(scene) -> list:
+    """x of the bar bed's notch centres (m): L (i + 1/2) / notches."""
+    L, c = scene["geometry"]["length"], scene["container"]
+    return [L * (i + 0.5) / c["notches"] for i in range(c["notches"])] \
+        if c["bed"] and c["notches"] > 0 else []
+
+
 def bar(scene) -> Geometry:
     """Soil bar on a grid of equal cells; bed below (notches = adhesion strips),
     end walls; only container points within one horizon of the soil."""
@@ -58,8 +65,7 @@ def bar(scene) -> Geometry:
 
     h = c["spacing"] or max(dx, dy, dz)
     tsoil = np.full(len(soil), SOIL)
-    notch_centres = [L * (i + 0.5) / c["notches"] for i in range(c["notches"])] \
-        if c["bed"] and c["notches"] > 0 else []
+    notch_centres = bar_notch_centres(scene)
     if c["notch_style"] == "ridge":
         # rigid ridges across the width up to notch_height of the thickness: the
         # grid cells they occupy become container points bonded to the soil

@@ -43,6 +43,7 @@ class CrackSettings:
 
 from .lammpsio import bond_files, dump_files, frame, read_dump, read_local  # noqa: E402,F401
 from .units import KPA, LENGTH, MM, PRESSURE  # noqa: E402
+from .geometry import bar_notch_centres  # noqa: E402
 
 
 # --- metrics from bonds --------------------------------------------------------------
@@ -61,6 +62,25 @@ def _bond_rows(ids, tags, who):
     return k
 
 
+def intact_components(ids, bonds, broken):
+    """Connected components of the intact soil-soil bond graph (scipy csgraph):
+    a label per soil point (ids sorted), the intact bonds and the broken ones
+    as (k, 2) point indices."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    ids = np.asarray(ids, int)
+    n = len(ids)
+    all_b = _bond_rows(ids, bonds, "intact_components")
+    brk = _bond_rows(ids, broken, "intact_components")
+    key = lambda e: e[:, 0].astype(np.int64) * n + e[:, 1]          # noqa: E731
+    a = np.sort(all_b, axis=1)
+    b = np.sort(brk, axis=1)
+    intact = a[~np.isin(key(a), key(b))]
+    g = coo_matrix((np.ones(len(intact)), (intact[:, 0], intact[:, 1])), shape=(n, n))
+    return connected_components(g, directed=False)[1], intact, b
+
+
 def bond_metrics(ids, bonds, broken, min_points=MIN_FRAGMENT_POINTS):
     """Fragments and localisation from the soil-soil bond graph.
 
@@ -73,19 +93,10 @@ def bond_metrics(ids, bonds, broken, min_points=MIN_FRAGMENT_POINTS):
     order of their broken-bond count (small for thin bands, large for diffuse
     damage; 0 without broken bonds).
     """
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
     ids = np.asarray(ids, int)
     n = len(ids)
-    all_b, brk = _bond_rows(ids, bonds, "bond_metrics"), _bond_rows(ids, broken, "bond_metrics")
-    key = lambda e: e[:, 0].astype(np.int64) * n + e[:, 1]
-    a = np.sort(all_b, axis=1)
-    b = np.sort(brk, axis=1)
-    intact = a[~np.isin(key(a), key(b))]
-    g = coo_matrix((np.ones(len(intact)), (intact[:, 0], intact[:, 1])), shape=(n, n))
-    ncomp, label = connected_components(g, directed=False)
-    sizes = np.bincount(label, minlength=ncomp)
+    label, intact, b = intact_components(ids, bonds, broken)
+    sizes = np.bincount(label)
     big = sizes[sizes >= min_points]
     deg = np.bincount(np.r_[intact[:, 0], intact[:, 1]], minlength=n)
     ends = np.bincount(np.r_[b[:, 0], b[:, 1]], minlength=n).astype(float)
@@ -140,14 +151,23 @@ def crack_geometry(ids, X, Y, bonds, broken, volume, normals="x"):
 
 # --- bar metrics -----------------------------------------------------------------
 
-def bar_cracks(X, damage, dx, length, horizon, d_crack=CrackSettings.crack_damage):
+def bar_cracks(X, damage, dx, length, horizon, d_crack=CrackSettings.crack_damage,
+               labels=None, ref_labels=None):
     """Cracks of a bar from per-point damage on the reference grid.
 
     Columns of points (same x cell) with a cracked point (damage >= d_crack)
-    form crack zones when contiguous.  A zone is a through (primary) crack when
-    one of its columns is cracked over its whole cross-section, else a partial
-    (secondary) crack.  Zones within one horizon of the bar ends are the soil
-    detaching from the end walls, counted apart.  Position: damage-weighted x.
+    form crack zones when contiguous.  Zones within one horizon of the bar
+    ends are the soil detaching from the end walls, counted apart.  Position:
+    damage-weighted x.  A zone is a through (primary) crack when it separates
+    the soil: given `labels` (components of the intact bond graph now) and
+    `ref_labels` (of every reference bond), when the points within two
+    horizons before the zone and those within two horizons after it were
+    connected in the reference graph and are not any more (a damage band that
+    intact bonds still bridge is not through, and nor is the soil's face at a
+    full-height ridge, which was never bonded across).  Without labels, a zone
+    is through when one of its columns is cracked over its whole cross-section
+    (a damage criterion, blind to intact bonds).  Every other zone is a partial
+    (secondary) crack.
     """
     col = np.floor(X[:, 0] / dx + 1e-9).astype(int)
     ncol = int(round(length / dx))
@@ -155,6 +175,14 @@ def bar_cracks(X, damage, dx, length, horizon, d_crack=CrackSettings.crack_damag
     any_c = np.array([cracked[col == c].any() for c in range(ncol)])
     all_c = np.array([cracked[col == c].all() if np.any(col == c) else False
                       for c in range(ncol)])
+
+    def separates(c, e):
+        lo, hi = c * dx, (e + 1) * dx
+        left = (X[:, 0] >= lo - 2 * horizon) & (X[:, 0] < lo)
+        right = (X[:, 0] > hi) & (X[:, 0] <= hi + 2 * horizon)
+        were = set(ref_labels[left]) & set(ref_labels[right])
+        return bool(were) and not (set(labels[left]) & set(labels[right]))
+
     zones = []
     c = 0
     while c < ncol:
@@ -165,7 +193,8 @@ def bar_cracks(X, damage, dx, length, horizon, d_crack=CrackSettings.crack_damag
             sel = (col >= c) & (col <= e)
             w = damage[sel]
             xpos = float(np.sum(X[sel, 0] * w) / np.sum(w))
-            zones.append({"x": xpos, "through": bool(all_c[c:e + 1].any()),
+            through = separates(c, e) if labels is not None else bool(all_c[c:e + 1].any())
+            zones.append({"x": xpos, "through": through,
                           "end": xpos < horizon or xpos > length - horizon})
             c = e + 1
         else:
@@ -174,6 +203,61 @@ def bar_cracks(X, damage, dx, length, horizon, d_crack=CrackSettings.crack_damag
         "primary": [z["x"] for z in zones if z["through"] and not z["end"]],
         "secondary": [z["x"] for z in zones if not z["through"] and not z["end"]],
         "end_zones": sum(z["end"] for z in zones),
+    }
+
+
+def bar_crack_history(rows, notch_centres_mm, tol_mm):
+    """Follow the bar's cracks through the dumped load steps (rows of
+    metrics.csv, in order, with `suction_Pa`, `primary_x_mm`, `secondary_x_mm`).
+
+    A crack of a dump is the one of an earlier dump within `tol_mm` (one
+    horizon), else a new one.  Each crack keeps where it is, the suction of the
+    dump it first shows in and of the first one that shows it through.  The
+    primary crack of a span (between neighbouring notch centres) is its first
+    through crack; every other crack is secondary.  Returns the cracks and:
+    through_spans (spans with a primary crack), first_through_Pa,
+    primary_window_Pa (last primary minus first, by the dumps that show them
+    through), partial_first (cracks seen before the first through crack) and
+    secondary_early (secondary cracks seen before the first, or before the
+    last primary crack is through): 0 and 0 when the primary cracks come
+    first, as in the paper.  A primary crack may show as partial in the dumps
+    before it is through (it grows from the base up)."""
+    cracks = []
+    for r in rows:
+        s = float(r["suction_Pa"])
+        for x, through in ([(v, True) for v in r["primary_x_mm"]]
+                           + [(v, False) for v in r["secondary_x_mm"]]):
+            near = [c for c in cracks if abs(c["x_mm"] - x) <= tol_mm]
+            c = min(near, key=lambda c: abs(c["x_mm"] - x)) if near else None
+            if c is None:
+                c = {"x_mm": x, "first_Pa": s, "through_Pa": None}
+                cracks.append(c)
+            c["x_mm"] = x
+            if through and c["through_Pa"] is None:
+                c["through_Pa"] = s
+    edges = sorted(notch_centres_mm)
+    spans = list(zip(edges[:-1], edges[1:])) if len(edges) > 1 else []
+    primary = []
+    for a, b in spans:
+        inside = [c for c in cracks if a < c["x_mm"] < b and c["through_Pa"] is not None]
+        if inside:
+            primary.append(min(inside, key=lambda c: (c["through_Pa"], c["first_Pa"])))
+    for c in cracks:
+        c["primary"] = any(c is p for p in primary)
+    t = [c["through_Pa"] for c in cracks if c["through_Pa"] is not None]
+    first_through = min(t) if t else None
+    last_primary = max((c["through_Pa"] for c in primary), default=None)
+    return {
+        "cracks": sorted(cracks, key=lambda c: c["x_mm"]),
+        "through_spans": len(primary),
+        "spans": len(spans),
+        "first_through_Pa": first_through,
+        "primary_window_Pa": (last_primary - min(c["through_Pa"] for c in primary)
+                              if primary else None),
+        "partial_first": sum(1 for c in cracks if not c["primary"] and first_through is not None
+                             and c["first_Pa"] < first_through),
+        "secondary_early": sum(1 for c in cracks if not c["primary"] and last_primary is not None
+                               and c["first_Pa"] < last_primary),
     }
 
 
@@ -501,9 +585,13 @@ class RunAnalysis:
                   "through_sections_equiv", "crack_length_equiv", "skeleton_length",
                     "band_factor", "opening_median", "opening_p90")
 
+    HISTORY_KEYS = ("through_spans", "first_through_Pa", "primary_window_Pa", "partial_first",
+                    "secondary_early")
+
     def __init__(self, scene, rundir, steps):
         self.scene, self.rundir, self.steps = scene, Path(rundir), steps
         self.rows, self.frames, self.summary = [], {}, {}
+        self._ref = None                     # components of the reference bond graph
 
     def run(self) -> dict:
         if not self._prepare():
@@ -535,15 +623,25 @@ class RunAnalysis:
         row = {"step": k, "suction_Pa": self.sig.get(k, (np.nan,))[0],
                "bonds_broken": next((r["total"] for r in self.steps if r["step"] == k), None),
                "mean_damage": float(fr["damage"].mean()), "max_damage": float(fr["damage"].max())}
-        row.update(crack_metrics(scene, X, fr["damage"]))
-        if self.ref_bonds is not None and k in self.bfiles:
-            brk = read_local(self.bfiles[k])[:, :2]
+        brk = read_local(self.bfiles[k])[:, :2] \
+            if self.ref_bonds is not None and k in self.bfiles else None
+        labels = ref_labels = None
+        if brk is not None and scene.kind == "bar":
+            labels = intact_components(fr["id"], self.ref_bonds, brk)[0]
+            ref_labels = self._ref_labels(fr["id"])
+        row.update(crack_metrics(scene, X, fr["damage"], labels, ref_labels))
+        if brk is not None:
             bm = bond_metrics(fr["id"], self.ref_bonds, brk)
             bm.pop("fragment_points")
             row.update(bm)
             row.update(bond_crack_size(scene, fr["id"], X, Y, self.ref_bonds, brk,
                                        row.get("skeleton_length")))
         self.rows.append(row)
+
+    def _ref_labels(self, ids):
+        if self._ref is None:
+            self._ref = intact_components(ids, self.ref_bonds, np.zeros((0, 2), int))[0]
+        return self._ref
 
     def _conclude(self):
         self._write_metrics()
@@ -580,8 +678,12 @@ class RunAnalysis:
         Y, dmg = frames[last]
         if kind == "bar" and last in self.bfiles:
             g = scene["geometry"]
+            brk = read_local(self.bfiles[last])[:, :2]
+            ids = self.ref["id"]
             c = bar_cracks(X, dmg, g["length"] / g["grid"][0], g["length"],
-                           scene["material"]["horizon"], CrackSettings.of(scene).crack_damage)
+                           scene["material"]["horizon"], CrackSettings.of(scene).crack_damage,
+                           intact_components(ids, self.ref_bonds, brk)[0],
+                           self._ref_labels(ids))
             centres = sorted(c["primary"] + c["secondary"])
             labels = [f"{'through' if x in c['primary'] else 'partial'} crack, x = "
                       f"{x * MM:.1f} mm" for x in centres]
@@ -602,6 +704,11 @@ class RunAnalysis:
         summary = {"suction_first_break_Pa": first["suction"] / PRESSURE if first else None}
         crack_rows = [r for r in self.rows if r.get("cracks", 0) > 0]
         summary["suction_first_crack_Pa"] = crack_rows[0]["suction_Pa"] if crack_rows else None
+        if self.scene.kind == "bar" and self.rows:
+            h = bar_crack_history(self.rows, [x * MM for x in bar_notch_centres(self.scene)],
+                                  self.scene["material"]["horizon"] * MM)
+            for k in self.HISTORY_KEYS:
+                summary[k] = h[k]
         if self.rows:
             last = self.rows[-1]
             for k in self.SUMMARY_KEYS:
@@ -653,13 +760,13 @@ def disc_crack_image(X, damage, R, settings=CrackSettings()):
     return crack, domain, pixel
 
 
-def crack_metrics(scene, X, damage):
+def crack_metrics(scene, X, damage, labels=None, ref_labels=None):
     st = CrackSettings.of(scene)
     if scene.kind == "bar":
         g = scene["geometry"]
         dx = g["length"] / g["grid"][0]
         c = bar_cracks(X, damage, dx, g["length"], scene["material"]["horizon"],
-                       st.crack_damage)
+                       st.crack_damage, labels, ref_labels)
         return {"primary": len(c["primary"]), "secondary": len(c["secondary"]),
                 "cracks": len(c["primary"]) + len(c["secondary"]),
                 "primary_x_mm": [x * MM for x in c["primary"]],

@@ -121,7 +121,10 @@ def _scatter_ok(v, scene, table):
 
 
 def _scatter_words(kind, table):
-    return "" if kind == "none" else f"scatter {kind} {table['scatter_value']:.10g}"
+    if kind == "none":
+        return ""
+    per = " per point" if table.get("scatter_per", "bond") == "point" else ""
+    return f"scatter {kind} {table['scatter_value']:.10g}{per}"
 
 
 BAR, DISC = ("bar",), ("disc",)
@@ -145,6 +148,10 @@ PAIR_FIELDS = {
                                       "variation", None, "a Weibull modulus >= 1, or a normal "
                                       "CoV in (0, 0.3]", check=_scatter_ok,
                                       emit=lambda v, t: ""),
+    "scatter_per": lambda d, who: C(("bond", "point"), "bond",
+                                    "bond: one factor per bond; point: one per point, a bond "
+                                    "taking the smaller of its two points' (weak points act "
+                                    "as flaws)", emit=lambda v, t: ""),
 }
 FRACTURE_PAIRS = {
     "soil": ((1, 1), "soil-soil", {"energy": 0.98, "critical_stretch": 3.8e-4}),

@@ -413,6 +413,63 @@ def test_bar_crack_classification():
     assert c["end_zones"] == 1
 
 
+def test_bar_through_cracks_are_separations_of_the_bond_graph():
+    """Hand-made bond graph of a 40 x 2 x 2 bar (bonds up to 2 spacings): a
+    damage band whose crossing bonds are all broken is a through crack; the
+    same band with one crossing bond left intact is partial, however damaged
+    its points; a gap that no reference bond crossed (the soil's faces at a
+    full-height ridge) is no crack."""
+    from scipy.spatial import cKDTree
+    dx, L, delta = 1e-3, 40e-3, 3e-3
+    xs = (np.arange(40) + 0.5) * dx
+    X = np.array([(x, y, z) for x in xs for y in (0.5e-3, 1.5e-3) for z in (0.5e-3, 1.5e-3)])
+    ids = np.arange(1, len(X) + 1)
+    pairs = np.array(sorted(cKDTree(X).query_pairs(2.01 * dx)))
+    ridge = (X[:, 0] > 30e-3) & (X[:, 0] < 31e-3)          # column 30: no soil bonds across
+    keep = ~((X[pairs[:, 0], 0] < 30e-3) & (X[pairs[:, 1], 0] > 31e-3)
+             | (X[pairs[:, 1], 0] < 30e-3) & (X[pairs[:, 0], 0] > 31e-3)) \
+        & ~ridge[pairs[:, 0]] & ~ridge[pairs[:, 1]]
+    bonds = ids[pairs[keep]]
+    crosses = lambda b, x: ((X[b[:, 0] - 1, 0] < x) != (X[b[:, 1] - 1, 0] < x))   # noqa: E731
+    d = np.zeros(len(X))
+    col = np.floor(X[:, 0] / dx).astype(int)
+    d[(col == 10) | (col == 11)] = 0.5
+    d[(col == 20) | (col == 21)] = 0.5
+    d[(col == 29) | (col == 31)] = 0.5                     # the soil's faces at the ridge
+    cut10, cut20 = crosses(bonds, 11e-3), crosses(bonds, 21e-3)
+    broken = np.r_[bonds[cut10], bonds[cut20][1:]]          # one bond across x = 21 mm intact
+    ref = post.intact_components(ids, bonds, np.zeros((0, 2), int))[0]
+    now = post.intact_components(ids, bonds, broken)[0]
+    c = post.bar_cracks(X, d, dx, L, delta, 0.25, now, ref)
+    assert c["primary"] == [pytest.approx(11e-3)]
+    assert sorted(c["secondary"]) == [pytest.approx(21e-3), pytest.approx(29.5e-3),
+                                      pytest.approx(31.5e-3)]
+    damage_only = post.bar_cracks(X, d, dx, L, delta, 0.25)
+    assert len(damage_only["primary"]) == 4                 # blind to intact and missing bonds
+
+
+def test_bar_crack_history_follows_cracks_through_the_dumps():
+    """Hand-made dumps: a crack partial at 60 kPa and through at 70 in span 1,
+    one through at 80 in span 2, a secondary one at 65 beside the first, a
+    second through crack in span 1 at 90 (secondary: its span has a primary),
+    and a crack drifting by less than a horizon is one crack."""
+    def row(s, p, q):
+        return {"suction_Pa": s * 1e3, "primary_x_mm": p, "secondary_x_mm": q}
+    rows = [row(50, [], []), row(60, [], [30.0]), row(65, [], [30.5, 40.0]),
+            row(70, [31.0], [40.0]), row(80, [31.0, 75.0], [40.2]),
+            row(90, [31.0, 42.0, 75.0], [])]
+    h = post.bar_crack_history(rows, [10.0, 60.0, 110.0, 160.0], 3.0)
+    assert [c["x_mm"] for c in h["cracks"]] == [31.0, 42.0, 75.0]
+    assert [(c["first_Pa"], c["through_Pa"], c["primary"]) for c in h["cracks"]] == [
+        (60e3, 70e3, True), (65e3, 90e3, False), (80e3, 80e3, True)]
+    assert h["spans"] == 3 and h["through_spans"] == 2
+    assert h["first_through_Pa"] == 70e3 and h["primary_window_Pa"] == 10e3
+    assert h["partial_first"] == 1 and h["secondary_early"] == 1      # the one at 65 kPa
+    none = post.bar_crack_history(rows[:3], [10.0, 60.0], 3.0)
+    assert none["through_spans"] == 0 and none["first_through_Pa"] is None
+    assert none["partial_first"] == 0 and none["secondary_early"] == 0
+
+
 def test_committed_bar_input_is_generated_from_its_scene(tmp_path):
     """inputs/bar.in and bar.data are what `python -m pydriver write inputs/bar.toml` gives."""
     scene = load(REPO / "inputs" / "bar.toml")

@@ -83,6 +83,21 @@ def test_broken_fraction_follows_the_strength_law(rundir, scatter, cdf):
     assert np.count_nonzero(np.diff(frac) > 0) > 10
 
 
+def test_per_point_scatter_breaks_a_bond_at_the_weaker_of_its_two_points(rundir):
+    """`per point`: each point draws one factor, a bond takes the smaller of its
+    ends'.  The broken fraction is then the law of the minimum of two draws,
+    1 - (1 - F)^2, not F; the bonds share points, so the distance allowed is
+    that of the 1,440 points, not of the bonds."""
+    nb, x, frac = broken_fraction(rundir, "scatter normal 0.1 per point")
+    npts = 12 * 12 * 10
+    weakest = np.array([1 - (1 - normal_cdf(v, 0.1)) ** 2 for v in x])
+    per_bond = np.array([normal_cdf(v, 0.1) for v in x])
+    tol = 1.63 / math.sqrt(npts)
+    assert np.abs(frac - weakest).max() < tol, np.c_[x, frac, weakest]
+    assert np.abs(frac - per_bond).max() > 5 * tol        # the per-bond law is told apart
+    assert frac[-1] > 0.99 and frac[0] == 0.0
+
+
 def test_without_scatter_every_bond_breaks_at_one_load(rundir):
     nb, x, frac = broken_fraction(rundir, "")
     assert set(np.round(frac, 12)) <= {0.0, 1.0}
