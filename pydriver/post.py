@@ -28,6 +28,7 @@ class CrackSettings:
     of the same names (defaults from the schema; doc/scenes.md)."""
 
     crack_damage: float = lookup("output.crack_damage").default
+    open_strain: float = lookup("output.open_strain").default
     pixel: float = lookup("output.pixel").default
     point_radius: float = lookup("output.point_radius").default
     junction_ring: int = lookup("output.junction_ring").default
@@ -62,10 +63,17 @@ def _bond_rows(ids, tags, who):
     return k
 
 
-def intact_components(ids, bonds, broken):
-    """Connected components of the intact soil-soil bond graph (scipy csgraph):
-    a label per soil point (ids sorted), the intact bonds and the broken ones
-    as (k, 2) point indices."""
+def intact_components(ids, bonds, broken, opening=None):
+    """Connected components of the graph of the soil-soil bonds that hold the
+    soil together (scipy csgraph): a label per soil point (ids sorted), the
+    holding bonds and the broken ones as (k, 2) point indices.
+
+    A holding bond is intact and, given `opening` = (X, Y, P, open_strain),
+    not spanning an open crack: the displacement of its ends relative to each
+    other, less the free shrinkage (P per point, the strain S_r s / (3K)),
+    stays within open_strain times its length.  A bond in shear across a
+    zigzag crack is intact (a stretch criterion does not see shear) yet its
+    ends have parted by the crack's opening."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
@@ -77,25 +85,34 @@ def intact_components(ids, bonds, broken):
     a = np.sort(all_b, axis=1)
     b = np.sort(brk, axis=1)
     intact = a[~np.isin(key(a), key(b))]
+    if opening is not None:
+        X, Y, P, open_strain = opening
+        i, j = intact[:, 0], intact[:, 1]
+        xi = X[j] - X[i]
+        du = (Y[j] - Y[i]) - xi + 0.5 * (P[i] + P[j])[:, None] * xi
+        intact = intact[np.linalg.norm(du, axis=1) <= open_strain * np.linalg.norm(xi, axis=1)]
     g = coo_matrix((np.ones(len(intact)), (intact[:, 0], intact[:, 1])), shape=(n, n))
     return connected_components(g, directed=False)[1], intact, b
 
 
-def bond_metrics(ids, bonds, broken, min_points=MIN_FRAGMENT_POINTS):
+def bond_metrics(ids, bonds, broken, min_points=MIN_FRAGMENT_POINTS, opening=None):
     """Fragments and localisation from the soil-soil bond graph.
 
     ids: atom ids of the soil points (sorted); bonds: (n, 2) tags of every
     reference bond; broken: (m, 2) tags of the broken ones.  Fragments are the
-    connected components of the graph of intact bonds (scipy csgraph) with at
-    least min_points points: a through crack separates two of them, a damage
-    band with intact bonds across it does not.  Localisation: the share of the
+    connected components of the graph of holding bonds (intact and, given
+    `opening`, not spanning an open crack: intact_components) with at least
+    min_points points: a through crack separates two of them, a damage band
+    that bonds still hold across does not.  Isolated points: without an
+    intact bond.  Localisation: the share of the
     points that holds 90 % of the broken-bond ends when points are taken in
     order of their broken-bond count (small for thin bands, large for diffuse
     damage; 0 without broken bonds).
     """
     ids = np.asarray(ids, int)
     n = len(ids)
-    label, intact, b = intact_components(ids, bonds, broken)
+    label, _holding, b = intact_components(ids, bonds, broken, opening)
+    intact = intact_components(ids, bonds, broken)[1] if opening is not None else _holding
     sizes = np.bincount(label)
     big = sizes[sizes >= min_points]
     deg = np.bincount(np.r_[intact[:, 0], intact[:, 1]], minlength=n)
@@ -625,18 +642,29 @@ class RunAnalysis:
                "mean_damage": float(fr["damage"].mean()), "max_damage": float(fr["damage"].max())}
         brk = read_local(self.bfiles[k])[:, :2] \
             if self.ref_bonds is not None and k in self.bfiles else None
-        labels = ref_labels = None
+        labels = ref_labels = opening = None
+        if brk is not None:
+            opening = self._opening(Y, fr)
         if brk is not None and scene.kind == "bar":
-            labels = intact_components(fr["id"], self.ref_bonds, brk)[0]
+            labels = intact_components(fr["id"], self.ref_bonds, brk, opening)[0]
             ref_labels = self._ref_labels(fr["id"])
         row.update(crack_metrics(scene, X, fr["damage"], labels, ref_labels))
         if brk is not None:
-            bm = bond_metrics(fr["id"], self.ref_bonds, brk)
+            bm = bond_metrics(fr["id"], self.ref_bonds, brk, opening=opening)
             bm.pop("fragment_points")
             row.update(bm)
             row.update(bond_crack_size(scene, fr["id"], X, Y, self.ref_bonds, brk,
                                        row.get("skeleton_length")))
         self.rows.append(row)
+
+    def _opening(self, Y, fr):
+        """(X, Y, P, open_strain) of intact_components: P = S_r s / (3K) per point."""
+        if fr["suction"] is None:
+            raise ValueError(f"{self.rundir}: the dumps carry no suction (c_pa[1]); the "
+                             "fragments need it to remove the free shrinkage")
+        s = fr["suction"] / PRESSURE
+        P = self.scene.suction_stress(s) / (3.0 * self.scene.bulk_shear()[0])
+        return self.X, Y, P, CrackSettings.of(self.scene).open_strain
 
     def _ref_labels(self, ids):
         if self._ref is None:
@@ -682,7 +710,8 @@ class RunAnalysis:
             ids = self.ref["id"]
             c = bar_cracks(X, dmg, g["length"] / g["grid"][0], g["length"],
                            scene["material"]["horizon"], CrackSettings.of(scene).crack_damage,
-                           intact_components(ids, self.ref_bonds, brk)[0],
+                           intact_components(ids, self.ref_bonds, brk,
+                                             self._opening(Y, frame(self.files[last])))[0],
                            self._ref_labels(ids))
             centres = sorted(c["primary"] + c["secondary"])
             labels = [f"{'through' if x in c['primary'] else 'partial'} crack, x = "

@@ -586,6 +586,32 @@ def test_fragments_are_the_components_of_the_intact_bond_graph():
     assert m["isolated_points"] == 1 and m["fragment_points"] == [25, 24]
 
 
+def test_a_bond_spanning_an_open_crack_does_not_hold_the_fragments():
+    """Two blocks 1 mm apart per point; four of the five bonds across are
+    broken.  The fifth holds them together while its ends move as the
+    continuum does, and stops holding once the right block has moved 30 um
+    across it (its ends parted by 3 % of its length, beyond open_strain):
+    a bond in shear across a zigzag crack, which a stretch criterion keeps.
+    A uniform free shrinkage (Y = X (1 - P)) is removed before the
+    comparison: P = 2 % is no opening."""
+    ids, bonds, across = two_blocks()
+    X = np.array([(1e-3 * j + 5e-3 * b, 1e-3 * i, 0.0)        # tag(b, i, j): j along x
+                  for b in (0, 1) for i in range(5) for j in range(5)])
+    P = np.zeros(len(X))
+    def fr(Y, P=P):
+        return post.bond_metrics(ids, bonds, across[:4], opening=(X, Y, P, 5e-3))["fragments"]
+    assert fr(X.copy()) == 1
+    Y = X.copy()
+    Y[25:, 1] += 30e-6                        # the right block slides along the bond's normal
+    assert fr(Y) == 2
+    assert post.bond_metrics(ids, bonds, across[:4])["fragments"] == 1   # intact bonds only
+    assert fr(X * (1 - 0.02), np.full(len(X), 0.02)) == 1
+    assert fr(X * (1 - 0.02)) == 0            # the shrinkage taken for openings: all bonds open
+    # the isolated points still count intact bonds, not holding ones
+    m = post.bond_metrics(ids, bonds, across[:4], opening=(X, Y, P, 5e-3))
+    assert m["isolated_points"] == 0
+
+
 def test_localisation_tells_a_band_from_diffuse_damage():
     """The same number of broken bonds (5) in a band (ends on 10 points) or
     spread (ends on 10 points too, but then 25 bonds spread over all 50
