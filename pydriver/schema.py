@@ -321,7 +321,7 @@ SCHEMA: dict[str, dict] = {
         "open_strain": F(5e-3, "an intact bond whose ends have moved apart by more than this "
                          "times its length (free shrinkage removed) spans an open crack and "
                          "does not hold fragments together (fragments, through cracks)", None,
-                         "> 0"),
+                         "> 0", disc=1e-2),
         "pixel": F(0.25e-3, "edge of the pixels of the disc's top-view crack image", "length",
                    "> 0", kinds=DISC),
         "point_radius": F(0.8e-3, "a pixel of the disc's crack image takes the largest damage "
