@@ -603,7 +603,7 @@ class RunAnalysis:
                     "band_factor", "opening_median", "opening_p90")
 
     HISTORY_KEYS = ("through_spans", "first_through_Pa", "primary_window_Pa", "partial_first",
-                    "secondary_early")
+                    "secondary_early", "primary_from_base")
 
     def __init__(self, scene, rundir, steps):
         self.scene, self.rundir, self.steps = scene, Path(rundir), steps
@@ -665,6 +665,23 @@ class RunAnalysis:
         s = fr["suction"] / PRESSURE
         P = self.scene.suction_stress(s) / (3.0 * self.scene.bulk_shear()[0])
         return self.X, Y, P, CrackSettings.of(self.scene).open_strain
+
+    def _initiation(self, history):
+        """Where each crack of the history started: the mean damage of the
+        bottom and the top half of the soil within one horizon of it, at the
+        first dump that shows it; `primary_from_base` counts the primary
+        cracks whose bottom half was the more damaged."""
+        X, T = self.X, self.scene["geometry"]["thickness"]
+        delta = self.scene["material"]["horizon"]
+        step_of = {float(r["suction_Pa"]): r["step"] for r in self.rows}
+        bottom = X[:, 2] < 0.5 * T
+        for c in history["cracks"]:
+            dmg = self.frames[step_of[c["first_Pa"]]][1]
+            near = np.abs(X[:, 0] - c["x_mm"] / MM) <= delta
+            c["base_damage"] = float(dmg[near & bottom].mean())
+            c["top_damage"] = float(dmg[near & ~bottom].mean())
+        history["primary_from_base"] = sum(1 for c in history["cracks"] if c["primary"]
+                                           and c["base_damage"] > c["top_damage"])
 
     def _ref_labels(self, ids):
         if self._ref is None:
@@ -736,8 +753,10 @@ class RunAnalysis:
         if self.scene.kind == "bar" and self.rows:
             h = bar_crack_history(self.rows, [x * MM for x in bar_notch_centres(self.scene)],
                                   self.scene["material"]["horizon"] * MM)
+            self._initiation(h)
             for k in self.HISTORY_KEYS:
                 summary[k] = h[k]
+            summary["crack_history"] = h["cracks"]
         if self.rows:
             last = self.rows[-1]
             for k in self.SUMMARY_KEYS:

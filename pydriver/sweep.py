@@ -278,8 +278,9 @@ class _StepBars:
 
 
 def write_table(outdir: Path, points) -> list[dict]:
-    """results.csv: one row per finished point, its parameters first; a row is
-    taken only from a run whose scene hash is the point's.  points: (parameters,
+    """results.csv: one row per finished point, its parameters first, then the
+    scalar values of its result.json; a row is taken only from a run whose
+    scene hash is the point's.  points: (parameters,
     resolved scene or run id) pairs."""
     rows = []
     for p, sc in points:
@@ -290,7 +291,9 @@ def write_table(outdir: Path, points) -> list[dict]:
         res = json.loads((d / "result.json").read_text())
         if res.get("scene_hash") != rid:
             continue
-        rows.append({"run": rid, **p, **res})
+        # one value per cell: lists (the bar's crack history) stay in result.json
+        rows.append({"run": rid, **p, **{k: v for k, v in res.items()
+                                         if not isinstance(v, (list, dict))}})
     keys = []
     for r in rows:
         keys += [k for k in r if k not in keys]

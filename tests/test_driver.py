@@ -185,7 +185,7 @@ def test_shipped_scenes_are_valid():
 # --- geometry -----------------------------------------------------------------------
 
 def test_bar_geometry_counts_volumes_notches_walls():
-    s = load(REPO / "inputs" / "bar.toml")
+    s = load(REPO / "inputs" / "bar.toml").with_params({"container.notch_style": "strip"})
     g = geometry.build(s)
     nx, ny, nz = s["geometry"]["grid"]
     assert g.soil.sum() == nx * ny * nz == 2744
@@ -218,7 +218,8 @@ def test_bar_ridges_replace_the_soil_they_occupy(height):
     s = load(REPO / "inputs" / "bar.toml").with_params(
         {"container.notch_style": "ridge", "container.notch_height": height})
     g = geometry.build(s)
-    strip = geometry.build(load(REPO / "inputs" / "bar.toml"))
+    strip = geometry.build(load(REPO / "inputs" / "bar.toml").with_params(
+        {"container.notch_style": "strip"}))
     nz = 2 if height == 1.0 else 1
     ridge = 5 * 2 * 7 * nz
     assert g.soil.sum() == 2744 - ridge

@@ -29,3 +29,26 @@ def test_calibrated_disc_script_smoke(tmp_path):
         assert vals[0] > 0 and vals[2] > 0            # force evaluations, broken bonds
         assert all(float(v) == 0 for v in rows[f"{base} sprd"] if v != "nan")   # one seed
     assert fig.exists() and fig.stat().st_size > 10_000
+
+
+@pytest.mark.slow
+def test_bar_validation_script_smoke(tmp_path):
+    """benchmarks/bar_calibrated.py on its small bar (60 mm, two ridges, 40
+    steps): the table has its columns, a row per seed, the mean and spread
+    rows, the figure is drawn, and the crack history of the runs is in their
+    result.json."""
+    fig = tmp_path / "h.png"
+    p = subprocess.run([sys.executable, str(REPO / "benchmarks" / "bar_calibrated.py"),
+                        "--smoke", "-o", str(tmp_path / "sw"), "--seeds", "1,2", "-j", "2",
+                        "--figure", str(fig)], capture_output=True, text=True, timeout=1200)
+    assert p.returncode == 0, p.stderr[-3000:]
+    lines = p.stdout.splitlines()
+    assert lines[0].split()[:4] == ["seed", "fevals", "wall", "s"]
+    rows = {ln.split()[0]: ln.split()[1:] for ln in lines[1:-1]}
+    assert set(rows) == {"1", "2", "mean", "sprd"}
+    assert all(float(rows[s][0]) > 0 and float(rows[s][2]) > 0 for s in ("1", "2"))
+    assert fig.exists() and fig.stat().st_size > 10_000
+    import json
+    for res in (tmp_path / "sw").glob("*/result.json"):
+        h = json.loads(res.read_text())
+        assert isinstance(h["crack_history"], list) and "through_spans" in h
