@@ -31,13 +31,17 @@ from pydriver.scene import load, validate  # noqa: E402
 # measured with the paper's retention curve (the disc shipped before its
 # calibration): n = 2, s_c = 2.4e-4
 PAPER_DISC = {"material.vg_n": 2.0, "fracture.soil.critical_stretch": 2.4e-4}
+# and the bar as shipped before its calibration: n = 2, glue strips, no scatter
+PAPER_BAR = {"material.vg_n": 2.0, "container.notch_style": "strip",
+             "fracture.soil.critical_stretch": 0.9e-4, "fracture.soil.scatter": "none",
+             "output.dump_every": 10}
 PRESETS = ["accurate", "balanced", "fast"]
 SCENES = {
     "disc50": ("disc.toml", {**PAPER_DISC, "scene.name": "disc50", "geometry.diameter": 0.05,
                              "geometry.points": 3675, "loading.suction_end": 200e3,
                              "loading.steps": 10, "output.dump_every": 10,
                              "output.map_steps": [10]}),
-    "bar": ("bar.toml", {}),
+    "bar": ("bar.toml", PAPER_BAR),
 }
 
 

@@ -1,7 +1,7 @@
-"""The validation script of the calibrated disc (benchmarks/disc_calibrated.py)
-in its small configuration: it runs both bases end to end through the sweep,
-prints its table and draws its figure (the full 50 mm study is a benchmark,
-not a test)."""
+"""The validation scripts of the calibrated disc and bar
+(benchmarks/disc_calibrated.py, bar_calibrated.py) in their small
+configurations: each runs end to end through the sweep, prints its table and
+draws its figure (the full studies are benchmarks, not tests)."""
 
 import subprocess
 import sys
@@ -12,13 +12,19 @@ import pytest
 REPO = Path(__file__).resolve().parent.parent
 
 
+def run_smoke(script, tmp_path, seeds, fig):
+    """benchmarks/SCRIPT --smoke into tmp_path/sw, two jobs; returns its stdout."""
+    p = subprocess.run([sys.executable, str(REPO / "benchmarks" / script), "--smoke", "-o",
+                        str(tmp_path / "sw"), "--seeds", seeds, "-j", "2", "--figure", str(fig)],
+                       capture_output=True, text=True, timeout=1200)
+    assert p.returncode == 0, p.stderr[-3000:]
+    return p
+
+
 @pytest.mark.slow
 def test_calibrated_disc_script_smoke(tmp_path):
     fig = tmp_path / "f.png"
-    p = subprocess.run([sys.executable, str(REPO / "benchmarks" / "disc_calibrated.py"),
-                        "--smoke", "-o", str(tmp_path / "sw"), "--seeds", "1", "-j", "2",
-                        "--figure", str(fig)], capture_output=True, text=True, timeout=1200)
-    assert p.returncode == 0, p.stderr[-3000:]
+    p = run_smoke("disc_calibrated.py", tmp_path, "1", fig)
     lines = p.stdout.splitlines()
     head = lines[0].split()
     assert head[:4] == ["base", "seed", "fevals", "wall"]
@@ -38,10 +44,7 @@ def test_bar_validation_script_smoke(tmp_path):
     rows, the figure is drawn, and the crack history of the runs is in their
     result.json."""
     fig = tmp_path / "h.png"
-    p = subprocess.run([sys.executable, str(REPO / "benchmarks" / "bar_calibrated.py"),
-                        "--smoke", "-o", str(tmp_path / "sw"), "--seeds", "1,2", "-j", "2",
-                        "--figure", str(fig)], capture_output=True, text=True, timeout=1200)
-    assert p.returncode == 0, p.stderr[-3000:]
+    p = run_smoke("bar_calibrated.py", tmp_path, "1,2", fig)
     lines = p.stdout.splitlines()
     assert lines[0].split()[:4] == ["seed", "fevals", "wall", "s"]
     rows = {ln.split()[0]: ln.split()[1:] for ln in lines[1:-1]}
