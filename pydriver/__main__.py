@@ -175,7 +175,12 @@ def main(argv=None):
         scene = load(args.scene)
         if args.cmd == "check":
             strain, at = scene.max_shrinkage_strain()
-            print(f"{args.scene}: ok ({scene.kind}, {scene.n_soil()} soil points, scene hash "
+            points = f"{scene.n_soil()} soil points"
+            if scene.kind == "bar" and scene["container"]["notch_style"] == "ridge":
+                from . import geometry
+                n = int(geometry.build(scene).soil.sum())
+                points = f"{scene.n_soil()} grid cells, {n} soil points beside the ridges"
+            print(f"{args.scene}: ok ({scene.kind}, {points}, scene hash "
                   f"{scene_hash(scene)}, largest free-shrinkage strain {strain:.3g})")
         elif args.cmd == "write":
             out = Path(args.out) if args.out else Path(args.scene).parent

@@ -547,7 +547,7 @@ def test_cli_reports_scene_errors(tmp_path):
     assert "geometry.thickness: must be > 0" in p.stderr
     p = subprocess.run([sys.executable, "-m", "pydriver", "check", str(REPO / "inputs" / "bar.toml")],
                        cwd=REPO, capture_output=True, text=True)
-    assert p.returncode == 0 and "2744 soil points" in p.stdout
+    assert p.returncode == 0 and "2744 grid cells, 2674 soil points beside the ridges" in p.stdout
 
 
 # --- metrics from bonds (issue 10) ----------------------------------------------------
