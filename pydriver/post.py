@@ -122,8 +122,38 @@ def bond_metrics(ids, bonds, broken, min_points=MIN_FRAGMENT_POINTS, opening=Non
         share90 = float((np.searchsorted(c, 0.9 * c[-1] - 1e-9) + 1) / n)
     else:
         share90 = 0.0
+    keep = sizes >= min_points
     return {"fragments": int(len(big)), "fragment_points": sorted(big.tolist(), reverse=True),
+            "fragment_label": np.where(keep[label], label, -1),
             "isolated_points": int(np.sum(deg == 0)), "broken_share90": share90}
+
+
+def fragment_junctions(XY, label, radius):
+    """Junctions of the fragments: places where three or more fragments meet.
+
+    XY: (n, 2) reference positions in the plane of the layer; label: fragment
+    of each point (-1 for points in no fragment, bond_metrics'
+    `fragment_label`); radius: how close the fragments must come (one
+    horizon).  A point whose neighbourhood of that radius holds points of
+    three or more fragments is a junction point; junction points within the
+    radius of each other are one junction.  Returns the number of junctions
+    and, per junction, the number of fragments meeting there (3 for a T or a
+    Y, 4 for an X)."""
+    from scipy.sparse.csgraph import connected_components
+
+    tree = cKDTree(XY)
+    near = tree.query_ball_point(XY, radius)
+    meet = np.array([len(set(label[nb]) - {-1}) for nb in near])
+    pts = np.flatnonzero(meet >= 3)
+    if len(pts) == 0:
+        return 0, []
+    pairs = cKDTree(XY[pts]).query_pairs(radius, output_type="ndarray")
+    from scipy.sparse import coo_matrix
+    g = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])) if len(pairs) else
+                   (np.zeros(0), (np.zeros(0, int), np.zeros(0, int))), shape=(len(pts),) * 2)
+    nj, lab = connected_components(g, directed=False)
+    ways = [int(meet[pts[lab == j]].max()) for j in range(nj)]
+    return nj, ways
 
 
 def crack_geometry(ids, X, Y, bonds, broken, volume, normals="x"):
@@ -598,7 +628,8 @@ class RunAnalysis:
 
     SUMMARY_KEYS = ("primary", "secondary", "cracks", "cif", "cells", "junctions",
                     "mean_cell_area", "fragments", "isolated_points", "broken_share90",
-                    "junction_t_share", "junction_3_share",
+                    "junction_t_share", "junction_3_share", "fragment_junctions",
+                    "fragment_junction_3_share",
                   "through_sections_equiv", "crack_length_equiv", "skeleton_length",
                     "band_factor", "opening_median", "opening_p90")
 
@@ -652,7 +683,12 @@ class RunAnalysis:
         if brk is not None:
             bm = bond_metrics(fr["id"], self.ref_bonds, brk, opening=opening)
             bm.pop("fragment_points")
+            flabel = bm.pop("fragment_label")
             row.update(bm)
+            if scene.kind == "disc":
+                nj, ways = fragment_junctions(X[:, :2], flabel, scene["material"]["horizon"])
+                row["fragment_junctions"] = nj
+                row["fragment_junction_3_share"] = (sum(w == 3 for w in ways) / nj) if nj else None
             row.update(bond_crack_size(scene, fr["id"], X, Y, self.ref_bonds, brk,
                                        row.get("skeleton_length")))
         self.rows.append(row)

@@ -613,6 +613,32 @@ def test_a_bond_spanning_an_open_crack_does_not_hold_the_fragments():
     assert m["isolated_points"] == 0
 
 
+def test_fragment_junctions_count_where_three_or_more_fragments_meet():
+    """Hand-made labels on a 40 x 40 lattice (1 mm): a T (a line across, a
+    half line down from it: one junction of 3), an X (four quadrants: one of
+    4), two halves (none), and a brick pattern of 2 x 2 blocks staggered by
+    half a block (T-junctions only, one per block corner that meets a
+    block side)."""
+    g = np.arange(40) + 0.5
+    XY = np.array([(x, y) for x in g for y in g]) * 1e-3
+    x, y = XY[:, 0] * 1e3, XY[:, 1] * 1e3
+    r = 1.5e-3
+    two = np.where(x < 20, 0, 1)
+    assert post.fragment_junctions(XY, two, r) == (0, [])
+    tee = np.where(y > 20, 2, np.where(x < 20, 0, 1))
+    assert post.fragment_junctions(XY, tee, r) == (1, [3])
+    cross = (x > 20).astype(int) + 2 * (y > 20)
+    assert post.fragment_junctions(XY, cross, r) == (1, [4])
+    # rows of 10 mm blocks, every other row shifted by 5 mm
+    row = np.floor(y / 10).astype(int)
+    brick = row * 10 + np.floor((x + 5 * (row % 2)) / 10).astype(int)
+    nj, ways = post.fragment_junctions(XY, brick, r)
+    assert set(ways) == {3}
+    assert nj == 3 * (3 + 4)    # each of 3 row boundaries meets the 3 + 4 joints of its rows
+    # points in no fragment are not a fragment
+    assert post.fragment_junctions(XY, np.where(y > 20, -1, two), r) == (0, [])
+
+
 def test_localisation_tells_a_band_from_diffuse_damage():
     """The same number of broken bonds (5) in a band (ends on 10 points) or
     spread (ends on 10 points too, but then 25 bonds spread over all 50
