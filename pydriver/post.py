@@ -455,6 +455,29 @@ def disc_panel(ax, X, Y, damage, amp, title=""):
     return sc
 
 
+def fragment_map(path, X, Y, label, amp, title="", dpi=100):
+    """The disc's top view (deformation x amp) with each fragment (piece of
+    soil held together by bonds) in its own colour; points in no fragment
+    grey."""
+    plt = _plt()
+    P = deformed(X, Y, amp) * MM
+    order = np.argsort(P[:, 2])
+    fig, ax = plt.subplots(figsize=(7, 7), dpi=dpi, constrained_layout=True)
+    pieces = np.unique(label[label >= 0])
+    colour = np.full((len(X), 4), (0.8, 0.8, 0.8, 1.0))
+    palette = [plt.get_cmap("tab20")(i) for i in range(20) if i not in (14, 15)]  # no greys
+    rng = np.random.default_rng(0)                       # neighbours rarely share a colour
+    for k, f in enumerate(rng.permutation(pieces)):
+        colour[label == f] = palette[k % len(palette)]
+    ax.scatter(P[order, 0], P[order, 1], c=colour[order], s=_disc_marker(ax, P), linewidths=0)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("y (mm)")
+    ax.set_title(title or f"{len(pieces)} fragments", fontsize=10)
+    fig.savefig(path)
+    plt.close(fig)
+
+
 def _outline_network(ax, X, damage, settings):
     """Draw the disc's crack network over a top-view map (reference
     coordinates, mm): the skeleton of the crack image in black and the outline
@@ -640,6 +663,7 @@ class RunAnalysis:
         self.scene, self.rundir, self.steps = scene, Path(rundir), steps
         self.rows, self.frames, self.summary = [], {}, {}
         self._ref = None                     # components of the reference bond graph
+        self.flabels = {}                    # {step: fragment of each point}
 
     def run(self) -> dict:
         if not self._prepare():
@@ -684,6 +708,7 @@ class RunAnalysis:
             bm = bond_metrics(fr["id"], self.ref_bonds, brk, opening=opening)
             bm.pop("fragment_points")
             flabel = bm.pop("fragment_label")
+            self.flabels[k] = flabel
             row.update(bm)
             if scene.kind == "disc":
                 nj, ways = fragment_junctions(X[:, :2], flabel, scene["material"]["horizon"])
@@ -773,6 +798,10 @@ class RunAnalysis:
                           read_local(self.bfiles[last])[:, :2], centres,
                           4 * scene["material"]["horizon"], amp,
                           f"{scene.name}: cracks at load step {last}", labels)
+        if kind == "disc" and last in self.flabels:
+            fragment_map(maps / f"fragments_{last:04d}.png", X, Y, self.flabels[last], amp,
+                         f"{scene.name}: fragments at load step {last}, suction "
+                         f"{sig.get(last, (np.nan,))[0] * KPA:.4g} kPa")
         damage_map(maps / f"displacement_{last:04d}.png", X, Y, dmg, kind, amp,
                    f"{scene.name}: displacement at load step {last}", field="displacement")
         strip(maps / "damage_strip.png", [frames[k] for k in chosen], X, kind, amp,
