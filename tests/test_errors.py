@@ -87,6 +87,8 @@ CASES = {
                         "Weibull modulus 0.5 must be >= 1"),
     "scatter_normal": (peri_input(extra="fix c all peri/unsat/fracture pair 1 1 stretch 1e-4 scatter normal 0.5"),
                        "coefficient of variation 0.5 must be in (0, 0.3]"),
+    "scatter_per": (peri_input(extra="fix c all peri/unsat/fracture pair 1 1 stretch 1e-4 scatter normal 0.1 per atom"),
+                    "scatter per 'atom' must be bond or point"),
     "scatter_seed": (peri_input(extra="fix c all peri/unsat/fracture seed -3 pair 1 1 stretch 1e-4"),
                      "seed -3 must be >= 0"),
     "fracture_select": (peri_input(extra="fix c all peri/unsat/fracture select near pair 1 1 energy 1"),

@@ -122,7 +122,8 @@ DUMP = "write_dump all custom {} id x y z c_pa[5] modify format float %.17g\n"
 
 
 @pytest.mark.mpi
-def test_scatter_cracks_are_the_same_on_two_ranks_and_after_restart(rundir):
+@pytest.mark.parametrize("scatter", ["scatter weibull 6", "scatter weibull 6 per point"])
+def test_scatter_cracks_are_the_same_on_two_ranks_and_after_restart(rundir, scatter):
     """The clamped block's state is exact, so the broken bonds show the factors
     themselves: the same bonds break on 1 and 2 ranks, and after a restart
     in the middle of the ramp continued on 2 ranks.  (Where the state comes
@@ -131,7 +132,7 @@ def test_scatter_cracks_are_the_same_on_two_ranks_and_after_restart(rundir):
     its threshold can break on one and not the other; seen on a restrained
     block: 247 vs 258 broken bonds at its second load step.)"""
     lattice_data(rundir / "lattice.data")
-    text = clamped("scatter weibull 6", extra_after=DUMP.format("one.dump"))
+    text = clamped(scatter, extra_after=DUMP.format("one.dump"))
     p1 = run_lmp(text, rundir, name="in.one")
     p2 = run_lmp(text.replace("one.dump", "two.dump"), rundir, nprocs=2, name="in.two")
     assert p1.returncode == 0 and p2.returncode == 0, p2.stdout[-2000:]
@@ -140,12 +141,12 @@ def test_scatter_cracks_are_the_same_on_two_ranks_and_after_restart(rundir):
     assert [r["total"] for r in t1] == [r["total"] for r in t2]
     np.testing.assert_array_equal(damage_by_site(rundir / "one.dump"),
                                   damage_by_site(rundir / "two.dump"))
-    half = clamped("scatter weibull 6", relax=25, extra_after="write_restart half.restart\n")
+    half = clamped(scatter, relax=25, extra_after="write_restart half.restart\n")
     assert run_lmp(half, rundir, name="in.half").returncode == 0
     second = f"""read_restart half.restart
 fix hold all setforce 0.0 0.0 0.0
 fix dry all suction/ramp 0.0 40.0 60
-fix crack all peri/unsat/fracture seed 7 pair 1 1 stretch {SC} scatter weibull 6
+fix crack all peri/unsat/fracture seed 7 pair 1 1 stretch {SC} {scatter}
 compute pa all peri/unsat/atom
 peri/unsat/relax 35 mode single
 """ + DUMP.format("rest.dump")
