@@ -238,6 +238,25 @@ void FixPeriUnsatFlow::setup(int)
   initialised = 1;
 }
 
+/* ----------------------------------------------------------------------
+   the ghosts' suction and kappa (forward communication), then the relative
+   permeability of every local and ghost atom of the group
+------------------------------------------------------------------------- */
+
+void FixPeriUnsatFlow::refresh_krel()
+{
+  comm_vec = 0;
+  comm->forward_comm(this);
+  const int nall = atom->nlocal + atom->nghost;
+  if (nall > nmax_kr) {
+    memory->grow(krel, nall, "peri/unsat/flow:krel");
+    nmax_kr = nall;
+  }
+  const int *mask = atom->mask, *type = atom->type;
+  const double *s = fix_suction->suction;
+  for (int i = 0; i < nall; i++) krel[i] = (mask[i] & groupbit) ? rel_perm(type[i], s[i]) : 0.0;
+}
+
 void FixPeriUnsatFlow::compute_kappa()
 {
   const int nlocal = atom->nlocal;
@@ -408,13 +427,7 @@ int FixPeriUnsatFlow::advance(double dt)
     }
   }
   while (!implicit && left > 0.0) {
-    comm->forward_comm(this);
-    const int nall = atom->nlocal + atom->nghost;
-    if (nall > nmax_kr) {
-      memory->grow(krel, nall, "peri/unsat/flow:krel");
-      nmax_kr = nall;
-    }
-    for (int i = 0; i < nall; i++) krel[i] = (mask[i] & groupbit) ? rel_perm(type[i], s[i]) : 0.0;
+    refresh_krel();
     double limit = left;
     for (int i = 0; i < nlocal; i++) {
       out[i][0] = out[i][2] = 0.0;
@@ -504,14 +517,7 @@ int FixPeriUnsatFlow::implicit_step(double h, double &evap)
   }
   auto unknown = [&](int i) { return (mask[i] & groupbit) && !(mask[i] & fixed_bit); };
   for (int it = 0; it < 60; it++) {
-    comm_vec = 0;
-    comm->forward_comm(this);
-    const int nall = atom->nlocal + atom->nghost;
-    if (nall > nmax_kr) {
-      memory->grow(krel, nall, "peri/unsat/flow:krel");
-      nmax_kr = nall;
-    }
-    for (int i = 0; i < nall; i++) krel[i] = (mask[i] & groupbit) ? rel_perm(type[i], s[i]) : 0.0;
+    refresh_krel();
     nb.clear();
     coef.clear();
     double local_evap = 0.0;

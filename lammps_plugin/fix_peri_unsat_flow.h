@@ -107,6 +107,7 @@ class FixPeriUnsatFlow : public Fix {
   double suction_of(int itype, double theta, double s_guess) const;
   double evaporation(int i, double s) const;     // e_i (1/time)
   void compute_kappa();
+  void refresh_krel();    // ghosts' suction and kappa, then krel of local + ghost atoms
 };
 
 }    // namespace LAMMPS_NS
