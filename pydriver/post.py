@@ -124,7 +124,7 @@ def bond_metrics(ids, bonds, broken, min_points=MIN_FRAGMENT_POINTS, opening=Non
         share90 = 0.0
     keep = sizes >= min_points
     return {"fragments": int(len(big)), "fragment_points": sorted(big.tolist(), reverse=True),
-            "fragment_label": np.where(keep[label], label, -1),
+            "fragment_label": np.where(keep[label], label, -1), "component_label": label,
             "isolated_points": int(np.sum(deg == 0)), "broken_share90": share90}
 
 
@@ -697,18 +697,17 @@ class RunAnalysis:
                "mean_damage": float(fr["damage"].mean()), "max_damage": float(fr["damage"].max())}
         brk = read_local(self.bfiles[k])[:, :2] \
             if self.ref_bonds is not None and k in self.bfiles else None
-        labels = ref_labels = opening = None
+        labels = ref_labels = bm = None
         if brk is not None:
-            opening = self._opening(Y, fr)
-        if brk is not None and scene.kind == "bar":
-            labels = intact_components(fr["id"], self.ref_bonds, brk, opening)[0]
-            ref_labels = self._ref_labels(fr["id"])
-        row.update(crack_metrics(scene, X, fr["damage"], labels, ref_labels))
-        if brk is not None:
-            bm = bond_metrics(fr["id"], self.ref_bonds, brk, opening=opening)
+            bm = bond_metrics(fr["id"], self.ref_bonds, brk, opening=self._opening(Y, fr))
             bm.pop("fragment_points")
             flabel = bm.pop("fragment_label")
             self.flabels[k] = flabel
+            labels = bm.pop("component_label")
+            if scene.kind == "bar":
+                ref_labels = self._ref_labels(fr["id"])
+        row.update(crack_metrics(scene, X, fr["damage"], labels, ref_labels))
+        if bm is not None:
             row.update(bm)
             if scene.kind == "disc":
                 nj, ways = fragment_junctions(X[:, :2], flabel, scene["material"]["horizon"])
@@ -783,16 +782,10 @@ class RunAnalysis:
         last = max(frames)
         Y, dmg = frames[last]
         if kind == "bar" and last in self.bfiles:
-            g = scene["geometry"]
-            brk = read_local(self.bfiles[last])[:, :2]
-            ids = self.ref["id"]
-            c = bar_cracks(X, dmg, g["length"] / g["grid"][0], g["length"],
-                           scene["material"]["horizon"], CrackSettings.of(scene).crack_damage,
-                           intact_components(ids, self.ref_bonds, brk,
-                                             self._opening(Y, frame(self.files[last])))[0],
-                           self._ref_labels(ids))
-            centres = sorted(c["primary"] + c["secondary"])
-            labels = [f"{'through' if x in c['primary'] else 'partial'} crack, x = "
+            r = next(r for r in self.rows if r["step"] == last)    # the cracks of that step
+            primary = [x / MM for x in r["primary_x_mm"]]
+            centres = sorted(primary + [x / MM for x in r["secondary_x_mm"]])
+            labels = [f"{'through' if x in primary else 'partial'} crack, x = "
                       f"{x * MM:.1f} mm" for x in centres]
             crack_windows(maps / f"cracks_{last:04d}.png", X, Y, dmg, self.ref["id"],
                           read_local(self.bfiles[last])[:, :2], centres,
