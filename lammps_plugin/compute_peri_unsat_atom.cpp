@@ -61,7 +61,7 @@ void ComputePeriUnsatAtom::compute_peratom()
     const double sr = pair->saturation(type[i], s);
     values[i][0] = s;
     values[i][1] = sr;
-    values[i][2] = sr * s;
+    values[i][2] = pair->suction_stress(type[i], s);
     if (have) {
       values[i][3] = pair->theta[i];
       values[i][4] = pair->damage[i];

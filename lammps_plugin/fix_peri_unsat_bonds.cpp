@@ -158,6 +158,34 @@ void FixPeriUnsatBonds::build_families()
   const int *numneigh = list->numneigh;
   int **firstneigh = list->firstneigh;
 
+  // a periodic box narrower than two horizons would give a partner two images
+  // inside the horizon (and a point its own image): refuse it
+  if (periodic) {
+    double dmax = 0.0;
+    for (int a = 1; a <= atom->ntypes; a++)
+      for (int b = 1; b <= atom->ntypes; b++) dmax = MAX(dmax, cut[a][b]);
+    const char *axis[3] = {"x", "y", "z"};
+    const int per[3] = {domain->xperiodic, domain->yperiodic, domain->zperiodic};
+    for (int k = 0; k < 3; k++)
+      if (per[k] && domain->prd[k] < 2.0 * dmax)
+        error->all(FLERR,
+                   "pair_style peri/unsat: the periodic box length {:.6g} in {} is below twice "
+                   "the largest horizon {:.6g}; a bond family needs each partner once, so the "
+                   "periodic length must be at least 2 x horizon",
+                   domain->prd[k], axis[k], dmax);
+  }
+
+  // the neighbour list reaches horizon + skin and, in a periodic box, holds
+  // ghost images of one partner (and of the atom itself); with x0 measured by
+  // the minimum image they all look alike, so a partner is taken once by tag
+  auto taken = [&](int i, int n, tagint t) {
+    if (!periodic) return false;
+    if (t == tag[i]) return true;
+    for (int k = 0; k < n; k++)
+      if (partner[i][k] == t) return true;
+    return false;
+  };
+
   auto inside = [&](int i, int j, double &rr) {
     double d[3] = {x0[j][0] - x0[i][0], x0[j][1] - x0[i][1], x0[j][2] - x0[i][2]};
     if (periodic) domain->minimum_image(FLERR, d);
@@ -169,7 +197,7 @@ void FixPeriUnsatBonds::build_families()
 
   // count partners, size the arrays once for the whole system
 
-  int mylocal = 0;
+  int mylocal = 0;      // an upper bound (images counted too): the arrays' width
   for (int ii = 0; ii < inum; ii++) {
     const int i = ilist[ii];
     int n = 0;
@@ -188,16 +216,18 @@ void FixPeriUnsatBonds::build_families()
     vref[i] = 0.0;
   }
 
+  tagint same[2] = {MAXTAGINT, MAXTAGINT};    // the lowest pair at one reference position
   for (int ii = 0; ii < inum; ii++) {
     const int i = ilist[ii];
     for (int jj = 0; jj < numneigh[i]; jj++) {
       const int j = firstneigh[i][jj] & NEIGHMASK;
       double rr;
-      if (!inside(i, j, rr)) continue;
-      if (rr <= 0.0)
-        error->one(FLERR,
-                   "pair_style peri/unsat: atoms {} and {} share the same reference position",
-                   tag[i], tag[j]);
+      if (taken(i, npartner[i], tag[j]) || !inside(i, j, rr)) continue;
+      if (rr <= 0.0) {
+        const tagint a = MIN(tag[i], tag[j]), b = MAX(tag[i], tag[j]);
+        if (a < same[0] || (a == same[0] && b < same[1])) same[0] = a, same[1] = b;
+        continue;
+      }
       const int k = npartner[i]++;
       partner[i][k] = tag[j];
       r0[i][k] = rr;
@@ -212,7 +242,18 @@ void FixPeriUnsatBonds::build_families()
     }
   }
 
-  // every rank learns the lowest offending tag, so the error is a clean error->all
+  // every rank learns the lowest offending tags, so the error is a clean error->all
+  // whose text is printed whichever rank found it
+  tagint sameall[2];
+  MPI_Allreduce(&same[0], &sameall[0], 1, MPI_LMP_TAGINT, MPI_MIN, world);
+  if (same[0] != sameall[0]) same[1] = MAXTAGINT;
+  MPI_Allreduce(&same[1], &sameall[1], 1, MPI_LMP_TAGINT, MPI_MIN, world);
+  if (sameall[0] != MAXTAGINT)
+    error->all(FLERR,
+               "pair_style peri/unsat: atoms {} and {} share the same reference position; "
+               "every point needs a place of its own",
+               sameall[0], sameall[1]);
+
   tagint lonely = first_atom_where([&](int i) { return npartner[i] == 0; });
   if (lonely > 0)
     error->all(FLERR,
@@ -248,12 +289,17 @@ void FixPeriUnsatBonds::build_families()
   bond_version++;
 
   bigint nb = 0, nball;
-  for (int i = 0; i < nlocal; i++) nb += npartner[i];
+  int most = 0, mostall;
+  for (int i = 0; i < nlocal; i++) {
+    nb += npartner[i];
+    most = MAX(most, npartner[i]);
+  }
   MPI_Allreduce(&nb, &nball, 1, MPI_LMP_BIGINT, MPI_SUM, world);
+  MPI_Allreduce(&most, &mostall, 1, MPI_INT, MPI_MAX, world);
   if (comm->me == 0)
     utils::logmesg(lmp,
                    "peri/unsat: built bond families: {} bonds, {:.2f} per atom, at most {}\n",
-                   nball / 2, atom->natoms > 0 ? (double) nball / atom->natoms : 0.0, maxpartner);
+                   nball / 2, atom->natoms > 0 ? (double) nball / atom->natoms : 0.0, mostall);
 }
 
 /* ----------------------------------------------------------------------

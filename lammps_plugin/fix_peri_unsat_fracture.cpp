@@ -110,6 +110,7 @@ FixPeriUnsatFracture::FixPeriUnsatFracture(LAMMPS *lmp, int narg, char **arg) :
     int ilo, ihi, jlo, jhi;
     utils::bounds(FLERR, arg[iarg + 1], 1, atom->ntypes, ilo, ihi, error);
     utils::bounds(FLERR, arg[iarg + 2], 1, atom->ntypes, jlo, jhi, error);
+    const char *pi = arg[iarg + 1], *pj = arg[iarg + 2];    // the pair, for messages
     iarg += 3;
     double gval = 0.0, sval = 0.0;
     int nkey = 0;
@@ -167,7 +168,7 @@ FixPeriUnsatFracture::FixPeriUnsatFracture(LAMMPS *lmp, int narg, char **arg) :
         error->all(FLERR,
                    "fix peri/unsat/fracture: unknown keyword '{}' after pair {} {}; expected "
                    "energy or stretch",
-                   arg[iarg], arg[iarg - 2 - 2 * nkey], arg[iarg - 1 - 2 * nkey]);
+                   arg[iarg], pi, pj);
       }
       nkey++;
       iarg += 2;
@@ -176,7 +177,7 @@ FixPeriUnsatFracture::FixPeriUnsatFracture(LAMMPS *lmp, int narg, char **arg) :
       error->all(FLERR,
                  "fix peri/unsat/fracture: pair {} {} needs 'energy G0' and/or 'stretch s_c' "
                  "(use 'energy off stretch off' for unbreakable bonds)",
-                 arg[iarg - 2], arg[iarg - 1]);
+                 pi, pj);
     for (int i = ilo; i <= ihi; i++)
       for (int j = jlo; j <= jhi; j++) {
         g0[i][j] = g0[j][i] = gval;

@@ -107,6 +107,21 @@ void FixSuctionRamp::init()
                  "equal style), not per-atom or vector values", varname);
   }
 
+  // one suction owner per atom: two ramps on one atom would fight, the last
+  // one winning while the table reports the first
+  for (auto *other : modify->get_fix_by_style("^suction/ramp$")) {
+    if (other == this) continue;
+    int mine = 0, all;
+    for (int i = 0; i < atom->nlocal; i++)
+      if ((atom->mask[i] & groupbit) && (atom->mask[i] & other->groupbit)) mine++;
+    MPI_Allreduce(&mine, &all, 1, MPI_INT, MPI_SUM, world);
+    if (all > 0)
+      error->all(FLERR,
+                 "fix {} suction/ramp: {} atoms are also in the group of fix {} suction/ramp; "
+                 "an atom's suction has one owner: give each ramp its own atoms, or unfix one",
+                 id, all, other->id);
+  }
+
   // type whose retention curve the thermo output reports: the lowest in the group
   if (sr_type == 0) {
     int tmin = atom->ntypes + 1;
@@ -216,7 +231,7 @@ double FixSuctionRamp::compute_vector(int n)
   if (n == 1) return s;
   const double sr = pair ? pair->saturation(sr_type, s) : 1.0;
   if (n == 2) return sr;
-  return sr * s;
+  return pair ? pair->suction_stress(sr_type, s) : s;
 }
 
 /* ---------------------------------------------------------------------- */

@@ -80,6 +80,7 @@ PairPeriUnsat::PairPeriUnsat(LAMMPS *lmp) : Pair(lmp)
   fix_bonds = nullptr;
   fix_suction = nullptr;
   families_built = 0;
+  suction_created = 0;
   creating_fix = 0;
   contact_on = 0;
   c_sh = r_sh = 0.0;
@@ -143,6 +144,11 @@ PairPeriUnsat *PairPeriUnsat::require(LAMMPS *lmp, const std::string &who)
 double PairPeriUnsat::saturation(int itype, double s) const
 {
   return van_genuchten(s, vg_sa[itype], vg_n[itype], vg_s1[itype], vg_s2[itype]);
+}
+
+double PairPeriUnsat::suction_stress(int itype, double s) const
+{
+  return PeriUnsat::suction_stress(s, vg_sa[itype], vg_n[itype], vg_s1[itype], vg_s2[itype]);
 }
 
 /* ---------------------------------------------------------------------- */
@@ -290,7 +296,7 @@ void PairPeriUnsat::compute_state()
     const int itype = type[i];
     const double m = wvolume[i];
     const double K = bulk[itype], G = shear[itype];
-    const double sig = saturation(itype, suction[i]) * suction[i];
+    const double sig = suction_stress(itype, suction[i]);
     const double thi = 3.0 * theta[i] / m;
     theta[i] = thi;
     coefA[i] = 3.0 * (K * thi + sig) / m - 5.0 * G * thi * (2.0 * m - mintact[i]) / (m * m);
@@ -383,7 +389,7 @@ void PairPeriUnsat::compute(int eflag, int vflag)
     for (int i = 0; i < nlocal; i++) {
       const int itype = type[i];
       const double thi = theta[i];
-      const double sig = saturation(itype, suction[i]) * suction[i];
+      const double sig = suction_stress(itype, suction[i]);
       const double w = 0.5 * bulk[itype] * thi * thi +
           7.5 * shear[itype] / wvolume[i] * dev[i] + sig * thi;
       if (eflag_global) eng_vdwl += vfrac[i] * w;
@@ -655,6 +661,11 @@ void PairPeriUnsat::coeff(int narg, char **arg)
   }
   if (count == 0)
     error->all(FLERR, "pair_coeff peri/unsat: no type pair matched {} {}", arg[0], arg[1]);
+
+  // the per-atom suction exists from the first pair_coeff on, so a dump or a
+  // variable may name f_PERI_UNSAT_SUCTION before the first run
+  fix_suction = dynamic_cast<FixPeriUnsatSuction *>(internal_fix(FIX_SUCTION_ID, "suction"));
+  suction_created = 1;
 }
 
 /* ---------------------------------------------------------------------- */
@@ -710,6 +721,11 @@ void PairPeriUnsat::init_style()
                "unfix {}; to start again from intact bonds, give 'pair_style none' and define "
                "peri/unsat anew",
                FIX_BONDS_ID, FIX_BONDS_ID);
+  if (!modify->get_fix_by_id(FIX_SUCTION_ID) && suction_created)
+    error->all(FLERR,
+               "pair_style peri/unsat: its internal fix {} was deleted (unfix); the suction of "
+               "every atom went with it (a flow or ramp would restart from 0). Do not unfix {}",
+               FIX_SUCTION_ID, FIX_SUCTION_ID);
   fix_bonds = dynamic_cast<FixPeriUnsatBonds *>(internal_fix(FIX_BONDS_ID, "bond"));
   fix_suction = dynamic_cast<FixPeriUnsatSuction *>(internal_fix(FIX_SUCTION_ID, "suction"));
   cache_nlocal = -1;

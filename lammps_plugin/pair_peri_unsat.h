@@ -55,6 +55,7 @@ class PairPeriUnsat : public Pair {
   static constexpr const char *FIX_BONDS_ID = "PERI_UNSAT_BONDS";
   static constexpr const char *FIX_SUCTION_ID = "PERI_UNSAT_SUCTION";
   int families_built;     // 1 once its bond families existed (unfix of the fix is then refused)
+  int suction_created;    // 1 once its suction fix exists (unfix of it is then refused)
   int creating_fix;       // 1 while the pair itself creates one of its internal fixes
   bigint neval;           // number of force evaluations so far (compute() calls)
 
@@ -68,6 +69,7 @@ class PairPeriUnsat : public Pair {
   const double *intact_volume() const { return vintact; }    // local atoms
 
   double saturation(int itype, double s) const;    // S_r of type itype at suction s
+  double suction_stress(int itype, double s) const;    // S_r(s) s, overflow-free
 
   // the peri/unsat pair style of this LAMMPS instance, or an error naming who
   // needs it and the current pair style (one message for every style)

@@ -28,7 +28,7 @@ import json
 import sys
 from pathlib import Path
 
-from .rundir import Lock, RunDirError, is_complete, read_marker, scene_hash
+from .rundir import Lock, RunDirError, is_complete, read_marker, scene_hash, writable_path
 from .scene import Scene, SceneError, load
 
 EXIT_FAILED, EXIT_INPUT, EXIT_UNCONVERGED, EXIT_INCOMPLETE = 1, 2, 3, 4
@@ -49,42 +49,58 @@ def _parser():
     ap = argparse.ArgumentParser(prog="python -m pydriver", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ap.add_subparsers(dest="cmd", required=True)
-    p = sub.add_parser("check")
-    p.add_argument("scene")
-    p = sub.add_parser("write")
-    p.add_argument("scene")
-    p.add_argument("-o", "--out")
-    p = sub.add_parser("run")
-    p.add_argument("scene")
-    p.add_argument("-o", "--out")
-    p.add_argument("-n", "--nprocs", type=_count)
-    p.add_argument("--no-progress", action="store_true")
-    p.add_argument("--allow-unconverged", action="store_true",
-                   help="exit 0 even if some load step did not reach equilibrium")
-    p = sub.add_parser("sweep")
-    p.add_argument("scene")
-    p.add_argument("-p", "--param", action="append", default=[], metavar="FIELD=V1,V2,...")
-    p.add_argument("-o", "--out")
-    p.add_argument("-j", "--jobs", type=_count)
-    p.add_argument("-n", "--nprocs", type=_count)
-    p.add_argument("--no-progress", action="store_true")
-    p.add_argument("--allow-unconverged", action="store_true")
+    scene_help = "scene file (TOML, SI units; `fields` lists every field)"
+    ranks_help = "MPI ranks per run (default: the scene's solver.nprocs, 1 unless set)"
+    unconv_help = "exit 0 even if some load step did not reach equilibrium (default: exit 3)"
+    prog_help = "no progress bars (default: bars on a terminal, none when stderr is redirected)"
+
+    def cmd(name, text):
+        return sub.add_parser(name, help=text, description=text)
+
+    p = cmd("check", "validate a scene file and print its size and hash; runs nothing")
+    p.add_argument("scene", help=scene_help)
+    p = cmd("write", "write the LAMMPS input, data file and scene record of a scene")
+    p.add_argument("scene", help=scene_help)
+    p.add_argument("-o", "--out", metavar="DIR",
+                   help="where to write them (default: next to SCENE; the input then also "
+                        "runs from the folder above)")
+    p = cmd("run", "write, run LAMMPS and post-process one scene into a run directory")
+    p.add_argument("scene", help=scene_help)
+    p.add_argument("-o", "--out", metavar="DIR",
+                   help="run directory (default: runs/<scene name>); must be absent, empty or "
+                        "a run directory of the driver")
+    p.add_argument("-n", "--nprocs", type=_count, help=ranks_help)
+    p.add_argument("--no-progress", action="store_true", help=prog_help)
+    p.add_argument("--allow-unconverged", action="store_true", help=unconv_help)
+    p = cmd("sweep", "run every combination of parameter values (parallel, resumable)")
+    p.add_argument("scene", help=scene_help)
+    p.add_argument("-p", "--param", action="append", default=[], metavar="FIELD=V1,V2,...",
+                   help="a field and its values (repeat for more fields; lists as [a;b])")
+    p.add_argument("-o", "--out", metavar="DIR",
+                   help="sweep directory (default: sweeps/<scene name>); one run directory per "
+                        "point, named by its scene hash, and results.csv")
+    p.add_argument("-j", "--jobs", type=_count,
+                   help="points run at once (default: cores / ranks per run)")
+    p.add_argument("-n", "--nprocs", type=_count, help=ranks_help)
+    p.add_argument("--no-progress", action="store_true", help=prog_help)
+    p.add_argument("--allow-unconverged", action="store_true", help=unconv_help)
     how = p.add_mutually_exclusive_group()
     how.add_argument("--scheduler", metavar="ADDRESS",
                      help="run the points on this Dask scheduler (tcp://host:port or a "
-                          "scheduler file)")
+                          "scheduler file; default: local worker processes)")
     how.add_argument("--emit", choices=["slurm"],
                      help="write DIR/sweep.sbatch (a job array) and DIR/points.json; run nothing")
     how.add_argument("--collect", action="store_true",
                      help="run nothing; write results.csv from the finished points")
-    sub.add_parser("fields")
-    p = sub.add_parser("point")
-    p.add_argument("points")
-    p.add_argument("index")
-    p.add_argument("--allow-unconverged", action="store_true")
-    p = sub.add_parser("maps")
-    p.add_argument("rundir")
-    p.add_argument("scene", nargs="?")
+    cmd("fields", "print the table of every scene field (unit, default, rule, meaning)")
+    p = cmd("point", "run one point of a `sweep --emit slurm` points file (a job-array task)")
+    p.add_argument("points", help="the points.json that `sweep --emit slurm` wrote")
+    p.add_argument("index", help="the point's index (SLURM_ARRAY_TASK_ID)")
+    p.add_argument("--allow-unconverged", action="store_true", help=unconv_help)
+    p = cmd("maps", "redo the post-processing (metrics, maps, VTK) of a finished run")
+    p.add_argument("rundir", help="a complete run directory of the driver")
+    p.add_argument("scene", nargs="?",
+                   help="the scene it was run from (default: the record in the run directory)")
     return ap
 
 
@@ -158,9 +174,14 @@ def main(argv=None):
     args = _parser().parse_args(argv)
     from . import inputs, post, runner, sweep
 
+    # progress bars only on a terminal: frames would fill a redirected stderr
+    progress = not getattr(args, "no_progress", True) and sys.stderr.isatty()
+
     try:
         if args.cmd == "maps":
             rundir = Path(args.rundir)
+            if not rundir.is_dir():               # before the lock, which would make folders
+                raise RunDirError(f"{rundir}: no such run directory")
             with Lock(rundir):                    # no run may replace it meanwhile
                 scene = _run_scene(rundir, args.scene)
                 steps = runner.read_steps(rundir)
@@ -183,13 +204,14 @@ def main(argv=None):
             print(f"{args.scene}: ok ({scene.kind}, {points}, scene hash "
                   f"{scene_hash(scene)}, largest free-shrinkage strain {strain:.3g})")
         elif args.cmd == "write":
-            out = Path(args.out) if args.out else Path(args.scene).parent
-            alt = None if args.out else (Path(args.scene).resolve().parent.name or None)
+            out = writable_path(args.out if args.out is not None else Path(args.scene).parent)
+            alt = None if args.out is not None else (Path(args.scene).resolve().parent.name
+                                                     or None)
             geom = inputs.write(scene, out, alt_dir=alt)
             print(f"wrote {out / scene.name}.in/.data/.json: {geom.counts()}")
         elif args.cmd == "run":
-            out = Path(args.out) if args.out else Path("runs") / scene.name
-            res = runner.run(scene, out, nprocs=args.nprocs, progress=not args.no_progress)
+            out = args.out if args.out is not None else Path("runs") / scene.name
+            res = runner.run(scene, out, nprocs=args.nprocs, progress=progress)
             print(json.dumps(res, indent=1, default=float))
             if not res["converged"]:
                 print(f"{out}: NOT CONVERGED: {res['unconverged_steps']} load step(s) without "
@@ -202,9 +224,10 @@ def main(argv=None):
                     return EXIT_UNCONVERGED
         elif args.cmd == "sweep":
             params = _sweep_params(args.param)
-            out = Path(args.out) if args.out else Path("sweeps") / scene.name
+            out = writable_path(args.out if args.out is not None else Path("sweeps") / scene.name,
+                                "sweep directory")
             rows = sweep.run_sweep(scene, params, out, jobs=args.jobs, nprocs=args.nprocs,
-                                   progress=not args.no_progress, scheduler=args.scheduler,
+                                   progress=progress, scheduler=args.scheduler,
                                    collect=args.collect, emit=args.emit)
             if args.emit:
                 return 0
@@ -229,6 +252,10 @@ def main(argv=None):
     except RuntimeError as exc:           # sweep failures (each with its LAMMPS error)
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_FAILED
+    except OSError as exc:                # the file system refused (full, read-only, gone)
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return EXIT_INPUT
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130

@@ -28,6 +28,17 @@ HEADER = [printed for printed, _, _ in TABLE]
 # the column names of steps.csv: with their units (LAMMPS units micro: kPa, nN)
 CSV_NAMES = {"suction": "suction_kPa", "sigma": "sigma_kPa", "fnorm": "fnorm_nN"}
 _SUMMARY = re.compile(r"^peri/unsat/relax: \d+ load steps")
+_STOPPED = re.compile(r"^peri/unsat/relax: stopped at load step (\d+):")
+
+
+class TableError(ValueError):
+    """The output does not hold the table this reader declares."""
+
+
+def stopped_at(line: str) -> int | None:
+    """The load step of the line `peri/unsat/relax: stopped at load step K: ...`, or None."""
+    m = _STOPPED.match(line)
+    return int(m.group(1)) if m else None
 _FLAG = re.compile(r"\((not converged|capped)(?::\s*([^)]*))?\)")
 
 
@@ -54,15 +65,24 @@ def parse_row(line: str) -> dict | None:
 class TableReader:
     """Feed lines one at a time (`feed`); rows found so far are in `rows`."""
 
-    def __init__(self):
+    def __init__(self, source: str = "the output"):
         self.rows: list[dict] = []
         self.inside = False
         self.stopped_early = False
+        self.source = source
 
     def feed(self, line: str) -> dict | None:
-        """Returns the row the line holds, if any."""
-        if line.split() == HEADER:
+        """Returns the row the line holds, if any; a TableError if the line is a
+        table header other than the declared one."""
+        words = line.split()
+        if words == HEADER:
             self.inside = True
+            return None
+        if words[:2] == HEADER[:2] and not self.inside:
+            raise TableError(f"{self.source}: the relax table's header {' '.join(words)!r} is "
+                             f"not the one this driver reads ({' '.join(HEADER)!r}); the plugin "
+                             "and the driver are of different versions: rebuild (make build)")
+        if not self.inside:
             return None
         if not self.inside:
             return None
@@ -75,9 +95,9 @@ class TableReader:
         return row
 
 
-def read(text: str) -> list[dict]:
+def read(text: str, source: str = "the output") -> list[dict]:
     """All rows of every relax table in a text (screen output or log file)."""
-    reader = TableReader()
+    reader = TableReader(source)
     for line in text.splitlines():
         reader.feed(line)
     return reader.rows

@@ -15,22 +15,42 @@ rules that keep a user's files and finished results safe.
   with its process, so a killed run leaves no stale lock.
 - A run is identified by the hash of its complete resolved scene
   (`scene_hash`), stored in the marker and in result.json.
+- A target is checked before anything is computed (`usable_target`): its
+  path is resolved (a symlink is followed, `.` is the current directory), it
+  must be a directory or absent, its parent writable, its name short enough
+  for the staging name, and it must not be a mount point or hold the current
+  directory of the shell from above.  The current directory itself is
+  replaced in place (its entries are swapped, the folder stays), so a shell
+  inside it keeps seeing the run.
+- A rerun replaces a run directory only if every entry in it is one the
+  driver writes (`DRIVER_FILES`); any other file (a user's notes) makes the
+  rerun refuse, naming the files, before anything is computed.
+- A finished run is never lost at the final move: if moving it into place
+  fails, it stays complete in its staging directory, which the error names
+  and no later run removes.
 """
 
 from __future__ import annotations
 
 import errno
 import fcntl
+import fnmatch
+import glob
 import hashlib
 import json
 import os
 import shutil
+import tempfile
 import time
 import uuid
 from pathlib import Path
 
 MARKER = ".peri-unsat-run"
 HASH_LENGTH = 16
+# the entries of a run directory the driver writes ({name}: the scene's name)
+DRIVER_FILES = (MARKER, "result.json", "steps.csv", "metrics.csv", "log.lammps", "dumps",
+                "maps", "{name}.data", "{name}.in", "{name}.json", "{name}.*.vtk")
+STAGING_SUFFIX = len(".staging-4194304-0123abcd") + 1      # what a staging name adds
 
 
 class RunDirError(RuntimeError):
@@ -86,8 +106,18 @@ def _write_marker(path: Path, scene_hash_: str, state: str, extra: dict | None =
     write_atomic(Path(path) / MARKER, json.dumps(rec, indent=1))
 
 
+def foreign_entries(path: Path) -> list[str]:
+    """Entries of a run directory of ours that the driver does not write."""
+    m = read_marker(path) or {}
+    name = m.get("name", "*")
+    pats = [p.format(name=name) for p in DRIVER_FILES]
+    return sorted(e.name for e in Path(path).iterdir()
+                  if not any(fnmatch.fnmatchcase(e.name, p) for p in pats))
+
+
 def check_target(target: Path):
-    """Refuse a target that exists and is not the driver's (or not a directory)."""
+    """Refuse a target that exists and is not the driver's (or not a directory),
+    or a run directory of ours that holds files the driver did not write."""
     target = Path(target)
     if not target.exists():
         return
@@ -95,11 +125,90 @@ def check_target(target: Path):
         raise RunDirError(f"{target}: exists and is not a directory; choose another output "
                           "directory")
     if is_ours(target):
+        extra = foreign_entries(target)
+        if extra:
+            shown = ", ".join(extra[:10]) + (f" and {len(extra) - 10} more" if len(extra) > 10
+                                             else "")
+            raise RunDirError(f"{target}: a run directory of the driver that also holds files "
+                              f"the driver did not write ({shown}); a rerun replaces the "
+                              "whole directory, so it is left untouched. Move them out "
+                              "first, or choose another output directory")
         return
     if any(target.iterdir()):
         raise RunDirError(f"{target}: exists and holds files the driver did not write (no "
                           f"{MARKER} marker); it is left untouched. Choose another output "
                           "directory, or empty this one")
+
+
+def _existing_ancestor(p: Path) -> Path:
+    """The nearest existing ancestor (or p itself); a RunDirError if it is not
+    a directory (-o FILE/sub)."""
+    q = p
+    while not q.exists():
+        q = q.parent
+    if not q.is_dir():
+        raise RunDirError(f"{p}: {q} is a file, not a directory; choose another output "
+                          "directory")
+    return q
+
+
+def _probe(p: Path, base: Path, what: str):
+    """Make and remove a directory in base: read-only, permissions, a full disk."""
+    try:
+        Path(tempfile.mkdtemp(prefix=".peri-unsat-probe-", dir=base)).rmdir()
+    except OSError as exc:
+        raise RunDirError(f"{p}: cannot write in {base} ({exc.strerror}); choose another "
+                          f"{what}") from None
+
+
+def writable_path(target, what: str = "output directory") -> Path:
+    """The absolute, resolved path of a directory the driver will write (absent
+    or a directory, in a writable place), checked before anything is computed:
+    a RunDirError (exit 2) says what is wrong and what to do."""
+    raw = os.fspath(target)
+    if raw == "":
+        raise RunDirError(f"-o '': an empty {what} path; give a directory, or leave -o out "
+                          "for the default")
+    if not raw.isprintable():
+        raise RunDirError(f"{raw!r}: the {what} path holds a control character (a newline?); "
+                          "the driver writes it into inputs and scripts: choose another")
+    p = Path(os.path.realpath(raw))
+    if p.parent == p:
+        raise RunDirError(f"{raw}: is the root directory; choose a directory below it")
+    try:
+        name_max = os.pathconf(_existing_ancestor(p.parent), "PC_NAME_MAX")
+    except (OSError, ValueError):
+        name_max = 255
+    for part in p.parts[1:]:
+        if len(os.fsencode(part)) > name_max:
+            raise RunDirError(f"{raw}: the name {part[:40]}... has {len(os.fsencode(part))} "
+                              f"bytes; names on this file system have at most {name_max}")
+    if len(os.fsencode(p.name)) + STAGING_SUFFIX > name_max:
+        raise RunDirError(f"{raw}: its last name has {len(os.fsencode(p.name))} bytes; the "
+                          f"driver's staging name beside it adds {STAGING_SUFFIX}, at most "
+                          f"{name_max} in all: choose a shorter name")
+    if len(os.fsencode(str(p))) + STAGING_SUFFIX + 64 > 4096:
+        raise RunDirError(f"{raw}: the path is too long ({len(os.fsencode(str(p)))} bytes; "
+                          "the run's files below it need at most 4096 in all)")
+    if p.exists() and not p.is_dir():
+        raise RunDirError(f"{p}: exists and is not a directory; choose another {what}")
+    _probe(p, _existing_ancestor(p), what)
+    return p
+
+
+def usable_target(target, what: str = "run directory") -> Path:
+    """`writable_path`, and a target the driver can replace as a whole: not a
+    mount point, not above the current directory, its parent writable."""
+    p = writable_path(target, what)
+    if p.is_dir() and os.path.ismount(p):
+        raise RunDirError(f"{p}: is a mount point; the driver replaces a run directory as a "
+                          "whole, which a mount point cannot be: give a folder inside it")
+    cwd = Path(os.path.realpath(os.getcwd()))
+    if p in cwd.parents:
+        raise RunDirError(f"{p}: holds the current directory {cwd}; the driver replaces a "
+                          "run directory as a whole: run from outside it")
+    _probe(p, _existing_ancestor(p.parent), what)     # the staging directory goes beside it
+    return p
 
 
 class Lock:
@@ -162,42 +271,65 @@ class Lock:
 
 def _leftovers(target: Path):
     """Staging and replaced directories a killed run of this target left behind."""
-    parent, name = target.parent, target.name
+    parent, name = target.parent, glob.escape(target.name)
     for pattern in (f".{name}.staging-*", f".{name}.old-*"):
         for p in parent.glob(pattern):
-            if p.is_dir() and is_ours(p):
+            m = read_marker(p)
+            if p.is_dir() and m is not None and not m.get("kept"):
                 yield p
 
 
 def staging_dirs(target: Path) -> list[Path]:
     """The staging directories of a target (for progress readers)."""
     target = Path(target)
-    return sorted(target.parent.glob(f".{target.name}.staging-*"))
+    return sorted(target.parent.glob(f".{glob.escape(target.name)}.staging-*"))
 
 
 class Staging:
     """Write a run into a fresh directory; `commit()` moves it onto the target.
 
-    Use under the target's Lock.  On an exception the staging directory is
-    kept for inspection (its path is in `self.path`) and removed by the next
-    run of the same target.
+    Use under the target's Lock, on a target from `usable_target`.  On an
+    exception the staging directory is kept for inspection (its path is in
+    `self.path`) and removed by the next run of the same target.
     """
 
-    def __init__(self, target: Path, scene_hash_: str):
+    def __init__(self, target: Path, scene_hash_: str, name: str = "*"):
         self.target = Path(target)
         self.hash = scene_hash_
+        self.name = name
         check_target(self.target)
         for p in _leftovers(self.target):
             shutil.rmtree(p, ignore_errors=True)
         self.path = self.target.parent / (f".{self.target.name}.staging-{os.getpid()}-"
                                           f"{uuid.uuid4().hex[:8]}")
         self.path.mkdir(parents=True)
-        _write_marker(self.path, self.hash, "staging")
+        _write_marker(self.path, self.hash, "staging", {"name": name})
+
+    def discard(self):
+        """Remove the staging directory (a run that cannot finish: a full disk)."""
+        shutil.rmtree(self.path, ignore_errors=True)
 
     def commit(self, extra: dict | None = None):
-        """Mark complete and move into place; the old target (ours) is removed."""
-        _write_marker(self.path, self.hash, "complete", extra)
+        """Mark complete and move into place; the old target (ours) is removed.
+        If the move fails, the complete run stays where it is and the
+        RunDirError names it."""
+        rec = {"name": self.name, **(extra or {})}
+        _write_marker(self.path, self.hash, "complete", rec)
         check_target(self.target)            # nobody put files there meanwhile
+        try:
+            if self.target.exists() and self.target == Path(os.path.realpath(os.getcwd())):
+                self._swap_in_place(rec)
+            else:
+                self._rename_onto_target()
+        except OSError as exc:
+            _write_marker(self.path, self.hash, "complete", {**rec, "kept": True})
+            raise RunDirError(f"{self.target}: the finished run could not be moved into place "
+                              f"({exc.strerror}); it is complete and kept in {self.path} "
+                              f"(no later run removes it): move it there with mv") from None
+        self.path = self.target
+        return self.target
+
+    def _rename_onto_target(self):
         old = None
         if self.target.exists():
             old = self.target.parent / f".{self.target.name}.old-{os.getpid()}"
@@ -205,8 +337,29 @@ class Staging:
                 self.target.rmdir()
             else:
                 os.rename(self.target, old)
-        os.rename(self.path, self.target)
+        try:
+            os.rename(self.path, self.target)
+        except OSError:
+            if old is not None and not self.target.exists():
+                os.rename(old, self.target)   # the earlier run back in place
+            raise
         if old is not None:
             shutil.rmtree(old, ignore_errors=True)
-        self.path = self.target
-        return self.target
+
+    def _swap_in_place(self, rec):
+        """The target is the current directory: swap its entries, keep the folder
+        (a shell inside it sees the new run).  Marked `replacing` first, so an
+        interrupted swap leaves a directory of ours, incomplete."""
+        _write_marker(self.target, self.hash, "replacing", {"name": self.name})
+        old = self.target.parent / f".{self.target.name}.old-{os.getpid()}"
+        old.mkdir()
+        _write_marker(old, self.hash, "replacing")
+        for e in list(self.target.iterdir()):
+            if e.name != MARKER:
+                os.rename(e, old / e.name)
+        for e in list(self.path.iterdir()):
+            if e.name != MARKER:
+                os.rename(e, self.target / e.name)
+        _write_marker(self.target, self.hash, "complete", rec)
+        shutil.rmtree(self.path, ignore_errors=True)
+        shutil.rmtree(old, ignore_errors=True)

@@ -21,7 +21,8 @@ from pathlib import Path
 from . import inputs, relax_table
 from .plugin import lammps_env, lmp_command
 from .processes import die_with_parent
-from .rundir import Lock, RunDirError, Staging, is_complete, scene_hash, write_atomic
+from .rundir import (Lock, RunDirError, Staging, check_target, is_complete, scene_hash,
+                     usable_target, write_atomic)
 
 STEP_COLUMNS = relax_table.COLUMNS
 DUMP_BYTES_PER_POINT = 130          # one line of the soil dump, with margin
@@ -75,10 +76,19 @@ def run(scene, rundir, nprocs: int | None = None, progress: bool = True, postpro
         raise RunDirError(f"solver.nprocs (or -n) = {nprocs} exceeds the {cores} cores of this "
                           "machine; LAMMPS ranks on shared cores only slow each other down")
     h = scene_hash(scene)
+    target = usable_target(rundir, "run directory")
+    check_target(target)                     # before computing: nothing of the user's is lost
     with Lock(target):
-        stage = Staging(target, h)
-        result = _run_in(scene, stage.path, h, nprocs, progress, postprocess, position)
-        write_atomic(stage.path / "result.json", json.dumps(result, indent=1, default=float))
+        stage = Staging(target, h, scene.name)
+        try:
+            result = _run_in(scene, stage.path, h, nprocs, progress, postprocess, position)
+            write_atomic(stage.path / "result.json", json.dumps(result, indent=1, default=float))
+        except OSError as exc:                # a full disk, a file system gone read-only
+            stage.discard()
+            raise RunDirError(f"{target}: writing the run failed ({exc.strerror}"
+                              + (f": {exc.filename}" if exc.filename else "")
+                              + "); its staging directory was removed, nothing else was "
+                              "changed") from None
         stage.commit({"converged": result["converged"]})
     return result
 
@@ -98,7 +108,7 @@ def _run_in(scene, d: Path, h: str, nprocs: int, progress, postprocess, position
     if progress:
         from tqdm import tqdm
         bar = tqdm(total=total, desc=name, unit="step", position=position, leave=position == 0)
-    table = relax_table.TableReader()
+    table = relax_table.TableReader(str(d / "log.lammps"))
     tail: list[str] = []
     stopped = None
     with subprocess.Popen(cmd, cwd=d, env=env, stdout=subprocess.PIPE,
@@ -106,9 +116,12 @@ def _run_in(scene, d: Path, h: str, nprocs: int, progress, postprocess, position
                           preexec_fn=die_with_parent) as proc:
         for line in proc.stdout:
             tail = (tail + [line])[-60:]
-            if line.startswith("peri/unsat/relax: stopped at load step"):
-                stopped = int(line.split()[5].rstrip(":"))
-            row = table.feed(line)
+            stopped = relax_table.stopped_at(line) or stopped
+            try:
+                row = table.feed(line)
+            except relax_table.TableError as exc:
+                proc.kill()
+                raise RunError(str(exc), rundir=d) from None
             if row is not None and bar is not None:
                 bar.update(1)
                 bar.set_postfix(broken=row["total"])
@@ -152,15 +165,20 @@ def _run_in(scene, d: Path, h: str, nprocs: int, progress, postprocess, position
 def read_steps(rundir: Path) -> list[dict]:
     """The per-load-step table of a finished run (steps.csv)."""
     rows = []
-    with open(Path(rundir) / "steps.csv") as fh:
-        for r in csv.DictReader(fh):
-            # column names with units (older runs: without)
-            row = {k: float(r.get(relax_table.CSV_NAMES.get(k, k), r.get(k, 1)))
-                   for k in STEP_COLUMNS}
+    path = Path(rundir) / "steps.csv"
+    with open(path) as fh:
+        reader = csv.DictReader(fh)
+        names = [relax_table.CSV_NAMES.get(k, k) for k in STEP_COLUMNS] + ["converged"]
+        missing = [n for n in names if n not in (reader.fieldnames or [])]
+        if missing:
+            raise RunDirError(f"{path}: lacks the column(s) {', '.join(missing)} of the "
+                              "per-load-step table; it was not written by this driver")
+        for r in reader:
+            row = {k: float(r[relax_table.CSV_NAMES.get(k, k)]) for k in STEP_COLUMNS}
             for k in relax_table.INT_COLUMNS:
                 row[k] = int(row[k])
             row["converged"] = r["converged"] == "True"
             row["capped"] = r.get("capped") == "True"
-            row["reason"] = r.get("reason", "")
+            row["reason"] = r.get("reason") or ""
             rows.append(row)
     return rows

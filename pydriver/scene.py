@@ -37,7 +37,8 @@ PRESETS = {
     "accurate": {"mode": "staggered", "ftol": 1e-5, "ftol_pass": 0.0, "dstress_sa": 0.05},
 }
 
-BYTES_PER_BOND = 64      # partner tag, r0, work, e_m, T and the pair's cache
+BYTES_PER_BOND = 64
+MAX_SCENE_BYTES = 1 << 20      # a scene file is a page of TOML      # partner tag, r0, work, e_m, T and the pair's cache
 
 
 @dataclass
@@ -84,9 +85,16 @@ class Scene:
         """S_r(s) s (Pa) of the soil's van Genuchten curve, as the plugin computes it."""
         m = self["material"]
         s = np.asarray(s, float)
-        mm = 1.0 - 1.0 / m["vg_n"]
-        sr = m["vg_s1"] + (m["vg_s2"] - m["vg_s1"]) * (1.0 + (s / m["vg_sa"]) ** m["vg_n"]) ** -mm
-        return np.where(s > 0, sr * s, 0.0)
+        n, sa, s1, s2 = m["vg_n"], m["vg_sa"], m["vg_s1"], m["vg_s2"]
+        mm = 1.0 - 1.0 / n
+        pos = s > 0
+        x = np.where(pos, s, sa) / sa
+        # log [1 + x^n]^-m without forming x^n above x = 1 (no overflow at any s)
+        big = x > 1
+        xs = np.where(big, 1.0 / x, x)
+        logt = -mm * (np.where(big, n * np.log(x), 0.0) + np.log1p(xs ** n))
+        sig = s1 * s + (s2 - s1) * np.exp(np.log(np.where(pos, s, 1.0)) + logt)
+        return np.where(pos, sig, 0.0)
 
     def max_shrinkage_strain(self):
         """Largest free-shrinkage strain S_r s / (3K) over the ramp, and its suction."""
@@ -220,10 +228,17 @@ def load(path: str | os.PathLike) -> Scene:
         raise SceneError(f"{path}: no such scene file")
     if path.is_dir():
         raise SceneError(f"{path}: is a directory; give a scene file (TOML)")
+    if not path.is_file():               # a FIFO would block, /dev/zero never end
+        raise SceneError(f"{path}: is not a regular file (a pipe or device?); give a scene "
+                         "file (TOML)")
     try:
-        blob = path.read_bytes()
+        with open(path, "rb") as fh:
+            blob = fh.read(MAX_SCENE_BYTES + 1)
     except OSError as exc:
         raise SceneError(f"{path}: cannot be read ({exc.strerror})") from None
+    if len(blob) > MAX_SCENE_BYTES:
+        raise SceneError(f"{path}: is larger than {MAX_SCENE_BYTES // 1024} KiB; a scene file "
+                         "is a short TOML text")
     if b"\0" in blob:
         raise SceneError(f"{path}: is a binary file, not a scene file (TOML text)")
     try:

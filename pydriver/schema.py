@@ -35,6 +35,8 @@ from . import units
 
 KINDS = ("bar", "disc")
 MAX_STEPS = 1_000_000
+MAX_DESCRIPTION = 200
+INT_MAX = 2**31 - 1          # LAMMPS reads integers as 32-bit (utils::inumeric)
 REQUIRED = object()
 NOTSET = object()
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_+.-]{0,63}")
@@ -103,6 +105,10 @@ def B(default, doc="", **kw):
 
 def _name_ok(v, scene, table):
     return bool(_NAME.fullmatch(v)) and ".." not in v and v.lower() not in RESERVED_NAMES
+
+
+def _description_ok(v, scene, table):
+    return len(v) <= MAX_DESCRIPTION and v.isprintable()
 
 
 def _horizon_ok(v, scene, table):
@@ -189,8 +195,10 @@ SCHEMA: dict[str, dict] = {
                            f"({', '.join(sorted(RESERVED_NAMES))})", check=_name_ok),
         "kind": C(KINDS, REQUIRED, "the experiment: bar (section 3.1) or disc (section 3.2)"),
         "seed": I(1, "seeds the disc's points and the strength scatter; recorded with every "
-                  "result", ">= 0"),
-        "description": Field("str", "", "one line, written into the input"),
+                  "result", f"in 0..{2**31 - 1}"),
+        "description": Field("str", "", "one line, written into the input as a comment",
+                             rule=f"one line of at most {MAX_DESCRIPTION} printable characters",
+                             check=_description_ok),
     },
     "geometry": {
         "length": F(0.295, "bar length", "length", "> 0", kinds=BAR),
@@ -471,7 +479,10 @@ def quantity(path: str, value: Any, dim: str | None) -> float:
             raise SceneError(f"{path}: cannot read {value!r} as a number with a unit") from None
         unit = m.group(2)
         if unit is None:
-            return num
+            si = _UNIT_OF.get(dim, "")
+            raise SceneError(f"{path}: {value!r} is a quoted number without a unit; write the "
+                             f"number unquoted (SI{', ' + si if si else ''}) or give its unit "
+                             + ("('3 mm')" if dim else "(none: it is dimensionless)"))
         if unit not in units.SYMBOLS:
             raise SceneError(f"{path}: unknown unit {unit!r} (known: {', '.join(units.SYMBOLS)})")
         udim, factor = units.SYMBOLS[unit]
@@ -601,6 +612,13 @@ def check_field(path: str, f: Field, value, scene, table=None):
         if scene[s][k] not in allowed and value != f.default_for(scene.kind):
             raise SceneError(f"{path}: applies where {other} is {' or '.join(map(str, allowed))}, not "
                              f"{scene[s][k]!r}; got {value!r}")
+    _check_rule(path, f, value, scene, table)
+    if f.kind == "int" and abs(value) > INT_MAX:
+        raise SceneError(f"{path}: must fit LAMMPS' 32-bit integers (|value| <= {INT_MAX}), "
+                         f"got {value}")
+
+
+def _check_rule(path, f, value, scene, table):
     if not f.rule or f.kind in ("list3int", "str", "choice", "bool") and f.check is None:
         return
     if f.check is not None:

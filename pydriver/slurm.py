@@ -25,6 +25,7 @@ import shlex
 import sys
 from pathlib import Path
 
+from .inputs import comment
 from .rundir import write_atomic
 
 POINTS = "points.json"
@@ -46,7 +47,7 @@ def emit(scene, resolved, outdir: Path, point_id, jobs: int | None = None) -> tu
     array = f"0-{n - 1}" + (f"%{jobs}" if jobs else "")
     q = shlex.quote
     text = f"""#!/bin/bash
-# peri-unsat sweep of {scene.source}: {n} point(s), one array task each.
+# peri-unsat sweep of {comment(scene.source)}: {n} point(s), one array task each.
 # Written by `python -m pydriver sweep ... --emit slurm`; submit with
 #   sbatch {q(str(outdir / SCRIPT))}
 # and, when the array is done, assemble results.csv with the same sweep command
@@ -56,9 +57,13 @@ def emit(scene, resolved, outdir: Path, point_id, jobs: int | None = None) -> tu
 #SBATCH --nodes=1
 #SBATCH --ntasks={ranks}
 #SBATCH --output={outdir}/slurm/%A_%a.out
+# The Python with pydriver installed: the one that wrote this script, unless
+# PERI_UNSAT_PYTHON names another (a cluster's own environment).
 set -euo pipefail
-cd {q(str(Path.cwd()))}
-exec {q(sys.executable)} -m pydriver point {q(str(pfile))} "${{SLURM_ARRAY_TASK_ID:?run under sbatch --array, or set it}}"
+cd "${{SLURM_SUBMIT_DIR:-$PWD}}"
+PYTHON="${{PERI_UNSAT_PYTHON:-}}"
+[ -n "$PYTHON" ] || PYTHON={q(sys.executable)}
+exec "$PYTHON" -m pydriver point {q(str(pfile))} "${{SLURM_ARRAY_TASK_ID:?run under sbatch --array, or set it}}"
 """
     sfile = outdir / SCRIPT
     write_atomic(sfile, text)

@@ -19,6 +19,7 @@ import csv
 import io
 import itertools
 import json
+import math
 import os
 import sys
 from pathlib import Path
@@ -29,6 +30,7 @@ from .rundir import Lock, RunDirError, is_complete, scene_hash, staging_dirs, wr
 from .scene import Scene, SceneError, load
 
 SWEEP_MARKER = ".peri-unsat-sweep"
+MAX_POINTS = 10_000     # validating a point takes about 10 ms; a run takes minutes
 
 
 def grid(params: dict[str, list]) -> list[dict]:
@@ -37,6 +39,12 @@ def grid(params: dict[str, list]) -> list[dict]:
     for k, v in params.items():
         if not isinstance(v, (list, tuple)) or not v:
             raise SceneError(f"sweep parameter {k}: needs a non-empty list of values")
+    n = math.prod(len(v) for v in params.values())
+    if n > MAX_POINTS:
+        raise SceneError(f"sweep: {n} points ({' x '.join(str(len(v)) for v in params.values())}"
+                         f" values) exceed the {MAX_POINTS} a sweep takes (each is a run, "
+                         "validated before any runs); split it into several sweeps into the "
+                         "same directory")
     return [dict(zip(keys, combo)) for combo in itertools.product(*(params[k] for k in keys))]
 
 
@@ -187,7 +195,9 @@ def _sweep(scene, resolved, dup, outdir, jobs, progress, executor=None, collect=
         pfile, sfile = slurm.emit(scene, resolved, outdir, point_id, jobs)
         print(f"wrote {sfile} ({len(resolved)} array task(s), {len(todo)} not finished) and "
               f"{pfile}; submit with: sbatch {sfile}")
-    if collect or emit:
+    if emit:                # nothing has run: no results.csv yet
+        return []
+    if collect:
         mine = {point_id(sc) for _, sc in resolved}
         rows = [r for r in write_table(outdir, table) if r["run"] in mine]
         if collect and todo:

@@ -86,7 +86,10 @@ def test_relax_needs_pair_coeff(rundir):
 @pytest.mark.parametrize("fid,what", [("PERI_UNSAT_BONDS", "bond"),
                                       ("PERI_UNSAT_SUCTION", "suction")])
 def test_user_fix_with_the_internal_id_is_refused(rundir, fid, what):
-    text = block(extra_before=f"fix {fid} all nve", relax="run 0")
+    """Defined before the pair's coefficients (the suction fix exists from the
+    first pair_coeff on; a later fix of that ID is LAMMPS' own replacement error)."""
+    text = block(relax="run 0").replace("pair_style peri/unsat\n",
+                                        f"fix {fid} all nve\npair_style peri/unsat\n")
     assert_clean_error(run_lmp(text, rundir),
                        f"fix ID {fid} is reserved for the pair's internal {what} fix")
 
