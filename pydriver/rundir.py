@@ -35,10 +35,10 @@ from __future__ import annotations
 import errno
 import fcntl
 import fnmatch
-import glob
 import hashlib
 import json
 import os
+import re
 import shutil
 import tempfile
 import time
@@ -271,18 +271,29 @@ class Lock:
 
 def _leftovers(target: Path):
     """Staging and replaced directories a killed run of this target left behind."""
-    parent, name = target.parent, glob.escape(target.name)
-    for pattern in (f".{name}.staging-*", f".{name}.old-*"):
-        for p in parent.glob(pattern):
+    own = _own_names(target)
+    for p in target.parent.iterdir() if target.parent.is_dir() else ():
+        if own.fullmatch(p.name):
             m = read_marker(p)
             if p.is_dir() and m is not None and not m.get("kept"):
                 yield p
 
 
+def _own_names(target: Path):
+    """The names of a target's staging and replaced directories, exactly: the
+    target's name escaped, then `.staging-PID-HEX8` or `.old-PID` (so target
+    `a` never matches the staging of a target `a.staging-1` or `*`)."""
+    return re.compile(rf"\.{re.escape(target.name)}\.(staging-\d+-[0-9a-f]{{8}}|old-\d+)")
+
+
 def staging_dirs(target: Path) -> list[Path]:
     """The staging directories of a target (for progress readers)."""
     target = Path(target)
-    return sorted(target.parent.glob(f".{glob.escape(target.name)}.staging-*"))
+    if not target.parent.is_dir():
+        return []
+    own = _own_names(target)
+    return sorted(p for p in target.parent.iterdir()
+                  if own.fullmatch(p.name) and ".staging-" in p.name)
 
 
 class Staging:

@@ -110,8 +110,11 @@ CASES = {
                     "refused", "has no neighbour inside its horizon", None),
     "volume_1e-9": ("one point with 1e-9 of the mean volume", cloud_with_volume(1e-9),
                     "refused", "atom 18 has volume", None),
-    "volume_1e-3": ("one point with 1e-3 of the mean volume", cloud_with_volume(1e-3),
-                    "converged", None, None),
+    "volume_5e-4": ("one point with 5e-4 of the mean volume (half the refusal threshold "
+                    "1e-3 of its neighbours' mean)", cloud_with_volume(5e-4),
+                    "refused", "atom 18 has volume", None),
+    "volume_2e-3": ("one point with 2e-3 of the mean volume (twice the refusal threshold)",
+                    cloud_with_volume(2e-3), "converged", None, None),
     "volume_1e3": ("one point with 1e3 times the mean volume", cloud_with_volume(1e3),
                    "converged", None, None),
     "all_bonds_of_a_point": ("a corner point pulled off (fix addforce): all its bonds break, "

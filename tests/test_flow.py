@@ -147,7 +147,7 @@ def test_transient_diffusion_converges_to_the_series_solution(rundir):
         (rundir / f"h{h}").mkdir()
         e, _ = diffusion_error(rundir / f"h{h}", h)
         errs.append(e)
-    assert errs[-1] < 0.03, errs                                   # 0.085, 0.043, 0.025
+    assert errs[-1] < 0.03, errs                                   # 0.0855, 0.0431, 0.0223
     assert errs[0] > errs[1] > errs[2], errs                       # falls with h (delta = 3 h)
     rate = np.log(errs[0] / errs[2]) / np.log(4.0)
     assert rate > 0.5, (errs, rate)
@@ -589,7 +589,7 @@ def test_unsaturated_steady_profile_is_the_kirchhoff_solution(rundir):
 def test_implicit_diffusion_matches_the_series_and_the_explicit_solution(rundir):
     """The series test with 'implicit yes': one backward-Euler step per timestep
     (the explicit run needs 4 sub-steps each); the error stays that of the
-    space discretisation (0.0448 against the explicit 0.0435 at h = 1 mm)."""
+    space discretisation (0.0440 against the explicit 0.0431 at h = 1 mm)."""
     orig = flow_input
     try:
         globals()["flow_input"] = lambda delta, **kw: orig(

@@ -134,12 +134,14 @@ def _live_staging(parent, name):
 def test_a_target_named_like_a_glob_deletes_only_its_own_leftovers(tmp_path):
     d = tmp_path / "DIR"
     other = _live_staging(d, "bar")
+    prefixed = _live_staging(d, "*.staging-1")        # a target whose name extends '*'
     mine = _live_staging(d, "*")                      # a leftover of the target '*' itself
     # control: the unescaped pattern matches the other run's folder
     assert other in d.glob(".*.staging-*")
     res = runner.run(tiny(), d / "*", progress=False)
     assert res["load_steps"] == 2
     assert other.is_dir() and (other / "log.lammps").read_text() == "a run in progress"
+    assert prefixed.is_dir()
     assert not mine.exists()
     assert rundir.is_complete(d / "*")
 

@@ -129,9 +129,10 @@ run 0
     assert_clean_error(p, "atom 18 has volume")
 
 
-@pytest.mark.parametrize("ratio", [1e-3, 1e3])
+@pytest.mark.parametrize("ratio", [2e-3, 1e3])
 def test_small_and_large_volume_points_move_with_their_neighbours(rundir, ratio):
-    """Free shrinkage with one point 1e-3 or 1e3 times the mean volume: every
+    """Free shrinkage with one point 2e-3 (twice the refusal threshold) or 1e3
+    times the mean volume: every
     point, that one included, contracts by eps = -S_r s/(3K) (closed form)."""
     X, V = irregular_cloud(n_side=6, spacing=1e3, jitter=0.3, seed=21)
     k = len(X) // 2 + 3
