@@ -43,10 +43,12 @@ static constexpr double MY_PI = 3.14159265358979323846;
 /* ---------------------------------------------------------------------- */
 
 FixPeriUnsatFracture::FixPeriUnsatFracture(LAMMPS *lmp, int narg, char **arg) :
-    Fix(lmp, narg, arg), g0(nullptr), scrit(nullptr), wcrit(nullptr), scatter(nullptr),
+    Fix(lmp, narg, arg), g0(nullptr), scrit(nullptr), gcrit(nullptr), wcrit(nullptr),
+    scatter(nullptr),
     spar(nullptr), spoint(nullptr), ratio(nullptr),
     nratio_rows(0), nratio_cols(0), mbond(nullptr), mnear(nullptr), commvec(nullptr),
-    nmaxatom(0), pair(nullptr), fix_bonds(nullptr)
+    defgrad(nullptr), ndefgrad(0), comm_what(COMM_SCALAR), any_shear(0), nmaxatom(0),
+    pair(nullptr), fix_bonds(nullptr)
 {
   if (!force->pair_match("peri/unsat", 1))
     error->all(FLERR,
@@ -58,13 +60,14 @@ FixPeriUnsatFracture::FixPeriUnsatFracture(LAMMPS *lmp, int narg, char **arg) :
   const int n = atom->ntypes + 1;
   memory->create(g0, n, n, "peri/unsat/fracture:g0");
   memory->create(scrit, n, n, "peri/unsat/fracture:scrit");
+  memory->create(gcrit, n, n, "peri/unsat/fracture:gcrit");
   memory->create(wcrit, n, n, "peri/unsat/fracture:wcrit");
   memory->create(scatter, n, n, "peri/unsat/fracture:scatter");
   memory->create(spar, n, n, "peri/unsat/fracture:spar");
   memory->create(spoint, n, n, "peri/unsat/fracture:spoint");
   for (int i = 0; i < n; i++)
     for (int j = 0; j < n; j++) {
-      g0[i][j] = scrit[i][j] = wcrit[i][j] = spar[i][j] = 0.0;
+      g0[i][j] = scrit[i][j] = gcrit[i][j] = wcrit[i][j] = spar[i][j] = 0.0;
       scatter[i][j] = SCATTER_NONE;
       spoint[i][j] = 0;
     }
@@ -72,7 +75,7 @@ FixPeriUnsatFracture::FixPeriUnsatFracture(LAMMPS *lmp, int narg, char **arg) :
 
   band = 0.01;
   local = 0;
-  comm_forward = 1;
+  comm_forward = NDEFGRAD;
   int iarg = 3;
   while (iarg < narg) {
     if (strcmp(arg[iarg], "seed") == 0) {
@@ -112,7 +115,7 @@ FixPeriUnsatFracture::FixPeriUnsatFracture(LAMMPS *lmp, int narg, char **arg) :
     utils::bounds(FLERR, arg[iarg + 2], 1, atom->ntypes, jlo, jhi, error);
     const char *pi = arg[iarg + 1], *pj = arg[iarg + 2];    // the pair, for messages
     iarg += 3;
-    double gval = 0.0, sval = 0.0;
+    double gval = 0.0, sval = 0.0, tval = 0.0;
     int nkey = 0;
     int skind = SCATTER_NONE, sperpoint = 0;
     double sp = 0.0;
@@ -164,10 +167,17 @@ FixPeriUnsatFracture::FixPeriUnsatFracture(LAMMPS *lmp, int narg, char **arg) :
                      "fix peri/unsat/fracture: critical stretch s_c = {} must be positive (or "
                      "'off')",
                      arg[iarg + 1]);
+      } else if (strcmp(arg[iarg], "shear") == 0) {
+        tval = off ? 0.0 : utils::numeric(FLERR, arg[iarg + 1], false, lmp);
+        if (!off && !(tval > 0.0))
+          error->all(FLERR,
+                     "fix peri/unsat/fracture: critical tangential strain gamma_c = {} must be "
+                     "positive (or 'off')",
+                     arg[iarg + 1]);
       } else {
         error->all(FLERR,
                    "fix peri/unsat/fracture: unknown keyword '{}' after pair {} {}; expected "
-                   "energy or stretch",
+                   "energy, stretch, shear or scatter",
                    arg[iarg], pi, pj);
       }
       nkey++;
@@ -175,18 +185,23 @@ FixPeriUnsatFracture::FixPeriUnsatFracture(LAMMPS *lmp, int narg, char **arg) :
     }
     if (nkey == 0)
       error->all(FLERR,
-                 "fix peri/unsat/fracture: pair {} {} needs 'energy G0' and/or 'stretch s_c' "
-                 "(use 'energy off stretch off' for unbreakable bonds)",
+                 "fix peri/unsat/fracture: pair {} {} needs 'energy G0', 'stretch s_c' and/or "
+                 "'shear gamma_c' (use 'energy off stretch off' for unbreakable bonds)",
                  pi, pj);
     for (int i = ilo; i <= ihi; i++)
       for (int j = jlo; j <= jhi; j++) {
         g0[i][j] = g0[j][i] = gval;
         scrit[i][j] = scrit[j][i] = sval;
+        gcrit[i][j] = gcrit[j][i] = tval;
         scatter[i][j] = scatter[j][i] = skind;
         spar[i][j] = spar[j][i] = sp;
         spoint[i][j] = spoint[j][i] = sperpoint;
       }
   }
+
+  for (int i = 1; i < n; i++)
+    for (int j = 1; j < n; j++)
+      if (gcrit[i][j] > 0.0) any_shear = 1;
 
   vector_flag = 1;
   size_vector = 4;
@@ -201,6 +216,8 @@ FixPeriUnsatFracture::~FixPeriUnsatFracture()
 {
   memory->destroy(g0);
   memory->destroy(scrit);
+  memory->destroy(gcrit);
+  memory->destroy(defgrad);
   memory->destroy(wcrit);
   memory->destroy(ratio);
   memory->destroy(mbond);
@@ -333,6 +350,7 @@ double FixPeriUnsatFracture::scan(int commit)
   double **emech = fix_bonds->emech;
   double **tbond = fix_bonds->tbond;
   double **cut = pair->cut;
+  if (any_shear) deformation_gradients();
 
   // pass 1: work of every breakable bond at this state and its criterion
   // ratio max(w/w_c, s/s_c) (0 for bonds in compression or unbreakable)
@@ -353,12 +371,13 @@ double FixPeriUnsatFracture::scan(int commit)
       const int j = fix_bonds->partner_index(i, k, "fix peri/unsat/fracture");
       if (!(mask[j] & groupbit)) continue;
       const int jtype = type[j];
-      double wc = wcrit[itype][jtype], sc = scrit[itype][jtype];
-      if (wc <= 0.0 && sc <= 0.0) continue;    // unbreakable
+      double wc = wcrit[itype][jtype], sc = scrit[itype][jtype], gc = gcrit[itype][jtype];
+      if (wc <= 0.0 && sc <= 0.0 && gc <= 0.0) continue;    // unbreakable
       if (scatter[itype][jtype] != SCATTER_NONE) {
         const double f = strength_factor(tag[i], partner[i][k], itype, jtype);
         wc *= f;
         sc *= f;
+        gc *= f;
       }
 
       const double dx = x[j][0] - x[i][0], dy = x[j][1] - x[i][1], dz = x[j][2] - x[i][2];
@@ -374,10 +393,21 @@ double FixPeriUnsatFracture::scan(int commit)
         emech[i][k] = em;
         tbond[i][k] = T;
       }
-      if (em <= 0.0) continue;    // only bonds in tension break
-      const double rw = (wc > 0.0) ? w / wc : 0.0;
-      const double rs = (sc > 0.0) ? em / (rr * sc) : 0.0;
-      ratio[i][k] = MAX(rw, rs);
+      // the energy and stretch criteria break bonds in tension only; the
+      // tangential one breaks a bond sliding across a crack whatever its
+      // normal part (the step faces of a zigzag crack slide under compression)
+      const double rw = (wc > 0.0 && em > 0.0) ? w / wc : 0.0;
+      const double rs = (sc > 0.0 && em > 0.0) ? em / (rr * sc) : 0.0;
+      double rt = 0.0;
+      if (gc > 0.0) {
+        double dn;
+        rt = tangential_strain(i, j, rr, 0.5 * (P[i] + P[j]), &dn) / gc;
+      }
+      // elliptic envelope of the normal and tangential parts (the stretch
+      // criterion alone when there is no tangential one)
+      const double rmix = (rt > 0.0) ? std::sqrt(rs * rs + rt * rt) : rs;
+      if (rw <= 0.0 && rmix <= 0.0) continue;
+      ratio[i][k] = MAX(rw, rmix);
       rmax = MAX(rmax, ratio[i][k]);
     }
   }
@@ -519,7 +549,7 @@ void FixPeriUnsatFracture::neighbourhood_max()
     mbond[i] = m;
   }
   commvec = mbond;
-  comm->forward_comm(this);
+  comm->forward_comm(this, 1);
   for (int i = 0; i < nlocal; i++) {
     double m = mbond[i];
     for (int k = 0; k < npartner[i]; k++) {
@@ -529,18 +559,120 @@ void FixPeriUnsatFracture::neighbourhood_max()
     mnear[i] = m;
   }
   commvec = mnear;
-  comm->forward_comm(this);
+  comm->forward_comm(this, 1);
 }
 
 int FixPeriUnsatFracture::pack_forward_comm(int n, int *list, double *buf, int, int *)
 {
+  if (comm_what == COMM_DEFGRAD) {
+    int m = 0;
+    for (int i = 0; i < n; i++)
+      for (int c = 0; c < NDEFGRAD; c++) buf[m++] = defgrad[list[i]][c];
+    return m;
+  }
   for (int i = 0; i < n; i++) buf[i] = commvec[list[i]];
   return n;
 }
 
 void FixPeriUnsatFracture::unpack_forward_comm(int n, int first, double *buf)
 {
+  if (comm_what == COMM_DEFGRAD) {
+    int m = 0;
+    for (int i = first; i < first + n; i++)
+      for (int c = 0; c < NDEFGRAD; c++) defgrad[i][c] = buf[m++];
+    return;
+  }
   for (int i = 0; i < n; i++) commvec[first + i] = buf[i];
+}
+
+/* ----------------------------------------------------------------------
+   nonlocal deformation gradient of every local atom over its intact bonds,
+     F_i = (sum_j w_ij eta_ij (x) xi_ij) K_i^-1,  K_i = sum_j w_ij xi_ij (x) xi_ij,
+   w_ij = omega(r0) V_j (the correspondence model's F; Silling et al. 2007),
+   and the rotation R_i of F_i = R_i U_i; then sent to the ghosts.  F is left
+   undefined ([18] = 0) where the intact bonds do not span three dimensions.
+------------------------------------------------------------------------- */
+
+void FixPeriUnsatFracture::deformation_gradients()
+{
+  if (atom->nmax > ndefgrad) {
+    ndefgrad = atom->nmax;
+    memory->destroy(defgrad);
+    memory->create(defgrad, ndefgrad, NDEFGRAD, "peri/unsat/fracture:defgrad");
+  }
+  double **x = atom->x, **x0 = atom->x0;
+  const double *vfrac = atom->vfrac;
+  const int *type = atom->type;
+  const int *npartner = fix_bonds->npartner;
+  tagint **partner = fix_bonds->partner;
+  double **r0 = fix_bonds->r0;
+  double **cut = pair->cut;
+  const int periodic = domain->xperiodic || domain->yperiodic || domain->zperiodic;
+  for (int i = 0; i < atom->nlocal; i++) {
+    double K[9] = {0.0}, N[9] = {0.0};
+    for (int k = 0; k < npartner[i]; k++) {
+      if (partner[i][k] <= 0) continue;
+      const int j = fix_bonds->partner_index(i, k, "fix peri/unsat/fracture");
+      double xi[3] = {x0[j][0] - x0[i][0], x0[j][1] - x0[i][1], x0[j][2] - x0[i][2]};
+      if (periodic) domain->minimum_image(FLERR, xi);
+      const double eta[3] = {x[j][0] - x[i][0], x[j][1] - x[i][1], x[j][2] - x[i][2]};
+      const double w =
+          PeriUnsat::influence(pair->influence_kind, r0[i][k], cut[type[i]][type[j]]) * vfrac[j];
+      for (int a = 0; a < 3; a++)
+        for (int b = 0; b < 3; b++) {
+          K[3 * a + b] += w * xi[a] * xi[b];
+          N[3 * a + b] += w * eta[a] * xi[b];
+        }
+    }
+    double Kinv[9], *F = defgrad[i];
+    F[18] = 0.0;
+    if (!PeriUnsat::inverse3(K, Kinv, 1e-6)) continue;
+    for (int a = 0; a < 3; a++)
+      for (int b = 0; b < 3; b++) {
+        double sum = 0.0;
+        for (int c = 0; c < 3; c++) sum += N[3 * a + c] * Kinv[3 * c + b];
+        F[3 * a + b] = sum;
+      }
+    if (PeriUnsat::polar_rotation(F, F + 9)) F[18] = 1.0;
+  }
+  comm_what = COMM_DEFGRAD;
+  comm->forward_comm(this, NDEFGRAD);
+  comm_what = COMM_SCALAR;
+}
+
+/* ----------------------------------------------------------------------
+   tangential strain of bond i-j: |delta - (delta . n) n| / r0, with
+     delta = R^T eta - (1 - P) xi,
+   R the rotation of the mean deformation gradient (F_i + F_j)/2 of its ends,
+   P = S_r s / (3K) their mean free-shrinkage strain, n = xi / r0.  A rigid
+   motion, free shrinkage and any rotation of the neighbourhood give 0; the
+   ends of a bond across an opened crack give the opening.  Symmetric in i
+   and j (delta_ji = -delta_ij exactly), so both ranks decide alike.  dn: the
+   normal part delta . n / r0.  0 where either end's F is undefined.
+------------------------------------------------------------------------- */
+
+double FixPeriUnsatFracture::tangential_strain(int i, int j, double rr, double pmean,
+                                               double *dn) const
+{
+  *dn = 0.0;
+  const double *Fi = defgrad[i], *Fj = defgrad[j];
+  if (Fi[18] == 0.0 || Fj[18] == 0.0) return 0.0;
+  double Fm[9], R[9];
+  for (int c = 0; c < 9; c++) Fm[c] = 0.5 * (Fi[c] + Fj[c]);
+  if (!PeriUnsat::polar_rotation(Fm, R)) return 0.0;
+  double **x = atom->x, **x0 = atom->x0;
+  double xi[3] = {x0[j][0] - x0[i][0], x0[j][1] - x0[i][1], x0[j][2] - x0[i][2]};
+  if (domain->xperiodic || domain->yperiodic || domain->zperiodic) domain->minimum_image(FLERR, xi);
+  const double eta[3] = {x[j][0] - x[i][0], x[j][1] - x[i][1], x[j][2] - x[i][2]};
+  double d[3], n[3];
+  for (int a = 0; a < 3; a++) {
+    d[a] = R[a] * eta[0] + R[3 + a] * eta[1] + R[6 + a] * eta[2] - (1.0 - pmean) * xi[a];
+    n[a] = xi[a] / rr;
+  }
+  const double dnorm = d[0] * n[0] + d[1] * n[1] + d[2] * n[2];
+  const double t[3] = {d[0] - dnorm * n[0], d[1] - dnorm * n[1], d[2] - dnorm * n[2]};
+  *dn = dnorm / rr;
+  return std::sqrt(t[0] * t[0] + t[1] * t[1] + t[2] * t[2]) / rr;
 }
 
 /* ---------------------------------------------------------------------- */

@@ -2,7 +2,10 @@
    peri-unsat: fix peri/unsat/fracture
    Bond breaking for pair_style peri/unsat by the energy criterion (bond work
    w >= w_c = 4 G0 / (pi delta^4)) and/or the critical stretch criterion
-   (mechanical stretch > s_c), per pair of atom types.  Bonds are evaluated
+   (mechanical stretch > s_c), per pair of atom types, optionally with a
+   tangential criterion (the relative displacement of the bond's ends across
+   it, free of the local rotation and of free shrinkage, > gamma_c r0) under an
+   elliptic envelope with the stretch.  Bonds are evaluated
    and broken only when evaluate() is called at an accepted (converged)
    state, by command peri/unsat/relax; never inside a force evaluation.
    Points left without any intact bond are held in place (zero force).
@@ -45,6 +48,7 @@ class FixPeriUnsatFracture : public Fix {
  private:
   double **g0;      // fracture energy of I-J bonds (J/m^2); 0 = no energy criterion
   double **scrit;   // critical mechanical stretch of I-J bonds; 0 = no stretch criterion
+  double **gcrit;   // critical tangential strain of I-J bonds (rotation-free); 0 = none
   double **wcrit;   // 4 G0 / (pi delta_IJ^4), set in init()
   int **scatter;    // strength scatter of I-J bonds: SCATTER_NONE, _WEIBULL or _NORMAL
   double **spar;    // its parameter: Weibull modulus m, or coefficient of variation
@@ -57,6 +61,11 @@ class FixPeriUnsatFracture : public Fix {
   double *mbond;    // per atom: max ratio of its bonds (local + ghost)
   double *mnear;    // per atom: max of mbond over the atom and its family (local + ghost)
   double *commvec;  // which of the two the forward communication carries
+  double **defgrad; // per atom (local + ghost): nonlocal deformation gradient F (row-major),
+                    // its rotation R of F = R U, and [18] = 1 if F was defined
+  int ndefgrad;
+  int comm_what;    // what the forward communication carries: COMM_SCALAR or COMM_DEFGRAD
+  int any_shear;    // 1 if some type pair has a tangential criterion
   int nmaxatom;
   bigint nisolated;       // points without an intact bond (held in place)
   double max_ratio;       // max over intact tension bonds of max(w/w_c, s/s_c)
@@ -65,6 +74,8 @@ class FixPeriUnsatFracture : public Fix {
 
   void hold_isolated();
   void neighbourhood_max();
+  void deformation_gradients();
+  double tangential_strain(int i, int j, double r0, double pmean, double *dn) const;
   double scan(int commit);
 
  public:
@@ -74,6 +85,8 @@ class FixPeriUnsatFracture : public Fix {
   double strength_factor(tagint ti, tagint tj, int itype, int jtype) const;
   double draw_factor(uint64_t a, uint64_t b, int kind, double p) const;
   enum { SCATTER_NONE = 0, SCATTER_WEIBULL = 1, SCATTER_NORMAL = 2 };
+  enum { COMM_SCALAR = 0, COMM_DEFGRAD = 1 };
+  static constexpr int NDEFGRAD = 19;
   bigint count_broken();
 };
 

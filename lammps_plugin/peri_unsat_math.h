@@ -59,6 +59,54 @@ static inline double partial_volume(double r0, double delta, double lc)
   return 1.0;
 }
 
+// 3x3 matrices stored row-major in double[9]
+
+// inverse of a (returns 0 if |det| <= tol * scale^3, scale the mean |diagonal|)
+static inline int inverse3(const double *a, double *inv, double tol)
+{
+  const double c00 = a[4] * a[8] - a[5] * a[7], c01 = a[5] * a[6] - a[3] * a[8],
+               c02 = a[3] * a[7] - a[4] * a[6];
+  const double det = a[0] * c00 + a[1] * c01 + a[2] * c02;
+  const double scale = (std::fabs(a[0]) + std::fabs(a[4]) + std::fabs(a[8])) / 3.0;
+  if (!(std::fabs(det) > tol * scale * scale * scale)) return 0;
+  const double r = 1.0 / det;
+  inv[0] = c00 * r;
+  inv[1] = (a[2] * a[7] - a[1] * a[8]) * r;
+  inv[2] = (a[1] * a[5] - a[2] * a[4]) * r;
+  inv[3] = c01 * r;
+  inv[4] = (a[0] * a[8] - a[2] * a[6]) * r;
+  inv[5] = (a[2] * a[3] - a[0] * a[5]) * r;
+  inv[6] = c02 * r;
+  inv[7] = (a[1] * a[6] - a[0] * a[7]) * r;
+  inv[8] = (a[0] * a[4] - a[1] * a[3]) * r;
+  return 1;
+}
+
+// rotation R of the polar decomposition F = R U (det F > 0), by Newton's
+// iteration R <- (R + R^-T) / 2 (Higham 1986), which converges quadratically
+// at a rate set by the stretch U alone, whatever the rotation.  Returns 0 if
+// det F <= 0 or the iteration does not settle.
+static inline int polar_rotation(const double *F, double *R)
+{
+  for (int k = 0; k < 9; k++) R[k] = F[k];
+  double inv[9];
+  for (int it = 0; it < 100; it++) {
+    if (!inverse3(R, inv, 1e-300)) return 0;
+    const double det = R[0] * (R[4] * R[8] - R[5] * R[7]) - R[1] * (R[3] * R[8] - R[5] * R[6]) +
+        R[2] * (R[3] * R[7] - R[4] * R[6]);
+    if (!(det > 0.0)) return 0;
+    double change = 0.0;
+    for (int a = 0; a < 3; a++)
+      for (int b = 0; b < 3; b++) {
+        const double next = 0.5 * (R[3 * a + b] + inv[3 * b + a]);    // (R + R^-T) / 2
+        change = std::fmax(change, std::fabs(next - R[3 * a + b]));
+        R[3 * a + b] = next;
+      }
+    if (change < 1e-14) return 1;    // R's entries are O(1): round-off level
+  }
+  return 0;
+}
+
 }    // namespace PeriUnsat
 
 #endif

@@ -1,0 +1,211 @@
+"""The tangential bond criterion of fix peri/unsat/fracture (`shear gamma_c`):
+a bond breaks when, under the elliptic envelope
+
+    (e_m / (s_c r0))^2 + (|delta_t| / (gamma_c r0))^2 >= 1,   e_m > 0,
+
+where delta = R^T eta - (1 - P) xi is the relative displacement of its ends
+with the rotation R of the mean nonlocal deformation gradient of its ends and
+the free shrinkage P = S_r s / (3K) removed, and delta_t its part across the
+bond.  Checked against closed forms on prescribed states: rigid motions and
+free shrinkage give delta = 0, a uniform shear gives the envelope's ratio in
+closed form, and a prescribed crack opening leaves no intact bond across the
+crack (counted here), which the stretch criterion alone does."""
+
+import numpy as np
+import pytest
+
+from lmp_helpers import PeriSystem, irregular_cloud, run_lmp
+
+from test_fracture import crack_set, notched_bar_continuation, notched_bar_input
+
+K, G = 4.9e4, 1.88e4          # kPa (units micro)
+H = 1000.0                    # lattice spacing (um)
+DELTA = 3015.0
+
+
+def lattice(n=(7, 7, 7)):
+    g = np.stack(np.meshgrid(*[np.arange(k) for k in n], indexing="ij"), -1).reshape(-1, 3)
+    return g * H, np.full(len(g), H ** 3)
+
+
+def system(X, V, fracture, vg="20.0 2.0 0.0 1.0"):
+    ps = PeriSystem(X, V, coeffs=(f"* * {K} {G} {DELTA} {vg}",), units="micro",
+                    margin=4 * DELTA)
+    ps.command("fix hold all setforce 0 0 0",
+               f"fix crack all peri/unsat/fracture sequential 1 {fracture}",
+               "compute bl all peri/unsat/bond/local")
+    ps.command("run 0")
+    return ps
+
+
+def evaluate(ps, Y):
+    """Break every bond past its criterion at the prescribed positions Y;
+    returns (bonds broken in all, largest ratio of the intact ones)."""
+    ps.set_positions(Y)
+    ps.command("peri/unsat/relax 0 mode single")
+    return ps.lmp.extract_fix("crack", 0, 1, 0), ps.lmp.extract_fix("crack", 0, 1, 3)
+
+
+def rotation(axis, degrees):
+    a = np.asarray(axis, float) / np.linalg.norm(axis)
+    t = np.radians(degrees)
+    Kx = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+    return np.eye(3) + np.sin(t) * Kx + (1 - np.cos(t)) * Kx @ Kx
+
+
+@pytest.mark.parametrize("axis,degrees", [((1, 2, 3), 1.0), ((-2, 1, 0.5), 30.0),
+                                          ((0.3, -1, 2), 90.0)])
+def test_rigid_rotations_and_translations_break_nothing(axis, degrees):
+    X, V = lattice()
+    ps = system(X, V, "pair 1 1 stretch 1e-6 shear 1e-6")
+    Q = rotation(axis, degrees)
+    c = X.mean(0)
+    Y = (X - c) @ Q.T + c + np.array([123.0, -4567.0, 89.0])
+    broken, rmax = evaluate(ps, Y)
+    assert broken == 0 and rmax < 1e-3, rmax       # ratios of ~1e-10 (round-off)
+    # control: without the rotation removed, the tangential strain of the
+    # bonds would be up to sin(angle), 1.7e4 to 1e6 times gamma_c
+    xi = X[1:] - X[0]
+    xi = xi[np.linalg.norm(xi, axis=1) < DELTA]
+    r = np.linalg.norm(xi, axis=1)[:, None]
+    d = xi @ Q.T - xi
+    dt = d - (d * xi / r).sum(1)[:, None] * xi / r
+    assert np.linalg.norm(dt, axis=1).max() / H > 1e4 * 1e-6
+    ps.close()
+
+
+@pytest.mark.parametrize("suction", [1e3, 4e4])        # kPa: 1 and 40 MPa
+def test_free_shrinkage_breaks_nothing(suction):
+    """The freely shrunk (and rotated) body at up to 40 MPa: S_r s / (3K) is
+    4.5e-3 there (sa = 20 kPa, n = 1.5), fifty times the criteria."""
+    X, V = lattice()
+    ps = system(X, V, "pair 1 1 stretch 1e-4 shear 1e-4", vg="20.0 1.5 0.0 1.0")
+    ps.set_suction(suction)
+    m = 1 - 1 / 1.5
+    sig = suction * (1 + (suction / 20.0) ** 1.5) ** -m
+    P = sig / (3 * K)
+    assert P > 40 * 1e-4 or suction < 1e4
+    c = X.mean(0)
+    Y = (1 - P) * (X - c) @ rotation((1, 1, 0), 30.0).T + c
+    broken, rmax = evaluate(ps, Y)
+    assert broken == 0 and rmax < 1e-6, rmax
+    # control: the same shrinkage without its rotation-free, shrinkage-free
+    # measure would be a compressive stretch P: shown by the unshrunk body,
+    # which at this suction is stretched by P against its free state
+    broken, _ = evaluate(ps, X)
+    assert broken > 0
+    ps.close()
+
+
+@pytest.mark.parametrize("half_gamma,breaks", [(0.8e-3, False), (1.2e-3, True)])
+def test_uniform_shear_and_the_envelope(half_gamma, breaks):
+    """Simple shear u_x = gamma y (rotation removed: pure shear gamma/2) with
+    s_c = gamma_c: a bond at angle a in the shear plane has stretch
+    (gamma/2) sin 2a and tangential strain (gamma/2) |cos 2a|, so every such
+    bond has the envelope ratio gamma / (2 s_c) (a circle): the largest ratio
+    is that, to second order in gamma."""
+    X, V = lattice()
+    sc = 1e-3
+    ps = system(X, V, f"pair 1 1 stretch {sc} shear {sc}")
+    c = X.mean(0)
+    Hm = np.eye(3)
+    Hm[0, 1] = 2 * half_gamma
+    Y = (X - c) @ Hm.T + c
+    broken, rmax = evaluate(ps, Y)
+    if breaks:
+        assert broken > 0
+    else:
+        assert broken == 0
+        assert rmax == pytest.approx(half_gamma / sc, rel=3e-3), rmax
+    ps.close()
+
+
+def side_of(X, n, c, along):
+    """Which side of a zigzag crack surface a point is on: the plane through c
+    with normal n, displaced by +-H/2 in steps 2H long along the direction
+    `along` in the plane (the steps are where a real crack meanders between
+    points)."""
+    u = (X - c) @ along
+    step = H * (np.floor(u / (2 * H)) % 2) - 0.5 * H
+    return (X - c) @ n > step
+
+
+def crossing_intact(ps, side):
+    """Intact bonds whose ends lie on opposite sides of the crack."""
+    ps.command("run 0")
+    loc = np.atleast_2d(ps.lmp.numpy.extract_compute("bl", 2, 2))   # LMP_STYLE_LOCAL, array
+    ti, tj, intact = loc[:, 0].astype(int), loc[:, 1].astype(int), loc[:, 2]
+    return int(np.sum((intact > 0.5) & (side[ti - 1] != side[tj - 1])))
+
+
+def opened(X, side, n, w):
+    return X + w * np.outer(side, n)
+
+
+def plane(degrees):
+    t = np.radians(degrees)
+    return np.array([np.cos(t), 0.0, np.sin(t)]), np.array([-np.sin(t), 0.0, np.cos(t)])
+
+
+W = 20 * 1e-3 * DELTA          # the prescribed opening (um): 20 s_c delta
+
+
+@pytest.mark.parametrize("degrees", [0.0, 30.0, 45.0])
+@pytest.mark.parametrize("rule,left", [("stretch 1e-3", True), ("stretch 1e-3 shear 1e-3",
+                                                                  False)])
+def test_an_opened_crack_keeps_no_bond_across_it(degrees, rule, left):
+    """Two halves of a block moved apart by w = 20 s_c delta normal to a
+    zigzag crack at 0, 30 and 45 degrees to the lattice: with the tangential
+    criterion no intact bond crosses the crack; with the stretch alone the
+    bonds that straddle its steps nearly parallel to it (lengthened only to
+    second order, w^2 / 2 r0) stay."""
+    X, V = lattice((10, 6, 8))
+    c = X.mean(0) + 0.37 * H
+    n, along = plane(degrees)
+    side = side_of(X, n, c, along)
+    ps = system(X, V, f"pair 1 1 {rule}")
+    assert crossing_intact(ps, side) > 0
+    evaluate(ps, opened(X, side, n, W))
+    left_over = crossing_intact(ps, side)
+    assert (left_over > 0) == left, left_over
+    ps.close()
+
+
+def test_an_opened_crack_in_an_irregular_cloud_keeps_no_bond_across_it():
+    X, V = irregular_cloud(n_side=8, spacing=H, jitter=0.3, seed=5)
+    c = X.mean(0)
+    n, along = plane(53.0)
+    side = side_of(X, n, c, along)
+    for rule, left in (("stretch 1e-3", True), ("stretch 1e-3 shear 1e-3", False)):
+        ps = system(X, V, f"pair 1 1 {rule}")
+        evaluate(ps, opened(X, side, n, W))
+        assert (crossing_intact(ps, side) > 0) == left, rule
+        ps.close()
+
+
+def test_shear_cracks_are_the_same_on_two_ranks_and_across_a_restart(rundir):
+    extra = "shear 2e-3"
+    runs = {}
+    for nprocs in (1, 2):
+        text = notched_bar_input(dump=f"out{nprocs}.dump").replace(
+            "pair 1 1 energy 8.0", f"pair 1 1 energy 8.0 {extra}")
+        p = run_lmp(text, rundir, nprocs=nprocs, name=f"in.np{nprocs}")
+        assert p.returncode == 0, p.stdout[-2000:]
+        runs[nprocs] = crack_set(rundir / f"out{nprocs}.dump")
+    assert runs[1].max() > 0
+    np.testing.assert_array_equal(runs[1], runs[2])
+    first = notched_bar_input(relax_steps=4, extra_after="write_restart half.restart\n",
+                              dump="half.dump").replace("pair 1 1 energy 8.0",
+                                                        f"pair 1 1 energy 8.0 {extra}")
+    assert run_lmp(first, rundir, name="in.half").returncode == 0
+    rest = notched_bar_continuation().replace("pair 1 1 energy 8.0",
+                                              f"pair 1 1 energy 8.0 {extra}")
+    p = run_lmp(rest, rundir, nprocs=2, name="in.rest")
+    assert p.returncode == 0, p.stdout[-2000:]
+    np.testing.assert_array_equal(crack_set(rundir / "rest.dump"), runs[1])
+
+
+def test_bad_shear_values_are_named(rundir):
+    from test_robustness import assert_clean_error, block
+    p = run_lmp(block(fracture="pair 1 1 stretch 1e-3 shear -1"), rundir)
+    assert_clean_error(p, "critical tangential strain gamma_c = -1 must be positive")
