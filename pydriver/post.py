@@ -310,15 +310,20 @@ def bar_crack_history(rows, notch_centres_mm, tol_mm):
 
 # --- disc (image) metrics ---------------------------------------------------------
 
-def rasterise(XY, values, radius, extent, pixel, reduce=np.max):
+def rasterise(XY, values, radius, extent, pixel, reduce=np.max, heights=None):
     """Image of per-point values: each pixel takes the max over the points
-    within `radius` (in the plane) of its centre; NaN where there is none."""
+    within `radius` (in the plane) of its centre; NaN where there is none.
+    Given `heights`, only the points seen from above count: those within
+    `radius` below the highest point near the pixel (the exposed top)."""
     (x0, x1), (y0, y1) = extent
     xs = np.arange(x0 + pixel / 2, x1, pixel)
     ys = np.arange(y0 + pixel / 2, y1, pixel)
     gx, gy = np.meshgrid(xs, ys)
     tree = cKDTree(XY)
     hits = tree.query_ball_point(np.c_[gx.ravel(), gy.ravel()], radius)
+    if heights is not None:
+        hits = [[k for k in h if heights[k] >= heights[h].max() - radius] if h else h
+                for h in hits]
     img = np.array([reduce(values[h]) if h else np.nan for h in hits]).reshape(gx.shape)
     return img
 
@@ -699,7 +704,10 @@ class RunAnalysis:
             if self.ref_bonds is not None and k in self.bfiles else None
         labels = ref_labels = bm = None
         if brk is not None:
-            bm = bond_metrics(fr["id"], self.ref_bonds, brk, opening=self._opening(Y, fr))
+            # pieces and through cracks: components of the intact bond graph, no threshold
+            bm = bond_metrics(fr["id"], self.ref_bonds, brk)
+            bm["fragments_open_strain"] = bond_metrics(
+                fr["id"], self.ref_bonds, brk, opening=self._opening(Y, fr))["fragments"]
             bm.pop("fragment_points")
             flabel = bm.pop("fragment_label")
             self.flabels[k] = flabel
@@ -855,9 +863,13 @@ def bond_crack_size(scene, ids, X, Y, bonds, broken, skeleton_length=None):
 
 def disc_crack_image(X, damage, R, settings=CrackSettings()):
     """Top-view crack image of a disc of radius R: (crack, domain, pixel);
-    image row k is y = -R + (k + 0.5) pixel."""
+    image row k is y = -R + (k + 0.5) pixel.  A pixel takes the largest damage
+    of the points within point_radius of it that are exposed at the top (within
+    point_radius below the highest of them): the layer as seen from above, so
+    damage along a bonded base does not show through."""
     pixel = settings.pixel
-    img = rasterise(X[:, :2], damage, settings.point_radius, ((-R, R), (-R, R)), pixel)
+    img = rasterise(X[:, :2], damage, settings.point_radius, ((-R, R), (-R, R)), pixel,
+                    heights=np.asarray(X)[:, 2])
     ys, xs = np.mgrid[0:img.shape[0], 0:img.shape[1]]
     cx = -R + (xs + 0.5) * pixel
     cy = -R + (ys + 0.5) * pixel

@@ -146,6 +146,12 @@ PAIR_FIELDS = {
                                "(0 = off)", "energy/area", ">= 0", keyword="energy"),
     "critical_stretch": lambda d, who: F(d["critical_stretch"], f"critical stretch of {who} "
                                          "bonds (0 = off)", None, ">= 0", keyword="stretch"),
+    "shear": lambda d, who: F(d.get("shear", 0.0), f"critical tangential strain gamma_c of "
+                              f"{who} bonds: the relative displacement of the ends across the "
+                              "bond, rotation and free shrinkage removed, over r0; with the "
+                              "stretch under an elliptic envelope (0 = off)", None, ">= 0",
+                              keyword="shear",
+                              emit=lambda v, t: f"shear {v:.10g}" if v > 0 else ""),
     "scatter": lambda d, who: C(("none", "weibull", "normal"), "none",
                                 f"per-bond strength factor of {who} bonds on both criteria, "
                                 "a pure function of scene.seed and the two atom tags",
@@ -326,9 +332,10 @@ SCHEMA: dict[str, dict] = {
                            disc=5.0),
         "crack_damage": F(0.25, "a point is cracked when its damage reaches this (crack "
                           "classification, crack images)", None, "in (0, 1]"),
-        "open_strain": F(5e-3, "an intact bond whose ends have moved apart by more than this "
-                         "times its length (free shrinkage removed) spans an open crack and "
-                         "does not hold fragments together (fragments, through cracks)", None,
+        "open_strain": F(5e-3, "consistency check only (metrics.csv fragments_open_strain): "
+                         "pieces when an intact bond whose ends have moved apart by more than "
+                         "this times its length (free shrinkage removed) no longer holds; "
+                         "fragments and through cracks come from intact bonds alone", None,
                          "> 0", disc=1e-2),
         "pixel": F(0.25e-3, "edge of the pixels of the disc's top-view crack image", "length",
                    "> 0", kinds=DISC),
