@@ -209,3 +209,106 @@ def test_bad_shear_values_are_named(rundir):
     from test_robustness import assert_clean_error, block
     p = run_lmp(block(fracture="pair 1 1 stretch 1e-3 shear -1"), rundir)
     assert_clean_error(p, "critical tangential strain gamma_c = -1 must be positive")
+
+
+# --- the energy dissipated per crack area ---------------------------------------------
+
+def slab_opening(rule, sc, gc, nx=14, nw=7, steps_per_sc_h=20):
+    """A lattice slab periodic in y and z (an infinite crack plane between
+    lattice planes at x = 6.5 h), nu = 1/4 (3K = 5G: every bond is loaded alone,
+    T = omega (15 G / m_i + 15 G / m_j) e, exactly), its two halves opened
+    rigidly in increments of s_c h / 20 until no bond crosses.  Returns the
+    plugin's dissipated energy per area (sum of the broken bonds' work w V_i
+    V_j over the area) and an independent NumPy sum over the same increments."""
+    from pydriver import open_lammps
+    Gm = 1.8e4
+    Km = 3.0e4                              # 3K = 5G exactly
+    lmp = open_lammps()
+    L = nw * H
+    lmp.commands_list([
+        "units micro", "boundary m p p", "atom_style peri", "atom_modify map array",
+        "lattice sc 1000.0",
+        f"region box block -4 {nx + 3} 0 {nw} 0 {nw}", "create_box 1 box",
+        f"region slab block -0.01 {nx - 0.99} 0 {nw} 0 {nw}",
+        "create_atoms 1 region slab", "set group all volume 1.0e9", "set group all density 1.8",
+        "pair_style peri/unsat", f"pair_coeff * * {Km} {Gm} {DELTA}",
+        "fix hold all setforce 0 0 0",
+        f"fix crack all peri/unsat/fracture sequential 1 pair 1 1 {rule}",
+        "compute bl all peri/unsat/bond/local", "run 0"])
+    n = lmp.extract_global("nlocal")
+    ids = lmp.numpy.extract_atom("id")[:n].copy()
+    assert sorted(ids) == list(range(1, n + 1))
+    X = np.empty((n, 3))
+    X[ids - 1] = lmp.numpy.extract_atom("x")[:n]
+    right = X[:, 0] > 6.5 * H
+    # the reference: bonds by minimum image in y, z; m_i over each family
+    d = X[None, :, :] - X[:, None, :]
+    d[..., 1:] -= L * np.round(d[..., 1:] / L)
+    r = np.linalg.norm(d, axis=2)
+    np.fill_diagonal(r, np.inf)
+    i, j = np.nonzero(np.triu(r < DELTA, 1))
+    r0 = r[i, j]
+    V = 1.0e9
+    m = np.bincount(np.r_[i, j], weights=np.r_[r0, r0] * V, minlength=n)   # omega r0^2 V
+    cross = right[i] != right[j]
+    i, j, r0, xi = i[cross], j[cross], r0[cross], d[i[cross], j[cross]]
+    xi = np.where(right[i][:, None], -xi, xi)           # from the left end to the right one
+    # T = omega (r0 (A_i + A_j) + e (B_i + B_j)), B = 15 G / m and, with 3K = 5G,
+    # A = 5 G theta (m_intact - m) / m^2 (pair_peri_unsat.cpp: the deviatoric
+    # part with theta over the intact bonds); the uncut bonds keep e = 0
+    om = 1 / r0
+    dw = sc * H / steps_per_sc_h
+    alive = np.ones(len(r0), bool)
+    work = np.zeros(len(r0))
+    T_prev = np.zeros(len(r0))
+    e_prev = np.zeros(len(r0))
+    ref = 0.0
+    k = 0
+    while alive.any():
+        k += 1
+        w = k * dw
+        eta = xi + np.array([w, 0.0, 0.0])
+        e = np.linalg.norm(eta, axis=1) - r0
+        c = np.where(alive, om * r0 * e * V, 0.0)
+        th = 3 * np.bincount(np.r_[i, j], weights=np.r_[c, c], minlength=n) / m
+        mint = m - np.bincount(np.r_[i, j], weights=np.r_[~alive, ~alive] * np.r_[r0, r0] * V,
+                               minlength=n)
+        A = 5 * Gm * th * (mint - m) / m ** 2
+        B = 15 * Gm / m
+        T = om * (r0 * (A[i] + A[j]) + e * (B[i] + B[j]))
+        work = np.where(alive, work + 0.5 * (T + T_prev) * (e - e_prev), work)
+        T_prev, e_prev = T, e
+        dt = w * np.sqrt(1 - (xi[:, 0] / r0) ** 2) / r0          # R = I by symmetry
+        rs = np.where(e > 0, e / (r0 * sc), 0.0)
+        ratio = np.sqrt(rs ** 2 + (dt / gc) ** 2) if gc else rs
+        now = alive & (ratio >= 1.0)
+        ref += np.sum(work[now]) * V * V
+        alive &= ~now
+        Y = X + w * right[:, None] * np.array([1.0, 0.0, 0.0])
+        x = lmp.numpy.extract_atom("x")
+        x[:n] = Y[ids - 1]
+        lmp.command("peri/unsat/relax 0 mode single")
+    lmp.command("run 0")
+    loc = np.atleast_2d(lmp.numpy.extract_compute("bl", 2, 2))
+    broken = loc[:, 2] < 0.5
+    plugin = np.sum(loc[broken, 4]) * V * V
+    lmp.close()
+    area = L * L
+    return plugin / area, ref / area, int(broken.sum()), int(cross.sum())
+
+
+@pytest.mark.parametrize("k", [None, 1.0, 10.0])
+def test_dissipated_energy_per_area_matches_the_derivation(k):
+    """Plugin against the NumPy sum to 1e-9 (the same increments), and both
+    against the continuum derivation G = 3 G s_c^2 delta g(k) with g(1) = 0.5,
+    g(10) = 0.9631, g(inf) = 1 (benchmarks/crack_energy.py) to 5 % (measured 1.008,
+    0.497, 0.995 of G0 for stretch alone, k = 1, k = 10): the
+    lattice's discrete families (3 spacings) are the difference."""
+    sc = 1e-3
+    rule = f"stretch {sc}" + (f" shear {k * sc}" if k else "")
+    plugin, ref, nbroken, ncross = slab_opening(rule, sc, k * sc if k else 0.0)
+    assert nbroken == ncross
+    assert plugin == pytest.approx(ref, rel=1e-9)
+    g = {None: 1.0, 1.0: 0.5, 10.0: 0.9631}[k]
+    G0 = 3 * 1.8e4 * sc ** 2 * DELTA            # kPa um = 1e-3 J/m^2 ... units micro
+    assert plugin == pytest.approx(G0 * g, rel=0.05), (plugin / G0, g)   # 1.008, 0.497, 0.995
