@@ -87,7 +87,8 @@ PairPeriUnsat::PairPeriUnsat(LAMMPS *lmp) : Pair(lmp)
   neval = 0;
 
   nmax = 0;
-  theta = damage = coefA = coefB = coefP = mintact = vintact = devsum = nullptr;
+  theta = damage = coefA = coefB = coefP = mintact = vintact = mfrozen = gfrozen = devsum = nullptr;
+  frozen = nullptr;
   maxdev = 0;
   cache_nlocal = -1;
   cache_version = -1;
@@ -114,6 +115,7 @@ PairPeriUnsat::~PairPeriUnsat()
     memory->destroy(vg_n);
     memory->destroy(vg_s1);
     memory->destroy(vg_s2);
+    memory->destroy(frozen);
   }
   destroy_peratom();
   memory->destroy(devsum);
@@ -162,6 +164,8 @@ void PairPeriUnsat::destroy_peratom()
   memory->destroy(coefP);
   memory->destroy(mintact);
   memory->destroy(vintact);
+  memory->destroy(mfrozen);
+  memory->destroy(gfrozen);
 }
 
 /* ---------------------------------------------------------------------- */
@@ -178,6 +182,8 @@ void PairPeriUnsat::grow_peratom()
   memory->create(coefP, nmax, "peri/unsat:coefP");
   memory->create(mintact, nmax, "peri/unsat:mintact");
   memory->create(vintact, nmax, "peri/unsat:vintact");
+  memory->create(mfrozen, nmax, "peri/unsat:mfrozen");
+  memory->create(gfrozen, nmax, "peri/unsat:gfrozen");
   cache_nlocal = -1;    // force a cache rebuild
 }
 
@@ -225,7 +231,7 @@ void PairPeriUnsat::build_cache()
   for (int i = 0; i < nlocal; i++) {
     bstart[i] = n;
     const int itype = type[i];
-    double msum = 0.0, vsum = 0.0;
+    double msum = 0.0, vsum = 0.0, mff = 0.0, gff = 0.0;
     for (int k = 0; k < npartner[i]; k++) {
       const tagint jtag = partner[i][k];
       if (jtag <= 0) continue;
@@ -236,6 +242,14 @@ void PairPeriUnsat::build_cache()
           influence(influence_kind, r0b, delta) * partial_volume(r0b, delta, lc_partial);
       msum += wn * vfrac[j] * r0b * r0b;
       vsum += vfrac[j];
+      // a bond between two frozen points never stretches (e = 0): it adds
+      // nothing to theta, and its force acts on held points only; its
+      // deviatoric energy, omega V_j (theta_i r0 / 3)^2, comes from mfrozen
+      if (frozen[itype] && frozen[type[j]]) {
+        mff += wn * vfrac[j] * r0b * r0b;
+        gff += wn * r0b * vfrac[j];
+        continue;
+      }
       if (j < nlocal && j < i) continue;    // stored at the other end
       bj[n] = j;
       br0[n] = r0b;
@@ -244,6 +258,8 @@ void PairPeriUnsat::build_cache()
     }
     mintact[i] = msum;
     vintact[i] = vsum;
+    mfrozen[i] = mff;
+    gfrozen[i] = gff;
     const double vref = fix_bonds->vref[i];
     damage[i] = (vref > 0.0) ? 1.0 - vsum / vref : 0.0;
   }
@@ -379,7 +395,7 @@ void PairPeriUnsat::compute(int eflag, int vflag)
     ff[3 * i] += fx;
     ff[3 * i + 1] += fy;
     ff[3 * i + 2] += fz;
-    if (eflag) dev[i] += devi;
+    if (eflag) dev[i] += devi + mfrozen[i] * thi3 * thi3;
   }
 
   if (vflag_global)
@@ -431,6 +447,7 @@ void PairPeriUnsat::compute_contact()
     const int *jlist = firstneigh[i];
     for (int jj = 0; jj < numneigh[i]; jj++) {
       const int j = jlist[jj] & NEIGHMASK;
+      if (frozen[atom->type[i]] && frozen[atom->type[j]]) continue;    // acts on held points only
       const double delx = x[i][0] - x[j][0], dely = x[i][1] - x[j][1], delz = x[i][2] - x[j][2];
       const double rsq = delx * delx + dely * dely + delz * delz;
       if (rsq >= dmaxsq) continue;
@@ -488,7 +505,9 @@ void PairPeriUnsat::allocate()
   memory->create(vg_n, n, "pair:vg_n");
   memory->create(vg_s1, n, "pair:vg_s1");
   memory->create(vg_s2, n, "pair:vg_s2");
+  memory->create(frozen, n, "pair:frozen");
   for (int i = 0; i < n; i++) {
+    frozen[i] = 0;
     bulk[i] = shear[i] = 0.0;
     vg_sa[i] = 20.0e3;
     vg_n[i] = 2.0;
@@ -514,6 +533,7 @@ void PairPeriUnsat::settings(int narg, char **arg)
   lc_from_lattice = 0;
   contact_on = 0;
   c_sh = r_sh = 0.0;
+  frozen_spec.clear();
   int iarg = 0;
   while (iarg < narg) {
     if (strcmp(arg[iarg], "influence") == 0) {
@@ -559,10 +579,14 @@ void PairPeriUnsat::settings(int narg, char **arg)
                    r_sh);
       contact_on = 1;
       iarg += 3;
+    } else if (strcmp(arg[iarg], "frozen") == 0) {
+      if (iarg + 2 > narg) utils::missing_cmd_args(FLERR, "pair_style peri/unsat frozen", error);
+      frozen_spec = arg[iarg + 1];
+      iarg += 2;
     } else {
       error->all(FLERR,
-                 "pair_style peri/unsat: unknown keyword '{}'; expected influence, partial or "
-                 "contact",
+                 "pair_style peri/unsat: unknown keyword '{}'; expected influence, partial, "
+                 "contact or frozen",
                  arg[iarg]);
     }
   }
@@ -688,6 +712,49 @@ double PairPeriUnsat::init_one(int i, int j)
 
 /* ---------------------------------------------------------------------- */
 
+/* ----------------------------------------------------------------------
+   frozen TYPES: resolve the types, and refuse a frozen point that is not at
+   its reference position (its bonds to other frozen points are never
+   computed, which is exact only while they do not stretch)
+------------------------------------------------------------------------- */
+
+void PairPeriUnsat::check_frozen()
+{
+  if (!allocated) return;
+  for (int t = 0; t <= atom->ntypes; t++) frozen[t] = 0;
+  if (frozen_spec.empty()) return;
+  int lo, hi;
+  utils::bounds(FLERR, frozen_spec, 1, atom->ntypes, lo, hi, error);
+  for (int t = lo; t <= hi; t++) frozen[t] = 1;
+  double dmax = 0.0;
+  for (int a = 1; a <= atom->ntypes; a++)
+    for (int b = 1; b <= atom->ntypes; b++) dmax = MAX(dmax, cut[a][b]);
+  const double tol = 1e-9 * dmax;
+  double **x = atom->x, **x0 = atom->x0;
+  const int periodic = domain->xperiodic || domain->yperiodic || domain->zperiodic;
+  tagint mine = MAXTAGINT, first;
+  double moved = 0.0;
+  for (int i = 0; i < atom->nlocal; i++) {
+    if (!frozen[atom->type[i]]) continue;
+    double d[3] = {x[i][0] - x0[i][0], x[i][1] - x0[i][1], x[i][2] - x0[i][2]};
+    if (periodic) domain->minimum_image(FLERR, d);
+    const double r = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+    if (r > tol && atom->tag[i] < mine) {
+      mine = atom->tag[i];
+      moved = r;
+    }
+  }
+  MPI_Allreduce(&mine, &first, 1, MPI_LMP_TAGINT, MPI_MIN, world);
+  if (first == MAXTAGINT) return;
+  double info = (mine == first) ? moved : 0.0, all;
+  MPI_Allreduce(&info, &all, 1, MPI_DOUBLE, MPI_SUM, world);
+  error->all(FLERR,
+             "pair_style peri/unsat: atom {} of a frozen type ({}) is {:.4g} from its reference "
+             "position; frozen points must stay where they are (hold them with fix setforce 0 0 "
+             "0 and zero velocity), or leave their types out of 'frozen'",
+             first, frozen_spec, all);
+}
+
 void PairPeriUnsat::init_style()
 {
   if (!atom->peri_flag || !atom->vfrac_flag || !atom->x0)
@@ -701,6 +768,7 @@ void PairPeriUnsat::init_style()
                "the box is created");
   if (domain->dimension != 3)
     error->all(FLERR, "pair_style peri/unsat is a 3d model; use 'dimension 3'");
+  check_frozen();
 
   if (lc_from_lattice) {
     const Lattice *lat = domain->lattice;
@@ -744,6 +812,9 @@ void PairPeriUnsat::write_restart_settings(FILE *fp)
   fwrite(&contact_on, sizeof(int), 1, fp);
   fwrite(&c_sh, sizeof(double), 1, fp);
   fwrite(&r_sh, sizeof(double), 1, fp);
+  const int nfrozen = frozen_spec.size();
+  fwrite(&nfrozen, sizeof(int), 1, fp);
+  if (nfrozen) fwrite(frozen_spec.data(), sizeof(char), nfrozen, fp);
 }
 
 void PairPeriUnsat::read_restart_settings(FILE *fp)
@@ -762,6 +833,14 @@ void PairPeriUnsat::read_restart_settings(FILE *fp)
   MPI_Bcast(&contact_on, 1, MPI_INT, 0, world);
   MPI_Bcast(&c_sh, 1, MPI_DOUBLE, 0, world);
   MPI_Bcast(&r_sh, 1, MPI_DOUBLE, 0, world);
+  int nfrozen = 0;
+  if (comm->me == 0) utils::sfread(FLERR, &nfrozen, sizeof(int), 1, fp, nullptr, error);
+  MPI_Bcast(&nfrozen, 1, MPI_INT, 0, world);
+  std::string spec(nfrozen, ' ');
+  if (nfrozen && comm->me == 0)
+    utils::sfread(FLERR, spec.data(), sizeof(char), nfrozen, fp, nullptr, error);
+  if (nfrozen) MPI_Bcast(spec.data(), nfrozen, MPI_CHAR, 0, world);
+  frozen_spec = spec;
 }
 
 void PairPeriUnsat::write_restart(FILE *fp)
@@ -883,7 +962,7 @@ void PairPeriUnsat::stiffness_bound(double *kout)
   const double *wvolume = fix_bonds->wvolume;
   const double *xx = atom->x[0];
 
-  for (int i = 0; i < nlocal; i++) gstiff[i] = 0.0;
+  for (int i = 0; i < nlocal; i++) gstiff[i] = gfrozen[i];    // the frozen bonds' share
   for (int i = 0; i < nlocal; i++)
     for (int b = bstart[i]; b < bstart[i + 1]; b++) {
       const int j = bj[b];

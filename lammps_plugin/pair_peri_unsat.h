@@ -47,6 +47,11 @@ class PairPeriUnsat : public Pair {
   double lc_partial;     // lattice spacing for the partial-volume rule (m); 0 = off
   int lc_from_lattice;   // 1: take lc_partial from the current lattice at init
 
+  std::string frozen_spec;   // types held in place (pair_style keyword frozen), "" = none
+  int *frozen;              // per type: 1 if frozen (resolved from frozen_spec at init)
+  double *mfrozen;          // per local atom: sum omega V_j r0^2 over its frozen-frozen bonds
+  double *gfrozen;          // per local atom: sum omega r0 V_j over them (stiffness bound)
+
   int contact_on;         // 1: short-range contact between unbonded points
   double c_sh, r_sh;      // contact constant (force/volume^2) and radius (length)
 
@@ -70,6 +75,7 @@ class PairPeriUnsat : public Pair {
 
   double saturation(int itype, double s) const;    // S_r of type itype at suction s
   double suction_stress(int itype, double s) const;    // S_r(s) s, overflow-free
+  void check_frozen();    // resolve 'frozen' types; error if a frozen point moved
 
   // the peri/unsat pair style of this LAMMPS instance, or an error naming who
   // needs it and the current pair style (one message for every style)

@@ -107,6 +107,8 @@ def input_text(scene, geom, data_name: str, dump_dir: str = "dumps", alt_dir: st
         pair += f" contact {_fmt(scene['contact']['c_sh'] * FORCE_VOL2)} " \
                 f"{_fmt(scene['contact']['r_sh'] * LENGTH)}"
     present = set(int(t) for t in np.unique(geom.types))
+    if present - {geo.SOIL}:           # the container is held: its own bonds are never computed
+        pair += " frozen 2*4"
     scatter = any(fr[p]["scatter"] != "none" for p in FRACTURE_PAIRS)
     frac = "fix             crack all peri/unsat/fracture sequential {}{}{} {} pair 2*4 2*4 {}".format(
         _fmt(fr["sequential"]), " select local" if fr["select"] == "local" else "",
