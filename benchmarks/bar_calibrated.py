@@ -77,6 +77,31 @@ def main(argv=None):
     print(f"{'mean':>5} " + " ".join(f"{x:>{w}.4g}" for x in np.nanmean(arr, 0)))
     print(f"{'sprd':>5} " + " ".join(f"{x:>{w}.4g}" for x in np.nanmax(arr, 0) - np.nanmin(arr, 0)))
 
+    # openings of the final through cracks from the positions: the relative
+    # displacement of the broken bonds whose midpoint lies within a horizon of
+    # the crack (median and 90th percentile, um)
+    delta = scene["material"]["horizon"]
+    print("\nopenings of the through cracks at the last load step (um, median / p90):")
+    for seed, (sc, _res, d) in zip(seeds, runs):
+        files = post.dump_files(d, sc.name)
+        ref, fin = post.frame(files[0]), post.frame(files[max(files)])
+        X, Y = ref["x"] / 1e6, fin["x"] / 1e6
+        bfiles, _ = post.bond_files(d, sc.name)
+        brk = post.read_local(bfiles[max(bfiles)])[:, :2].astype(int)
+        k = np.searchsorted(ref["id"], brk)
+        mid = 0.5 * (X[k[:, 0], 0] + X[k[:, 1], 0])
+        jump = np.linalg.norm((Y[k[:, 1]] - Y[k[:, 0]]) - (X[k[:, 1]] - X[k[:, 0]]), axis=1)
+        hist = json.loads((d / "result.json").read_text())["crack_history"]
+        parts = []
+        for c in hist:
+            if c["through_Pa"] is None:
+                continue
+            near = np.abs(mid - c["x_mm"] / MM) <= delta
+            if near.any():
+                parts.append(f"{c['x_mm']:.0f} mm: {np.median(jump[near]) * 1e6:.1f} / "
+                             f"{np.percentile(jump[near], 90) * 1e6:.1f}")
+        print(f"  seed {seed}: " + "; ".join(parts))
+
     plt = post._plt()
     fig, axes = plt.subplots(len(seeds), 1, figsize=(12, 2.4 * len(seeds) + 0.6), dpi=100,
                              constrained_layout=True, squeeze=False, sharex=True,

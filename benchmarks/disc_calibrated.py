@@ -35,7 +35,7 @@ BASES = {"bonded": {},
                         "container.base_normal_stiffness": 5.77e9}}
 AT_MPA = (1.0, 1.5, 2.0, 4.0)    # suctions whose dumps give the cells columns
 COLUMNS = (["fevals", "wall s", "broken", "onset MPa"] + [f"cells {a:g}" for a in AT_MPA]
-           + ["junctions", "angle", "fragments", "band", "open90 um"])
+           + ["junctions", "angle", "T share", "pieces 1.5", "fragments", "band", "open90 um"])
 
 
 def row_of(res, metrics):
@@ -47,7 +47,10 @@ def row_of(res, metrics):
     return ([float(res["force_evaluations"]), float(res["wall_time_s"]),
              float(res["bonds_broken"]), onset]
             + [float(by_s[a]["cells"]) if a in by_s else np.nan for a in AT_MPA]
-            + [float(last["junctions"]), angle, float(last["fragments"]),
+            + [float(last["junctions"]), angle,
+               float(last["junction_t_share"]) if last["junction_t_share"] else np.nan,
+               float(by_s[1.5]["fragments"]) if 1.5 in by_s else np.nan,
+               float(last["fragments"]),
                float(last["band_factor"] or np.nan), float(last["opening_p90"]) * 1e6])
 
 
@@ -59,17 +62,24 @@ def main(argv=None):
     ap.add_argument("--figure", default=str(ROOT / "doc" / "figures" / "disc50_calibrated.png"))
     ap.add_argument("--smoke", action="store_true",
                     help="a 20 mm disc of 400 points in 40 steps (the test suite's smoke run)")
+    ap.add_argument("--bases", default=",".join(BASES), help="which bases (bonded, frictional)")
+    ap.add_argument("-p", "--param", action="append", default=[], metavar="FIELD=V",
+                    help="a scene field on top of the 50 mm disc (repeatable)")
     args = ap.parse_args(argv)
+    bases = {k: BASES[k] for k in args.bases.split(",")}
     seeds = [int(s) for s in args.seeds.split(",")]
     small = dict(SMALL)
     if args.smoke:
         small.update({"geometry.diameter": 0.02, "geometry.points": 400, "loading.steps": 40,
                       "output.map_steps": [40]})
+    for item in args.param:
+        key, _, val = item.partition("=")
+        small[key] = sweep.parse_values(val, key)[0]
     scene = load(ROOT / "inputs" / "disc.toml").with_params(small)
-    points = [{**b, "scene.seed": s} for b in BASES.values() for s in seeds]
+    points = [{**b, "scene.seed": s} for b in bases.values() for s in seeds]
     runs = sweep.run_points(scene, points, args.out, jobs=args.jobs)
     table, frames, curves = [], [], []
-    for (name, _), chunk in zip(BASES.items(), (runs[i:i + len(seeds)]
+    for (name, _), chunk in zip(bases.items(), (runs[i:i + len(seeds)]
                                                 for i in range(0, len(runs), len(seeds)))):
         for seed, (sc, res, d) in zip(seeds, chunk):
             metrics = list(csv.DictReader(open(d / "metrics.csv")))
@@ -82,7 +92,7 @@ def main(argv=None):
                            [float(m["bonds_broken"]) for m in metrics]))
     w = 10
     print(f"{'base':>10} {'seed':>5} " + " ".join(f"{h:>{w}}" for h in COLUMNS))
-    for name in BASES:
+    for name in bases:
         rows = [v for n, _, v in table if n == name]
         for n, seed, v in table:
             if n == name:
@@ -92,7 +102,7 @@ def main(argv=None):
         print(f"{name:>10} {'sprd':>5} " + " ".join(
             f"{x:>{w}.4g}" for x in np.nanmax(arr, 0) - np.nanmin(arr, 0)))
     plt = post._plt()
-    fig, axes = plt.subplots(len(BASES), len(seeds), figsize=(4.2 * len(seeds) + 1, 4 * len(BASES)),
+    fig, axes = plt.subplots(len(bases), len(seeds), figsize=(4.2 * len(seeds) + 1, 4 * len(bases)),
                              dpi=100, constrained_layout=True, squeeze=False)
     for ax, (name, seed, X, Y, dmg, res) in zip(axes.ravel(), frames):
         sc = post.disc_panel(ax, X, Y, dmg, scene["output"]["amplification"],

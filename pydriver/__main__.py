@@ -28,7 +28,8 @@ import json
 import sys
 from pathlib import Path
 
-from .rundir import Lock, RunDirError, is_complete, read_marker, scene_hash, writable_path
+from .rundir import (Lock, RunDirError, is_complete, read_marker, scene_hash, writable_path,
+                     write_atomic)
 from .scene import Scene, SceneError, load
 
 EXIT_FAILED, EXIT_INPUT, EXIT_UNCONVERGED, EXIT_INCOMPLETE = 1, 2, 3, 4
@@ -185,7 +186,12 @@ def main(argv=None):
             with Lock(rundir):                    # no run may replace it meanwhile
                 scene = _run_scene(rundir, args.scene)
                 steps = runner.read_steps(rundir)
-                print(json.dumps(post.summarise(scene, rundir, steps), indent=1, default=float))
+                summary = post.summarise(scene, rundir, steps)
+                # result.json holds the new post-processing (the run's own fields kept)
+                res = json.loads((rundir / "result.json").read_text())
+                res.update(summary)
+                write_atomic(rundir / "result.json", json.dumps(res, indent=1, default=float))
+                print(json.dumps(summary, indent=1, default=float))
             return 0
         if args.cmd == "point":
             return _point(args)

@@ -47,7 +47,10 @@ def test_bar_validation_script_smoke(tmp_path):
     p = run_smoke("bar_calibrated.py", tmp_path, "1,2", fig)
     lines = p.stdout.splitlines()
     assert lines[0].split()[:4] == ["seed", "fevals", "wall", "s"]
-    rows = {ln.split()[0]: ln.split()[1:] for ln in lines[1:-1]}
+    end = lines.index("")                       # the table, then the crack openings
+    rows = {ln.split()[0]: ln.split()[1:] for ln in lines[1:end]}
+    assert lines[end + 1].startswith("openings of the through cracks")
+    assert [ln.split(":")[0].strip() for ln in lines[end + 2:end + 4]] == ["seed 1", "seed 2"]
     assert set(rows) == {"1", "2", "mean", "sprd"}
     assert all(float(rows[s][0]) > 0 and float(rows[s][2]) > 0 for s in ("1", "2"))
     assert fig.exists() and fig.stat().st_size > 10_000
