@@ -589,8 +589,8 @@ void FixPeriUnsatFracture::unpack_forward_comm(int n, int first, double *buf)
    nonlocal deformation gradient of every local atom over its intact bonds,
      F_i = (sum_j w_ij eta_ij (x) xi_ij) K_i^-1,  K_i = sum_j w_ij xi_ij (x) xi_ij,
    w_ij = omega(r0) V_j (the correspondence model's F; Silling et al. 2007),
-   and the rotation R_i of F_i = R_i U_i; then sent to the ghosts.  F is left
-   undefined ([18] = 0) where the intact bonds do not span three dimensions.
+   and the rotation R_i of F_i = R_i U_i; then sent to the ghosts.  Where the
+   intact bonds do not span three dimensions, F is the identity across them.
 ------------------------------------------------------------------------- */
 
 void FixPeriUnsatFracture::deformation_gradients()
@@ -626,7 +626,20 @@ void FixPeriUnsatFracture::deformation_gradients()
     }
     double Kinv[9], *F = defgrad[i];
     F[18] = 0.0;
-    if (!PeriUnsat::inverse3(K, Kinv, 1e-6)) continue;
+    if (!PeriUnsat::inverse3(K, Kinv, 1e-6)) {
+      // the intact bonds do not span three dimensions (a point torn out of
+      // its layer keeps bonds in a plane, or along a line): F is measured in
+      // the directions they span and is the identity across them, by adding
+      // beta s I to both K and N (s = tr K / 3, beta = 1e-10: the bias in the
+      // spanned directions is O(beta))
+      const double add = 1.0e-10 * (K[0] + K[4] + K[8]) / 3.0;
+      if (!(add > 0.0)) continue;    // no intact bond at all
+      for (int c = 0; c < 9; c += 4) {
+        K[c] += add;
+        N[c] += add;
+      }
+      if (!PeriUnsat::inverse3(K, Kinv, 1e-30)) continue;
+    }
     for (int a = 0; a < 3; a++)
       for (int b = 0; b < 3; b++) {
         double sum = 0.0;
@@ -648,7 +661,7 @@ void FixPeriUnsatFracture::deformation_gradients()
    motion, free shrinkage and any rotation of the neighbourhood give 0; the
    ends of a bond across an opened crack give the opening.  Symmetric in i
    and j (delta_ji = -delta_ij exactly), so both ranks decide alike.  dn: the
-   normal part delta . n / r0.  0 where either end's F is undefined.
+   normal part delta . n / r0.  0 where either end has no intact bond.
 ------------------------------------------------------------------------- */
 
 double FixPeriUnsatFracture::tangential_strain(int i, int j, double rr, double pmean,

@@ -312,3 +312,25 @@ def test_dissipated_energy_per_area_matches_the_derivation(k):
     g = {None: 1.0, 1.0: 0.5, 10.0: 0.9631}[k]
     G0 = 3 * 1.8e4 * sc ** 2 * DELTA            # kPa um = 1e-3 J/m^2 ... units micro
     assert plugin == pytest.approx(G0 * g, rel=0.05), (plugin / G0, g)   # 1.008, 0.497, 0.995
+
+
+def test_a_point_with_bonds_in_one_plane_still_sees_the_opening():
+    """A single layer of points (every family planar, K singular): F is
+    measured in the plane and is the identity across it, so an in-plane rigid
+    rotation breaks nothing and an opened zigzag crack keeps no bond across
+    it.  Control: the stretch alone keeps bonds across its steps."""
+    g = np.stack(np.meshgrid(np.arange(12), np.arange(10), [0], indexing="ij"), -1).reshape(-1, 3)
+    X, V = g * H, np.full(len(g), H ** 3)
+    ps = system(X, V, "pair 1 1 stretch 1e-6 shear 1e-6")
+    c = X.mean(0)
+    Y = (X - c) @ rotation((0, 0, 1), 30.0).T + c
+    broken, rmax = evaluate(ps, Y)
+    assert broken == 0 and rmax < 1e-3, rmax
+    ps.close()
+    n, along = np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])
+    side = side_of(X, n, X.mean(0) + 0.37 * H, along)
+    for rule, left in (("stretch 1e-3", True), ("stretch 1e-3 shear 1e-3", False)):
+        ps = system(X, V, f"pair 1 1 {rule}")
+        evaluate(ps, opened(X, side, n, W))
+        assert (crossing_intact(ps, side) > 0) == left, rule
+        ps.close()
