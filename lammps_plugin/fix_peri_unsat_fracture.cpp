@@ -2,7 +2,7 @@
    peri-unsat: fix peri/unsat/fracture
 
    fix ID group peri/unsat/fracture [sequential b] [select global|local] [seed S]
-       pair I J [energy G0] [stretch s_c] [scatter weibull m | normal cov [per bond|point]] [pair ...]
+       pair I J [energy G0] [stretch s_c] [shear gamma_c] [scatter weibull m | normal cov [per bond|point]] [pair ...]
 
    The bond force density of bond ij is T = t_ij + t_ji = omega (r0 (A_i + A_j)
    + e (B_i + B_j)) (see pair_peri_unsat.cpp).  Its mechanical extension is
@@ -11,7 +11,12 @@
    shrinking body has e_m = 0 and T = 0, a fully restrained one e_m > 0.
    The bond work is w = integral T de_m, accumulated by the trapezoid rule
    between accepted states.  A bond in tension (e_m > 0) breaks when
-   w >= w_c = 4 G0 / (pi delta^4) or e_m / r0 > s_c.  Every quantity is
+   w >= w_c = 4 G0 / (pi delta^4) or e_m / r0 > s_c; with shear gamma_c the
+   stretch ratio is combined with the tangential strain t / gamma_c (the
+   relative displacement across the bond with the rotation of the mean
+   nonlocal deformation gradient and the free shrinkage removed) as
+   sqrt(ratio_s^2 + ratio_t^2), the tangential part in tension and
+   compression (doc/fix_peri_unsat_fracture.md).  Every quantity is
    symmetric in i and j, so both ranks holding a bond decide alike.
 
    Global vector: [1] broken bonds in total, [2] broken at the last pass,
