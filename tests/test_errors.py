@@ -78,7 +78,7 @@ CASES = {
     "fracture_unknown_keyword": (peri_input(extra="fix c all peri/unsat/fracture pair 1 1 tough 1"),
                                  "unknown keyword 'tough' after pair 1 1"),
     "fracture_no_criterion": (peri_input(extra="fix c all peri/unsat/fracture pair 1 1"),
-                              "pair 1 1 needs 'energy G0' and/or 'stretch s_c'"),
+                              "pair 1 1 needs 'energy G0', 'stretch s_c' and/or 'shear gamma_c'"),
     "fracture_band": (peri_input(extra="fix c all peri/unsat/fracture sequential 2 pair 1 1 energy 1"),
                       "sequential band 2 must be in (0, 1]"),
     "scatter_kind": (peri_input(extra="fix c all peri/unsat/fracture pair 1 1 stretch 1e-4 scatter gamma 2"),
