@@ -326,7 +326,12 @@ class Staging:
         RunDirError names it."""
         rec = {"name": self.name, **(extra or {})}
         _write_marker(self.path, self.hash, "complete", rec)
-        check_target(self.target)            # nobody put files there meanwhile
+        try:
+            check_target(self.target)        # nobody put files there meanwhile
+        except RunDirError as exc:
+            _write_marker(self.path, self.hash, "complete", {**rec, "kept": True})
+            raise RunDirError(f"{exc}; the finished run is complete and kept in {self.path} (no "
+                              "later run removes it)") from None
         try:
             if self.target.exists() and self.target == Path(os.path.realpath(os.getcwd())):
                 self._swap_in_place(rec)

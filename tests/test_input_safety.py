@@ -423,3 +423,26 @@ def test_a_steps_table_without_its_columns_is_an_error(tmp_path):
     with pytest.raises(RunDirError, match="steps.csv: lacks the column.*fevals"):
         runner.read_steps(out)
     assert_input_error(cli("maps", out), "fevals")
+
+
+def test_user_files_put_in_during_the_run_keep_the_finished_run(tmp_path, monkeypatch):
+    """A file the user drops into the target while the run computes: the old
+    directory is left as it is and the finished run stays, named, in its
+    staging directory, which a later run does not remove."""
+    out = tmp_path / "out"
+    runner.run(tiny(), out, progress=False)
+    real = runner._run_in
+
+    def meanwhile(*a, **k):
+        res = real(*a, **k)
+        (out / "notes.txt").write_text("mine")
+        return res
+    monkeypatch.setattr(runner, "_run_in", meanwhile)
+    with pytest.raises(RunDirError, match="notes.txt.*kept in") as exc:
+        runner.run(tiny(**{"loading.steps": 3}), out, progress=False)
+    kept = Path(str(exc.value).split("kept in ")[1].split(" (no later")[0])
+    assert (kept / "result.json").is_file() and (out / "notes.txt").read_text() == "mine"
+    monkeypatch.setattr(runner, "_run_in", real)
+    (out / "notes.txt").unlink()
+    runner.run(tiny(), out, progress=False)
+    assert kept.is_dir()
