@@ -180,8 +180,6 @@ neighbor        {_fmt(0.1 * delta)} bin
     else:
         text += f"""fix             dry soil suction/ramp {_fmt(lo['suction_start'] * PRESSURE)} {_fmt(lo['suction_end'] * PRESSURE)} {lo['steps']}
 """
-    if soil_cracks(scene):
-        text += frac + "\n"
     if scene["container"]["base"] == "frictional":
         bf = scene.base_friction()
         text += (f"# frictional base: shear stiffness {bf['stiffness']:.4g} Pa/m, strength "
@@ -193,6 +191,10 @@ neighbor        {_fmt(0.1 * delta)} bin
                  f" friction {_fmt(bf['friction'])} normal {_fmt(bf['normal'] * PRESSURE)}"
                  + (f" normal_stiffness {_fmt(bf['normal_stiffness'] * STIFF_AREA)}"
                     if bf["normal_stiffness"] > 0 else "") + "\n")
+    # the fracture fix after every fix that adds forces: it holds the points
+    # left without bonds by zeroing their force last
+    if soil_cracks(scene):
+        text += frac + "\n"
     # bonds: the soil-soil reference list once, the broken ones with every dump
     bonds = (f"write_dump soil local {dump_dir}/{name}.bonds.dump index c_bonds[1] c_bonds[2] "
              "c_bonds[6] modify format float %.10g")

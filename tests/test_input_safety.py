@@ -446,3 +446,20 @@ def test_user_files_put_in_during_the_run_keep_the_finished_run(tmp_path, monkey
     (out / "notes.txt").unlink()
     runner.run(tiny(), out, progress=False)
     assert kept.is_dir()
+
+
+def test_a_frictional_scene_holds_its_loose_points(tmp_path):
+    """The fracture fix is written after every fix that adds forces (here the
+    frictional base), so points left without bonds are held: LAMMPS does not
+    warn that they are not (with the friction after it, a point torn loose at
+    the base kept its friction force and a load step of the bar never
+    converged: 180,000 dynamics steps at a constant largest force)."""
+    sc = tiny(**{"container.base": "frictional", "container.base_friction": 0.5,
+                 "container.base_normal_stiffness": 1.25e10})
+    text = inputs.input_text(sc, geometry.build(sc), "tiny.data")
+    order = [ln.split()[3] for ln in text.splitlines() if ln.startswith("fix ")]
+    assert order.index("peri/unsat/friction") < order.index("peri/unsat/fracture"), order
+    out = tmp_path / "run"
+    runner.run(sc, out, progress=False)
+    log = (out / "log.lammps").read_text()
+    assert "points without bonds are held only if" not in log
