@@ -404,10 +404,7 @@ double FixPeriUnsatFracture::scan(int commit)
       const double rw = (wc > 0.0 && em > 0.0) ? w / wc : 0.0;
       const double rs = (sc > 0.0 && em > 0.0) ? em / (rr * sc) : 0.0;
       double rt = 0.0;
-      if (gc > 0.0) {
-        double dn;
-        rt = tangential_strain(i, j, rr, 0.5 * (P[i] + P[j]), &dn) / gc;
-      }
+      if (gc > 0.0) rt = tangential_strain(i, j, rr, 0.5 * (P[i] + P[j])) / gc;
       // elliptic envelope of the normal and tangential parts (the stretch
       // criterion alone when there is no tangential one)
       const double rmix = (rt > 0.0) ? std::sqrt(rs * rs + rt * rt) : rs;
@@ -665,14 +662,12 @@ void FixPeriUnsatFracture::deformation_gradients()
    P = S_r s / (3K) their mean free-shrinkage strain, n = xi / r0.  A rigid
    motion, free shrinkage and any rotation of the neighbourhood give 0; the
    ends of a bond across an opened crack give the opening.  Symmetric in i
-   and j (delta_ji = -delta_ij exactly), so both ranks decide alike.  dn: the
-   normal part delta . n / r0.  0 where either end has no intact bond.
+   and j (delta_ji = -delta_ij exactly), so both ranks decide alike.  0 where
+   either end has no intact bond.
 ------------------------------------------------------------------------- */
 
-double FixPeriUnsatFracture::tangential_strain(int i, int j, double rr, double pmean,
-                                               double *dn) const
+double FixPeriUnsatFracture::tangential_strain(int i, int j, double rr, double pmean) const
 {
-  *dn = 0.0;
   const double *Fi = defgrad[i], *Fj = defgrad[j];
   if (Fi[18] == 0.0 || Fj[18] == 0.0) return 0.0;
   double Fm[9], R[9];
@@ -689,7 +684,6 @@ double FixPeriUnsatFracture::tangential_strain(int i, int j, double rr, double p
   }
   const double dnorm = d[0] * n[0] + d[1] * n[1] + d[2] * n[2];
   const double t[3] = {d[0] - dnorm * n[0], d[1] - dnorm * n[1], d[2] - dnorm * n[2]};
-  *dn = dnorm / rr;
   return std::sqrt(t[0] * t[0] + t[1] * t[1] + t[2] * t[2]) / rr;
 }
 

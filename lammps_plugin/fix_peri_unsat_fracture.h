@@ -75,7 +75,7 @@ class FixPeriUnsatFracture : public Fix {
   void hold_isolated();
   void neighbourhood_max();
   void deformation_gradients();
-  double tangential_strain(int i, int j, double r0, double pmean, double *dn) const;
+  double tangential_strain(int i, int j, double r0, double pmean) const;
   double scan(int commit);
 
  public:
