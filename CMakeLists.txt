@@ -61,6 +61,7 @@ add_library(peri_unsatplugin MODULE
   lammps_plugin/peri_unsat_plugin.cpp
   lammps_plugin/pair_peri_unsat.cpp
   lammps_plugin/fix_peri_unsat_bonds.cpp
+  lammps_plugin/fix_peri_unsat_peratom.cpp
   lammps_plugin/fix_peri_unsat_suction.cpp
   lammps_plugin/fix_suction_ramp.cpp
   lammps_plugin/compute_peri_unsat_atom.cpp
@@ -70,7 +71,8 @@ add_library(peri_unsatplugin MODULE
   lammps_plugin/fix_peri_unsat_relax_state.cpp
   lammps_plugin/fix_peri_unsat_dynamics.cpp
   lammps_plugin/compute_peri_unsat_bond_local.cpp
-  lammps_plugin/peri_unsat_relax.cpp)
+  lammps_plugin/peri_unsat_relax.cpp
+  lammps_plugin/peri_unsat_relax_modes.cpp)
 target_include_directories(peri_unsatplugin PRIVATE lammps_plugin)
 target_link_libraries(peri_unsatplugin PRIVATE lammps_headers)
 target_compile_options(peri_unsatplugin PRIVATE -Wall -Wextra -Wno-unused-parameter)

@@ -48,6 +48,14 @@ class FixPeriUnsatBonds : public Fix {
   // rank's bond_version bumped, so the pair rebuilds its cache); 1 if it was
   // intact
   int break_bond(int i, int k);
+  // the history of bond k of local atom i at an accepted state: its work w,
+  // mechanical extension em and bond force density T
+  void accept_state(int i, int k, double w, double em, double T)
+  {
+    work[i][k] = w;
+    emech[i][k] = em;
+    tbond[i][k] = T;
+  }
   // the local or ghost index of the partner of bond k of atom i, its closest
   // image; an error naming `who` if the partner is on no rank's reach here
   int partner_index(int i, int k, const char *who) const;

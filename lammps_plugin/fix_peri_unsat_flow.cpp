@@ -388,6 +388,22 @@ double FixPeriUnsatFlow::mean_suction() const
   return all[1] > 0.0 ? all[0] / all[1] : 0.0;
 }
 
+int FixPeriUnsatFlow::begin_step(int, int, double dt)
+{
+  advance(dt);
+  return -1;
+}
+
+double FixPeriUnsatFlow::load_stress()
+{
+  const double *s = fix_suction->suction;
+  double sig = 0.0, all;
+  for (int i = 0; i < atom->nlocal; i++)
+    if (atom->mask[i] & groupbit) sig = MAX(sig, pair->suction_stress(atom->type[i], s[i]));
+  MPI_Allreduce(&sig, &all, 1, MPI_DOUBLE, MPI_MAX, world);
+  return all;
+}
+
 int FixPeriUnsatFlow::advance(double dt)
 {
   const int nlocal = atom->nlocal;

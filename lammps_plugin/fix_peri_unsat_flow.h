@@ -46,12 +46,13 @@
 #define PERI_UNSAT_FIX_FLOW_H
 
 #include "fix.h"
+#include "peri_unsat_stepping.h"
 
 #include <vector>
 
 namespace LAMMPS_NS {
 
-class FixPeriUnsatFlow : public Fix {
+class FixPeriUnsatFlow : public Fix, public PeriUnsatLoad {
  public:
   FixPeriUnsatFlow(class LAMMPS *, int, char **);
   ~FixPeriUnsatFlow() override;
@@ -71,7 +72,21 @@ class FixPeriUnsatFlow : public Fix {
   // returns the number of sub-steps.  Collective.
   int advance(double dt);
   double mean_suction() const;    // over the group (all ranks; collective)
-  int paused;                     // 1: end_of_step does not advance (set by peri/unsat/relax)
+
+  // the load role (peri_unsat_stepping.h): each load step advances the flow
+  // by the relax command's dt; the load is the suction field it leaves
+  int begin_step(int, int, double dt) override;
+  void set_fraction(double) override {}
+  bool substeps() const override { return false; }
+  bool time_driven() const override { return true; }
+  double load_stress() override;    // largest S_r s over the group
+  double shown_suction() override { return mean_suction(); }
+  void hold() override { paused = 1; }    // the relaxations' own runs are not drying time
+  void release() override { paused = 0; }
+  const char *load_id() const override { return id; }
+
+ private:
+  int paused;                     // 1: end_of_step does not advance (held by peri/unsat/relax)
 
  private:
   double porosity, mobility, storage, s_initial, evap_rate, kelvin, humidity, safety;

@@ -351,9 +351,9 @@ double FixPeriUnsatFracture::scan(int commit)
   int *npartner = fix_bonds->npartner;
   tagint **partner = fix_bonds->partner;
   double **r0 = fix_bonds->r0;
-  double **work = fix_bonds->work;
-  double **emech = fix_bonds->emech;
-  double **tbond = fix_bonds->tbond;
+  const double *const *work = fix_bonds->work;
+  const double *const *emech = fix_bonds->emech;
+  const double *const *tbond = fix_bonds->tbond;
   double **cut = pair->cut;
   if (any_shear) deformation_gradients();
 
@@ -390,14 +390,10 @@ double FixPeriUnsatFracture::scan(int commit)
       const double rr = r0[i][k];
       const double e = r - rr;
       const double om = PeriUnsat::influence(pair->influence_kind, rr, cut[itype][jtype]);
-      const double T = om * (rr * (A[i] + A[j]) + e * (B[i] + B[j]));
-      const double em = e + rr * 0.5 * (P[i] + P[j]);
+      const double T = PairPeriUnsat::bond_force(om, rr, e, A[i] + A[j], B[i] + B[j]);
+      const double em = PairPeriUnsat::mechanical_extension(rr, e, P[i] + P[j]);
       const double w = work[i][k] + 0.5 * (T + tbond[i][k]) * (em - emech[i][k]);
-      if (commit) {
-        work[i][k] = w;
-        emech[i][k] = em;
-        tbond[i][k] = T;
-      }
+      if (commit) fix_bonds->accept_state(i, k, w, em, T);
       // the energy and stretch criteria break bonds in tension only; the
       // tangential one breaks a bond sliding across a crack whatever its
       // normal part (the step faces of a zigzag crack slide under compression)

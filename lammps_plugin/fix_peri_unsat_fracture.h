@@ -15,10 +15,11 @@
 #define PERI_UNSAT_FIX_FRACTURE_H
 
 #include "fix.h"
+#include "peri_unsat_stepping.h"
 
 namespace LAMMPS_NS {
 
-class FixPeriUnsatFracture : public Fix {
+class FixPeriUnsatFracture : public Fix, public PeriUnsatBreaking {
  public:
   FixPeriUnsatFracture(class LAMMPS *, int, char **);
   ~FixPeriUnsatFracture() override;
@@ -37,10 +38,11 @@ class FixPeriUnsatFracture : public Fix {
   // all_at_once, else those within the sequential band of the most critical
   // one.  Returns the number of bonds broken (global, each counted once).
   // Collective.
-  bigint evaluate(int do_break, int all_at_once);
+  bigint evaluate(int do_break, int all_at_once) override;
   // the largest criterion ratio of the intact bonds at the current state, as
   // evaluate() would see it, without accepting the state.  Collective.
-  double peek();
+  double peek() override;
+  bigint broken_total() const override { return nbroken_total; }
 
   bigint nbroken_total;    // broken bonds in the system (each counted once)
   bigint nbroken_last;     // broken by the last evaluate()

@@ -20,7 +20,7 @@ using namespace FixConst;
 /* ---------------------------------------------------------------------- */
 
 FixPeriUnsatFriction::FixPeriUnsatFriction(LAMMPS *lmp, int narg, char **arg) :
-    Fix(lmp, narg, arg), sl(nullptr)
+    FixPeriUnsatPerAtom(lmp, narg, arg), sl(nullptr)
 {
   if (!atom->peri_flag || !atom->x0 || !atom->vfrac)
     error->all(FLERR, "fix {} peri/unsat/friction needs atom_style peri (reference positions "
@@ -80,22 +80,11 @@ FixPeriUnsatFriction::FixPeriUnsatFriction(LAMMPS *lmp, int narg, char **arg) :
   thermo_energy = 1;    // the spring energy is part of pe (minimizers need it)
   restart_global = 1;
   restart_peratom = 1;
-  create_attribute = 1;
   dynamic_group_allow = 0;
   work_local = 0.0;
   eflag_energy = 0.0;
-
-  grow_arrays(atom->nmax);
-  atom->add_callback(Atom::GROW);
-  atom->add_callback(Atom::RESTART);
-  for (int i = 0; i < atom->nlocal; i++) set_arrays(i);
-}
-
-FixPeriUnsatFriction::~FixPeriUnsatFriction()
-{
-  atom->delete_callback(id, Atom::GROW);
-  atom->delete_callback(id, Atom::RESTART);
-  memory->destroy(sl);
+  add_array(&sl, 2, "peri/unsat/friction:slip");
+  start();
 }
 
 int FixPeriUnsatFriction::setmask()
@@ -189,6 +178,14 @@ double FixPeriUnsatFriction::compute_scalar()
 
 // 1: interface points; 2: points at the slip limit now; 3: slip work of the
 // committed slip.  Collective.
+std::string FixPeriUnsatFriction::summary()
+{
+  const bigint nlayer = (bigint) compute_vector(0), nsl = (bigint) compute_vector(1);
+  const double w = compute_vector(2);
+  return fmt::format("base friction: {} of {} interface points at the slip limit, slip work "
+                     "{:.6g}", nsl, nlayer, w);
+}
+
 double FixPeriUnsatFriction::compute_vector(int n)
 {
   if (n == 2) {
@@ -249,35 +246,10 @@ void FixPeriUnsatFriction::add_stiffness(double *k) const
 
 /* ---------------------------------------------------------------------- */
 
-void FixPeriUnsatFriction::grow_arrays(int n)
-{
-  memory->grow(sl, n, 2, "peri/unsat/friction:slip");
-}
 
-void FixPeriUnsatFriction::copy_arrays(int i, int j, int)
-{
-  sl[j][0] = sl[i][0];
-  sl[j][1] = sl[i][1];
-}
 
-void FixPeriUnsatFriction::set_arrays(int i)
-{
-  sl[i][0] = sl[i][1] = 0.0;
-}
 
-int FixPeriUnsatFriction::pack_exchange(int i, double *buf)
-{
-  buf[0] = sl[i][0];
-  buf[1] = sl[i][1];
-  return 2;
-}
 
-int FixPeriUnsatFriction::unpack_exchange(int nlocal, double *buf)
-{
-  sl[nlocal][0] = buf[0];
-  sl[nlocal][1] = buf[1];
-  return 2;
-}
 
 void FixPeriUnsatFriction::write_restart(FILE *fp)
 {
@@ -293,21 +265,5 @@ void FixPeriUnsatFriction::restart(char *buf)
   work_local = (comm->me == 0) ? ((double *) buf)[0] : 0.0;
 }
 
-int FixPeriUnsatFriction::pack_restart(int i, double *buf)
-{
-  buf[0] = 3;
-  return pack_exchange(i, &buf[1]) + 1;
-}
 
-void FixPeriUnsatFriction::unpack_restart(int nlocal, int nth)
-{
-  double **extra = atom->extra;
-  int m = 0;
-  for (int i = 0; i < nth; i++) m += static_cast<int>(extra[nlocal][m]);
-  unpack_exchange(nlocal, &extra[nlocal][m + 1]);
-}
 
-double FixPeriUnsatFriction::memory_usage()
-{
-  return 2.0 * atom->nmax * sizeof(double);
-}

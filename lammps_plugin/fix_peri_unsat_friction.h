@@ -29,14 +29,14 @@
 #ifndef PERI_UNSAT_FIX_FRICTION_H
 #define PERI_UNSAT_FIX_FRICTION_H
 
-#include "fix.h"
+#include "fix_peri_unsat_peratom.h"
+#include "peri_unsat_stepping.h"
 
 namespace LAMMPS_NS {
 
-class FixPeriUnsatFriction : public Fix {
+class FixPeriUnsatFriction : public FixPeriUnsatPerAtom, public PeriUnsatAccepting {
  public:
   FixPeriUnsatFriction(class LAMMPS *, int, char **);
-  ~FixPeriUnsatFriction() override;
   int setmask() override;
   void init() override;
   void setup(int) override;
@@ -46,23 +46,14 @@ class FixPeriUnsatFriction : public Fix {
   double compute_scalar() override;
   double compute_vector(int) override;
 
-  void grow_arrays(int) override;
-  void copy_arrays(int, int, int) override;
-  void set_arrays(int) override;
-  int pack_exchange(int, double *) override;
-  int unpack_exchange(int, double *) override;
   void write_restart(FILE *) override;
   void restart(char *) override;
-  int pack_restart(int, double *) override;
-  void unpack_restart(int, int) override;
-  int size_restart(int) override { return 3; }
-  int maxsize_restart() override { return 3; }
-  double memory_usage() override;
 
   // commit the slip of the current (accepted) state: every point beyond its
   // elastic limit keeps its traction and moves its slip to u - (cap/k) e/|e|.
   // Returns the number of points that slipped (all ranks).  Collective.
-  bigint commit();
+  bigint commit() override;
+  std::string summary() override;    // the points at the slip limit and the slip work
   // add each interface point's spring stiffness kt A_i to k[i] (the dynamics'
   // stability bound; the traction's largest slope)
   void add_stiffness(double *k) const;

@@ -18,7 +18,7 @@ using namespace LAMMPS_NS;
 /* ---------------------------------------------------------------------- */
 
 FixPeriUnsatRelaxState::FixPeriUnsatRelaxState(LAMMPS *lmp, int narg, char **arg) :
-    Fix(lmp, narg, arg), xlast(nullptr), dlast(nullptr)
+    FixPeriUnsatPerAtom(lmp, narg, arg), xlast(nullptr), dlast(nullptr)
 {
   if (narg != 3 || strcmp(id, "PERI_UNSAT_RELAX_STATE") != 0)
     error->all(FLERR,
@@ -27,21 +27,16 @@ FixPeriUnsatRelaxState::FixPeriUnsatRelaxState(LAMMPS *lmp, int narg, char **arg
                id, style);
   restart_global = 1;
   restart_peratom = 1;
-  create_attribute = 1;
   nstates = 0;
   load_last = load_prev = 0.0;
-  grow_arrays(atom->nmax);
-  atom->add_callback(Atom::GROW);
-  atom->add_callback(Atom::RESTART);
-  for (int i = 0; i < atom->nlocal; i++) set_arrays(i);
+  add_array(&xlast, 3, "peri/unsat/relax:xlast");
+  add_array(&dlast, 3, "peri/unsat/relax:dlast");
+  start();
 }
 
-FixPeriUnsatRelaxState::~FixPeriUnsatRelaxState()
+void FixPeriUnsatRelaxState::init_atom(int i)
 {
-  atom->delete_callback(id, Atom::GROW);
-  atom->delete_callback(id, Atom::RESTART);
-  memory->destroy(xlast);
-  memory->destroy(dlast);
+  for (int k = 0; k < 3; k++) xlast[i][k] = atom->x[i][k];
 }
 
 /* ---------------------------------------------------------------------- */
@@ -79,45 +74,10 @@ int FixPeriUnsatRelaxState::extrapolate(double load)
 
 /* ---------------------------------------------------------------------- */
 
-void FixPeriUnsatRelaxState::grow_arrays(int n)
-{
-  memory->grow(xlast, n, 3, "peri/unsat/relax:xlast");
-  memory->grow(dlast, n, 3, "peri/unsat/relax:dlast");
-}
 
-void FixPeriUnsatRelaxState::copy_arrays(int i, int j, int)
-{
-  for (int k = 0; k < 3; k++) {
-    xlast[j][k] = xlast[i][k];
-    dlast[j][k] = dlast[i][k];
-  }
-}
 
-void FixPeriUnsatRelaxState::set_arrays(int i)
-{
-  for (int k = 0; k < 3; k++) {
-    xlast[i][k] = atom->x[i][k];
-    dlast[i][k] = 0.0;
-  }
-}
 
-int FixPeriUnsatRelaxState::pack_exchange(int i, double *buf)
-{
-  for (int k = 0; k < 3; k++) {
-    buf[k] = xlast[i][k];
-    buf[3 + k] = dlast[i][k];
-  }
-  return 6;
-}
 
-int FixPeriUnsatRelaxState::unpack_exchange(int nlocal, double *buf)
-{
-  for (int k = 0; k < 3; k++) {
-    xlast[nlocal][k] = buf[k];
-    dlast[nlocal][k] = buf[3 + k];
-  }
-  return 6;
-}
 
 /* ---------------------------------------------------------------------- */
 
@@ -138,21 +98,5 @@ void FixPeriUnsatRelaxState::restart(char *buf)
   load_prev = list[2];
 }
 
-int FixPeriUnsatRelaxState::pack_restart(int i, double *buf)
-{
-  buf[0] = 7;
-  return pack_exchange(i, &buf[1]) + 1;
-}
 
-void FixPeriUnsatRelaxState::unpack_restart(int nlocal, int nth)
-{
-  double **extra = atom->extra;
-  int m = 0;
-  for (int i = 0; i < nth; i++) m += static_cast<int>(extra[nlocal][m]);
-  unpack_exchange(nlocal, &extra[nlocal][m + 1]);
-}
 
-double FixPeriUnsatRelaxState::memory_usage()
-{
-  return 6.0 * atom->nmax * sizeof(double);
-}

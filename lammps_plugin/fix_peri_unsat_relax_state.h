@@ -12,28 +12,16 @@
 #ifndef PERI_UNSAT_FIX_RELAX_STATE_H
 #define PERI_UNSAT_FIX_RELAX_STATE_H
 
-#include "fix.h"
+#include "fix_peri_unsat_peratom.h"
 
 namespace LAMMPS_NS {
 
-class FixPeriUnsatRelaxState : public Fix {
+class FixPeriUnsatRelaxState : public FixPeriUnsatPerAtom {
  public:
   FixPeriUnsatRelaxState(class LAMMPS *, int, char **);
-  ~FixPeriUnsatRelaxState() override;
   int setmask() override { return 0; }
-
-  void grow_arrays(int) override;
-  void copy_arrays(int, int, int) override;
-  void set_arrays(int) override;
-  int pack_exchange(int, double *) override;
-  int unpack_exchange(int, double *) override;
   void write_restart(FILE *) override;
   void restart(char *) override;
-  int pack_restart(int, double *) override;
-  void unpack_restart(int, int) override;
-  int size_restart(int) override { return 7; }
-  int maxsize_restart() override { return 7; }
-  double memory_usage() override;
 
   // record the current positions as an accepted state at load L
   void accept(double load);
@@ -50,6 +38,7 @@ class FixPeriUnsatRelaxState : public Fix {
   double **xlast;       // x of the last accepted state
   double **dlast;       // increment x_k - x_{k-1}
   double load_last, load_prev;
+  void init_atom(int) override;    // a new atom's last position is where it is
 };
 
 }    // namespace LAMMPS_NS

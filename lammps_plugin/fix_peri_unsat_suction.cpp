@@ -18,7 +18,7 @@ using namespace LAMMPS_NS;
 static constexpr double RESTART_VERSION = 1.0;
 
 FixPeriUnsatSuction::FixPeriUnsatSuction(LAMMPS *lmp, int narg, char **arg) :
-    Fix(lmp, narg, arg), suction(nullptr), restored(0), nmax(0)
+    FixPeriUnsatPerAtom(lmp, narg, arg), suction(nullptr), restored(0)
 {
   auto *owner = dynamic_cast<PairPeriUnsat *>(force->pair_match("peri/unsat", 1));
   if (narg != 3 || !owner || !owner->creating_fix || strcmp(id, PairPeriUnsat::FIX_SUCTION_ID) != 0)
@@ -28,52 +28,17 @@ FixPeriUnsatSuction::FixPeriUnsatSuction(LAMMPS *lmp, int narg, char **arg) :
                id, style, PairPeriUnsat::FIX_SUCTION_ID);
   restart_global = 1;
   restart_peratom = 1;
-  create_attribute = 1;
   peratom_flag = 1;    // f_PERI_UNSAT_SUCTION = per-atom suction, dumpable
   size_peratom_cols = 0;
   peratom_freq = 1;
-
-  grow_arrays(atom->nmax);
-  atom->add_callback(Atom::GROW);
-  atom->add_callback(Atom::RESTART);
-  for (int i = 0; i < atom->nlocal; i++) set_arrays(i);
+  add_vector(&suction, "peri/unsat:suction");
+  start();
 }
 
-FixPeriUnsatSuction::~FixPeriUnsatSuction()
-{
-  atom->delete_callback(id, Atom::GROW);
-  atom->delete_callback(id, Atom::RESTART);
-  memory->destroy(suction);
-}
 
-void FixPeriUnsatSuction::grow_arrays(int n)
-{
-  memory->grow(suction, n, "peri/unsat:suction");
-  nmax = n;
-  vector_atom = suction;
-}
 
-void FixPeriUnsatSuction::copy_arrays(int i, int j, int)
-{
-  suction[j] = suction[i];
-}
 
-void FixPeriUnsatSuction::set_arrays(int i)
-{
-  suction[i] = 0.0;
-}
 
-int FixPeriUnsatSuction::pack_exchange(int i, double *buf)
-{
-  buf[0] = suction[i];
-  return 1;
-}
-
-int FixPeriUnsatSuction::unpack_exchange(int nlocal, double *buf)
-{
-  suction[nlocal] = buf[0];
-  return 1;
-}
 
 void FixPeriUnsatSuction::write_restart(FILE *fp)
 {
@@ -94,22 +59,5 @@ void FixPeriUnsatSuction::restart(char *buf)
   restored = 1;
 }
 
-int FixPeriUnsatSuction::pack_restart(int i, double *buf)
-{
-  buf[0] = 2;
-  buf[1] = suction[i];
-  return 2;
-}
 
-void FixPeriUnsatSuction::unpack_restart(int nlocal, int nth)
-{
-  double **extra = atom->extra;
-  int m = 0;
-  for (int i = 0; i < nth; i++) m += static_cast<int>(extra[nlocal][m]);
-  suction[nlocal] = extra[nlocal][m + 1];
-}
 
-double FixPeriUnsatSuction::memory_usage()
-{
-  return (double) nmax * sizeof(double);
-}

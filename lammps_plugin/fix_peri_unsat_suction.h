@@ -11,34 +11,22 @@
 #ifndef PERI_UNSAT_FIX_SUCTION_H
 #define PERI_UNSAT_FIX_SUCTION_H
 
-#include "fix.h"
+#include "fix_peri_unsat_peratom.h"
 
 namespace LAMMPS_NS {
 
-class FixPeriUnsatSuction : public Fix {
+class FixPeriUnsatSuction : public FixPeriUnsatPerAtom {
  public:
   FixPeriUnsatSuction(class LAMMPS *, int, char **);
-  ~FixPeriUnsatSuction() override;
   int setmask() override { return 0; }
-
-  void grow_arrays(int) override;
-  void copy_arrays(int, int, int) override;
-  void set_arrays(int) override;
-  int pack_exchange(int, double *) override;
-  int unpack_exchange(int, double *) override;
   void write_restart(FILE *) override;
   void restart(char *) override;
-  int pack_restart(int, double *) override;
-  void unpack_restart(int, int) override;
-  int size_restart(int) override { return 2; }
-  int maxsize_restart() override { return 2; }
-  double memory_usage() override;
 
   double *suction;    // s_i of local atoms
   int restored;       // 1 when the values came from a restart file
 
  private:
-  int nmax;
+  void arrays_grown() override { vector_atom = suction; }
 };
 
 }    // namespace LAMMPS_NS

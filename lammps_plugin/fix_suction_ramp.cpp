@@ -74,6 +74,7 @@ FixSuctionRamp::FixSuctionRamp(LAMMPS *lmp, int narg, char **arg) :
   restart_global = 1;
 
   kstep = 0;
+  ktarget = 0;
   kfrac = 1.0;
   nsetup = 0;
   external = 0;
@@ -142,6 +143,12 @@ void FixSuctionRamp::set_step(int k, double frac)
   kstep = k;
   kfrac = (k > 0 && frac < 1.0) ? MAX(frac, 0.0) : 1.0;
   external = 1;
+}
+
+int FixSuctionRamp::begin_step(int, int nsteps_relax, double)
+{
+  ktarget = (nsteps_relax == 0) ? kstep : MIN(kstep + 1, nsteps);
+  return ktarget;
 }
 
 void FixSuctionRamp::release()

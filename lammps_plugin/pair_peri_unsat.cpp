@@ -358,7 +358,7 @@ void PairPeriUnsat::compute(int eflag, int vflag)
       const int j = bj[b];
       const double e = be[b], r0b = br0[b];
       const double wVV = bwv[b] * Vi * vfrac[j];
-      const double s = wVV * (r0b * (Ai + coefA[j]) + e * (Bi + coefB[j])) * brinv[b];
+      const double s = bond_force(wVV, r0b, e, Ai + coefA[j], Bi + coefB[j]) * brinv[b];
       const double dx = xx[3 * j] - xi, dy = xx[3 * j + 1] - yi, dz = xx[3 * j + 2] - zi;
       const double sx = s * dx, sy = s * dy, sz = s * dz;
       fx += sx;
@@ -987,7 +987,7 @@ void PairPeriUnsat::stiffness_bound(double *kout)
     for (int b = bstart[i]; b < bstart[i + 1]; b++) {
       const int j = bj[b];
       const double wVV = bwv[b] * Vi * vfrac[j], r0b = br0[b];
-      const double T = wVV * (r0b * (coefA[i] + coefA[j]) + be[b] * (coefB[i] + coefB[j]));
+      const double T = bond_force(wVV, r0b, be[b], coefA[i] + coefA[j], coefB[i] + coefB[j]);
       const double kk = wVV * (coefB[i] + coefB[j]) + std::fabs(T) * brinv[b];
       const double sr = wVV * r0b * brinv[b];
       const double nx = (xx[3 * j] - xi) * sr, ny = (xx[3 * j + 1] - yi) * sr,

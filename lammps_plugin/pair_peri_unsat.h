@@ -73,6 +73,21 @@ class PairPeriUnsat : public Pair {
   const double *coef_P() const { return coefP; }
   const double *intact_volume() const { return vintact; }    // local atoms
 
+  // the bond force density t_ij + t_ji of a bond of reference length r0 and
+  // extension e, with weight w (the influence, times V_i V_j for a force)
+  // and the sums of its ends' coefficients A and B: the one expression of
+  // the bond force, for the forces, the stiffness bound and the fracture fix
+  static double bond_force(double w, double r0, double e, double Asum, double Bsum)
+  {
+    return w * (r0 * Asum + e * Bsum);
+  }
+  // the mechanical extension of that bond: e less the free shrinkage of its
+  // ends (P = -S_r s / (3K) per atom)
+  static double mechanical_extension(double r0, double e, double Psum)
+  {
+    return e + r0 * 0.5 * Psum;
+  }
+
   double saturation(int itype, double s) const;    // S_r of type itype at suction s
   double suction_stress(int itype, double s) const;    // S_r(s) s, overflow-free
   void check_frozen();    // resolve 'frozen' types; error if a frozen point moved

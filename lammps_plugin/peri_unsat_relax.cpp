@@ -39,12 +39,17 @@
      every   M "cmd" ["cmd" ...]      run commands after every M-th load step
      verbose yes | no                 show the output of every minimize (no)
 
-   The solver is LAMMPS' minimize with the user's min_style (cg by default);
-   this command sets etol = 0, ftol, dmax, norm max and the line search.
-   Bonds are broken only at converged states: a relaxation that stops above
-   the tolerance is retried with the other line searches, and if it still
-   fails no bond is broken at that state and the step is reported as not
-   converged, with the reason.
+   The quasi-static modes (staggered, single) relax with LAMMPS' minimize and
+   the user's min_style (cg by default); this command sets etol = 0, ftol,
+   dmax, norm max and the line search.  They break bonds only at converged
+   states: a relaxation that stops above the tolerance is retried with the
+   other line searches, and if it still fails no bond is broken at that state
+   and the step is reported as not converged, with the reason.  Mode dynamic
+   checks and breaks bonds during its damped run, every 'check' steps, and
+   accepts a load step at a settled state that breaks no bond.
+   The modes are strategy classes (peri_unsat_relax_modes.cpp); the loads,
+   breaking and accepting fixes are found by their roles
+   (peri_unsat_stepping.h).
 ------------------------------------------------------------------------- */
 
 #include "peri_unsat_relax.h"
@@ -55,21 +60,19 @@
 #include "error.h"
 #include "exceptions.h"
 #include "fix_peri_unsat_bonds.h"
-#include "fix_peri_unsat_suction.h"
-#include "fix_peri_unsat_dynamics.h"
-#include "fix_peri_unsat_fracture.h"
-#include "fix_peri_unsat_flow.h"
-#include "fix_peri_unsat_friction.h"
 #include "fix_peri_unsat_relax_state.h"
-#include "fix_suction_ramp.h"
+#include "fix_peri_unsat_suction.h"
 #include "force.h"
 #include "input.h"
 #include "lammps.h"
 #include "modify.h"
 #include "pair_peri_unsat.h"
+#include "peri_unsat_relax_modes.h"
+#include "peri_unsat_stepping.h"
 #include "timer.h"
 #include "update.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <mpi.h>
@@ -132,14 +135,39 @@ const char *RelaxPeriUnsat::stop_text(int stop)
 
 /* ---------------------------------------------------------------------- */
 
+RelaxPeriUnsat::RelaxPeriUnsat(LAMMPS *lmp) : Command(lmp) {}
+
+RelaxPeriUnsat::~RelaxPeriUnsat() = default;
+
+/* ----------------------------------------------------------------------
+   the common keywords here; the others belong to the modes, which parse
+   their own (every mode is asked; a keyword of another mode than the chosen
+   one is an error naming the modes it applies to)
+------------------------------------------------------------------------- */
+
 void RelaxPeriUnsat::parse(int narg, char **arg)
 {
-  int iarg = 1;
-  auto is_keyword = [](const std::string &w) {
-    for (const char *k : {"mode", "check", "mass", "safety", "dstress", "passes", "ftol", "ftol/pass", "maxiter", "maxeval", "budget", "unconverged",
-                          "adapt", "warm", "dmax", "verbose", "every", "line", "flow"})
-      if (w == k) return true;
-    return false;
+  static const std::vector<std::string> COMMON = {
+      "mode", "dstress", "passes", "ftol", "maxiter", "maxeval", "budget", "unconverged",
+      "warm", "dmax", "line", "every", "verbose", "flow"};
+  std::vector<std::unique_ptr<RelaxMode>> modes;
+  for (const auto &n : RelaxMode::names()) modes.push_back(RelaxMode::create(n, lmp, *this));
+  auto owners = [&](const std::string &w) {
+    std::vector<RelaxMode *> o;
+    for (auto &m : modes) {
+      const auto k = m->keywords();
+      if (std::find(k.begin(), k.end(), w) != k.end()) o.push_back(m.get());
+    }
+    return o;
+  };
+  auto is_keyword = [&](const std::string &w) {
+    return std::find(COMMON.begin(), COMMON.end(), w) != COMMON.end() || !owners(w).empty();
+  };
+  auto one_of = [](const std::vector<std::string> &words) {
+    std::string text;
+    for (size_t n = 0; n < words.size(); n++)
+      text += (n == 0 ? "" : (n + 1 == words.size() ? " or " : ", ")) + words[n];
+    return text;
   };
   // value checks shared by several keywords (the message names keyword, value and rule)
   auto relative_tol = [&](const std::string &key, const char *val) {
@@ -153,19 +181,23 @@ void RelaxPeriUnsat::parse(int narg, char **arg)
     if (v < 1) error->all(FLERR, "peri/unsat/relax: {} {} must be >= 1", key, v);
     return v;
   };
-  int given_dynamic_key = 0, given_pass_key = 0;
-  std::string dynamic_key, pass_key;
+  std::string chosen = "staggered";
+  struct Given {
+    std::string key;
+    std::vector<std::string> names;
+    std::string kind;    // the owners' kind if they share one
+  };
+  std::vector<Given> given;    // mode keywords, checked against the chosen mode below
+  int iarg = 1;
   while (iarg < narg) {
     const std::string key = arg[iarg];
     if (iarg + 2 > narg) utils::missing_cmd_args(FLERR, "peri/unsat/relax " + key, error);
     const char *val = arg[iarg + 1];
     if (key == "mode") {
-      dynamic = 0;
-      if (strcmp(val, "staggered") == 0) staggered = 1;
-      else if (strcmp(val, "single") == 0) staggered = 0;
-      else if (strcmp(val, "dynamic") == 0) staggered = dynamic = 1;
-      else
-        error->all(FLERR, "peri/unsat/relax: mode '{}' must be staggered, single or dynamic", val);
+      if (!RelaxMode::create(val, lmp, *this))
+        error->all(FLERR, "peri/unsat/relax: mode '{}' must be {}", val,
+                   one_of(RelaxMode::names()));
+      chosen = val;
     } else if (key == "flow") {
       flow_dt = utils::numeric(FLERR, val, false, lmp);
       if (!(flow_dt > 0.0) || !std::isfinite(flow_dt))
@@ -176,33 +208,12 @@ void RelaxPeriUnsat::parse(int narg, char **arg)
       if (!(dstress > 0.0) || !std::isfinite(dstress))
         error->all(FLERR, "peri/unsat/relax: dstress {} must be positive (the largest rise of "
                    "the suction stress S_r s per sub-step, pressure units)", val);
-    } else if (key == "check") {
-      check = count(key, val);
-      given_dynamic_key = 1;
-      dynamic_key = key;
-    } else if (key == "mass") {
-      if (strcmp(val, "adr") == 0) physical_mass = 0;
-      else if (strcmp(val, "physical") == 0) physical_mass = 1;
-      else error->all(FLERR, "peri/unsat/relax: mass '{}' must be adr or physical", val);
-      given_dynamic_key = 1;
-      dynamic_key = key;
-    } else if (key == "safety") {
-      safety = utils::numeric(FLERR, val, false, lmp);
-      if (!(safety > 0.0 && safety <= 1.0))
-        error->all(FLERR, "peri/unsat/relax: safety {} must be in (0, 1] (the fraction of the "
-                   "stable time step)", val);
-      given_dynamic_key = 1;
-      dynamic_key = key;
     } else if (key == "passes") {
       max_passes = utils::inumeric(FLERR, val, false, lmp);
       if (max_passes < 1)
         error->all(FLERR, "peri/unsat/relax: passes {} must be at least 1", max_passes);
     } else if (key == "ftol") {
       ftol_rel = relative_tol(key, val);
-    } else if (key == "ftol/pass") {
-      ftol_pass = relative_tol(key, val);
-      given_pass_key = 1;
-      pass_key = key;
     } else if (key == "maxiter") {
       maxiter = count(key, val);
     } else if (key == "maxeval") {
@@ -217,19 +228,6 @@ void RelaxPeriUnsat::parse(int narg, char **arg)
       else if (strcmp(val, "continue") == 0) stop_unconverged = 0;
       else
         error->all(FLERR, "peri/unsat/relax: unconverged '{}' must be stop or continue", val);
-    } else if (key == "adapt") {
-      given_pass_key = 1;
-      pass_key = key;
-      adapt = utils::numeric(FLERR, val, false, lmp);
-      if (!(adapt > 0.0) || !std::isfinite(adapt))
-        error->all(FLERR, "peri/unsat/relax: adapt {} must be positive (the tolerated excess "
-                   "over a bond's criterion, e.g. 0.05)", val);
-      if (iarg + 3 < narg && strcmp(arg[iarg + 2], "levels") == 0) {
-        adapt_levels = utils::inumeric(FLERR, arg[iarg + 3], false, lmp);
-        if (adapt_levels < 0 || adapt_levels > 40)
-          error->all(FLERR, "peri/unsat/relax: adapt levels {} must be in 0..40", adapt_levels);
-        iarg += 2;
-      }
     } else if (key == "warm") {
       warm = utils::logical(FLERR, val, false, lmp);
     } else if (key == "dmax") {
@@ -253,24 +251,41 @@ void RelaxPeriUnsat::parse(int narg, char **arg)
         error->all(FLERR, "peri/unsat/relax: every {} needs at least one quoted command", every);
       continue;
     } else {
-      error->all(FLERR,
-                 "peri/unsat/relax: unknown keyword '{}'; expected mode, check, mass, safety, dstress, passes, ftol, ftol/pass, maxiter, "
-                 "maxeval, budget, unconverged, adapt, warm, dmax, line, every or verbose",
-                 key);
+      const auto own = owners(key);
+      if (own.empty()) {
+        std::vector<std::string> all = COMMON;
+        for (auto &m : modes)
+          for (const auto &k : m->keywords())
+            if (std::find(all.begin(), all.end(), k) == all.end()) all.push_back(k);
+        error->all(FLERR, "peri/unsat/relax: unknown keyword '{}'; expected {}", key,
+                   one_of(all));
+      }
+      Given g{key, {}, own[0]->kind()};
+      int used = 2;
+      for (auto *m : own) {
+        used = m->keyword(narg, arg, iarg);
+        g.names.emplace_back(m->name());
+        if (g.kind != m->kind()) g.kind.clear();
+      }
+      given.push_back(g);
+      iarg += used;
+      continue;
     }
     iarg += 2;
   }
-  if (given_dynamic_key && !dynamic)
-    error->all(FLERR, "peri/unsat/relax: keyword {} applies to mode dynamic only", dynamic_key);
-  if (given_pass_key && dynamic)
-    error->all(FLERR, "peri/unsat/relax: keyword {} applies to the quasi-static modes (single, "
-               "staggered), not to mode dynamic", pass_key);
-  if (dstress > 0.0 && adapt > 0.0)
-    error->all(FLERR, "peri/unsat/relax: dstress and adapt both sub-step the load; use one");
+  for (auto &m : modes)
+    if (chosen == m->name()) mode = std::move(m);
+  for (const auto &g : given) {
+    if (std::find(g.names.begin(), g.names.end(), chosen) != g.names.end()) continue;
+    std::string names;
+    for (const auto &n : g.names) names += (names.empty() ? "" : ", ") + n;
+    if (g.names.size() == 1)
+      error->all(FLERR, "peri/unsat/relax: keyword {} applies to mode {} only", g.key, names);
+    error->all(FLERR, "peri/unsat/relax: keyword {} applies to the {}modes ({}), not to mode {}",
+               g.key, g.kind.empty() ? "" : g.kind + " ", names, chosen);
+  }
   if (budget < 0) budget = 10 * (bigint) maxeval;
-  if (ftol_pass < 0.0) ftol_pass = ftol_rel;
-  if (ftol_pass < ftol_rel)
-    error->all(FLERR, "peri/unsat/relax: ftol/pass {} must be >= ftol {}", ftol_pass, ftol_rel);
+  mode->check();
 }
 
 /* ----------------------------------------------------------------------
@@ -317,12 +332,8 @@ void RelaxPeriUnsat::command(int narg, char **arg)
   for (int istep = (nsteps == 0 ? 0 : 1); istep <= nsteps; istep++)
     if (load_step(istep)) break;
 
-  for (auto *r : ramps) r->release();
-  for (auto *f : flows) f->paused = 0;
-  if (dyn) {    // a later run of the user's must not integrate with it
-    modify->delete_fix("PERI_UNSAT_DYNAMICS");
-    dyn = nullptr;
-  }
+  for (auto *l : loads) l->release();
+  mode->finish();
   print_summary();
 }
 
@@ -341,45 +352,37 @@ void RelaxPeriUnsat::setup_styles()
   if (!state)
     state = dynamic_cast<FixPeriUnsatRelaxState *>(
         modify->add_fix("PERI_UNSAT_RELAX_STATE all PERI_UNSAT_RELAX_STATE"));
+  mode->setup();
 
-  if (dynamic) {
-    dyn = dynamic_cast<FixPeriUnsatDynamics *>(modify->get_fix_by_id("PERI_UNSAT_DYNAMICS"));
-    if (!dyn) {
-      FixPeriUnsatDynamics::creating = 1;
-      dyn = dynamic_cast<FixPeriUnsatDynamics *>(
-          modify->add_fix("PERI_UNSAT_DYNAMICS all PERI_UNSAT_DYNAMICS"));
-      FixPeriUnsatDynamics::creating = 0;
-    }
-    dyn->configure(physical_mass, safety);
-    for (auto *f : modify->get_fix_list())
-      if (f->time_integrate && f != dyn)
-        error->all(FLERR, "peri/unsat/relax: mode dynamic integrates the atoms itself; fix {} "
-                   "(style {}) integrates them too: unfix it first", f->id, f->style);
+  loads.clear();
+  breakers.clear();
+  accepting.clear();
+  for (auto *f : modify->get_fix_list()) {
+    if (auto *l = dynamic_cast<PeriUnsatLoad *>(f)) loads.push_back(l);
+    if (auto *b = dynamic_cast<PeriUnsatBreaking *>(f)) breakers.push_back(b);
+    if (auto *a = dynamic_cast<PeriUnsatAccepting *>(f)) accepting.push_back(a);
   }
-
-  ramps.clear();
-  for (auto *f : modify->get_fix_by_style("^suction/ramp$"))
-    ramps.push_back(dynamic_cast<FixSuctionRamp *>(f));
-  fractures.clear();
-  for (auto *f : modify->get_fix_by_style("^peri/unsat/fracture$"))
-    fractures.push_back(dynamic_cast<FixPeriUnsatFracture *>(f));
-  frictions.clear();
-  for (auto *f : modify->get_fix_by_style("^peri/unsat/friction$"))
-    frictions.push_back(dynamic_cast<FixPeriUnsatFriction *>(f));
-  flows.clear();
-  for (auto *f : modify->get_fix_by_style("^peri/unsat/flow$"))
-    flows.push_back(dynamic_cast<FixPeriUnsatFlow *>(f));
-  if (flow_dt > 0.0 && flows.empty())
+  const PeriUnsatLoad *timed = nullptr;
+  for (auto *l : loads)
+    if (l->time_driven() && !timed) timed = l;
+  if (flow_dt > 0.0 && !timed)
     error->all(FLERR, "peri/unsat/relax: flow {} needs a fix peri/unsat/flow", flow_dt);
-  if (!flows.empty() && flow_dt <= 0.0)
+  if (timed && flow_dt <= 0.0)
     error->all(FLERR, "peri/unsat/relax: fix {} peri/unsat/flow is defined; give 'flow dt', the "
-               "physical time of one load step", flows[0]->id);
-  if (!flows.empty() && (dstress > 0.0 || adapt > 0.0))
-    error->all(FLERR, "peri/unsat/relax: dstress and adapt sub-step a suction ramp; with fix "
-               "peri/unsat/flow the load step is its time step 'flow dt'");
-  for (auto *f : flows) f->paused = 1;    // the relaxations' own runs are not drying time
-  // the flow needs the bond families and its initial field before it advances
-  if (!flows.empty() && !pair->fix_bonds->built) quietly("run 0 post no");
+               "physical time of one load step", timed->load_id());
+  if (dstress > 0.0 && !can_substep())
+    error->all(FLERR, "peri/unsat/relax: dstress sub-steps a suction ramp; with a load that "
+               "advances in time (fix peri/unsat/flow) the load step is its time step 'flow dt'");
+  for (auto *l : loads) l->hold();
+  // a time-driven load needs the bond families and its initial field before it advances
+  if (timed && !pair->fix_bonds->built) quietly("run 0 post no");
+}
+
+bool RelaxPeriUnsat::can_substep() const
+{
+  for (const auto *l : loads)
+    if (!l->substeps()) return false;
+  return true;
 }
 
 /* ----------------------------------------------------------------------
@@ -412,23 +415,14 @@ void RelaxPeriUnsat::print_header()
 {
   if (comm->me != 0) return;
   utils::logmesg(lmp,
-                 "peri/unsat/relax: {} load steps, mode {}, at most {}{} force "
-                 "evaluations per step, ftol {:g} (between passes {:g}) x {:.4g} x load, dmax "
-                 "{:.4g} ({:.3g} of the "
-                 "spacing), line {}, unconverged {}, warm {}{}, {} ramp(s), {} fracture fix(es)\n",
-                 nsteps,
-                 dynamic ? fmt::format("dynamic (bond checks every {} steps, mass {}, safety "
-                                       "{:g})", check, physical_mass ? "physical" : "adr",
-                                       safety)
-                         : (staggered ? "staggered" : "single"),
-                 dynamic ? "" : fmt::format("{} passes and ", staggered ? max_passes : 1),
-                 budget,
-                 ftol_rel, ftol_pass, area, dmax, dmax / spacing, line,
+                 "peri/unsat/relax: {} load steps, {} {} force evaluations per step, ftol {:g} x "
+                 "{:.4g} x load, dmax {:.4g} ({:.3g} of the spacing), line {}, unconverged {}, "
+                 "warm {}{}, {} load(s), {} fracture fix(es)\n",
+                 nsteps, mode->header(), budget, ftol_rel, area, dmax, dmax / spacing, line,
                  stop_unconverged ? "stop" : "continue", warm ? "yes" : "no",
                  dstress > 0.0 ? fmt::format(", sub-steps of at most {:g} in Sr*s", dstress)
                                : "",
-                 ramps.size(),
-                 fractures.size());
+                 loads.size(), breakers.size());
   utils::logmesg(lmp, table_header());
 }
 
@@ -441,156 +435,91 @@ int RelaxPeriUnsat::load_step(int istep)
 {
   Step sp;
   sp.istep = sp.kshow = istep;
-  for (auto *r : ramps) {
-    sp.knext.push_back((nsteps == 0) ? r->step() : MIN(r->step() + 1, r->last_step()));
-    sp.kshow = sp.knext.back();
-  }
   sp.t0 = sp.tnote = platform::walltime();
-  for (auto *f : flows) f->advance(flow_dt);    // the drying of this load step
-
-  if (dynamic || adapt <= 0.0 || fractures.empty() || ramps.empty() || nsteps == 0)
-    equal_substeps(sp);
-  else
-    adaptive_substeps(sp);
+  for (auto *l : loads) {    // the drying of this load step
+    const int k = l->begin_step(istep, nsteps, flow_dt);
+    if (k >= 0) sp.kshow = k;
+  }
+  mode->load_step(sp);
   return finish_step(sp);
 }
 
 /* ----------------------------------------------------------------------
-   the load at fraction t of the way to this step's: largest suction stress
-   of the ramps (they set the atoms' suction only when the minimization
-   starts) or, without ramps, of the atoms; the force tolerances of that load;
-   then the warm start
+   the load at fraction t of the way to this step's: the largest suction
+   stress of the loads (a ramp sets the atoms' suction only when the
+   minimization starts) or, without loads, of the atoms; the force
+   tolerance of that load; then the warm start
 ------------------------------------------------------------------------- */
 
 void RelaxPeriUnsat::set_load(Step &sp, double t)
 {
-  for (size_t n = 0; n < ramps.size(); n++) ramps[n]->set_step(sp.knext[n], t);
+  for (auto *l : loads) l->set_fraction(t);
   sp.sigall = 0.0;
-  for (auto *r : ramps) sp.sigall = MAX(sp.sigall, r->compute_vector(3));
-  if (ramps.empty()) sp.sigall = current_load();
-  const double fload = area * MAX(sp.sigall, 1.0e-6 * kmax);
-  sp.ftol_abs = ftol_rel * fload;
-  sp.ftol_loose = ftol_pass * fload;
+  for (auto *l : loads) sp.sigall = MAX(sp.sigall, l->load_stress());
+  if (loads.empty()) sp.sigall = current_load();
+  sp.fload = area * MAX(sp.sigall, 1.0e-6 * kmax);
+  sp.ftol_abs = ftol_rel * sp.fload;
   if (warm && state->extrapolate(sp.sigall)) tot.nwarm++;
 }
 
-/* ----------------------------------------------------------------------
-   break-relax passes from a state relaxed to ftol (relaxed) or not: the
-   relaxations after a break are at ftol/pass, a state that breaks nothing
-   is confirmed at ftol.  Returns with st.stop != CONVERGED if a relaxation
-   failed (then nothing was broken at that state).
-------------------------------------------------------------------------- */
-
-void RelaxPeriUnsat::break_relax(Step &sp, bool relaxed)
+void RelaxPeriUnsat::state_accept(const Step &sp)
 {
-  MinStats &st = sp.st;
-  double tol = sp.ftol_abs;
-  while (true) {
-    if (!relaxed) {
-      relax(tol, budget - st.evals, st);
-      sp.passes++;
-      if (st.stop != CONVERGED) return;    // never break bonds at an unconverged state
-    }
-    relaxed = false;
-    bigint nb = 0;
-    for (auto *fr : fractures) nb += fr->evaluate(1, !staggered);
-    sp.broken += nb;
-    base_slip();
-    if (!staggered) return;
-    if (nb == 0) {
-      if (tol <= sp.ftol_abs) return;
-      tol = sp.ftol_abs;    // confirm the crack set at the user's tolerance
-      continue;
-    }
-    tol = sp.ftol_loose;
-    if (sp.passes >= max_passes || st.evals >= budget) {
-      sp.cap = 1;
-      tot.capped++;
-      if (comm->me == 0)
-        error->warning(FLERR,
-                       "peri/unsat/relax: load step {} hit the cap of {} with bonds still "
-                       "breaking; raise '{}' for an equilibrium crack set",
-                       sp.kshow,
-                       sp.passes >= max_passes ? fmt::format("{} break-relax passes", max_passes)
-                                               : fmt::format("{} force evaluations", budget),
-                       sp.passes >= max_passes ? "passes" : "budget");
-      return;
-    }
-    progress_note(sp.tnote, [&](double now) {
-      return fmt::format("load step {} still breaking after {:.0f} s: pass {}, {} bonds "
-                         "broken, {} force evaluations", sp.kshow, now - sp.t0, sp.passes,
-                         sp.broken, st.evals);
-    });
-  }
+  state->accept(sp.sigall);
 }
 
 /* ----------------------------------------------------------------------
-   equal sub-steps (one without dstress), each relaxed (passes or dynamics)
-   and broken
+   equal sub-steps (one without dstress), each settled by the mode
 ------------------------------------------------------------------------- */
 
-void RelaxPeriUnsat::equal_substeps(Step &sp)
+void RelaxPeriUnsat::equal_substeps(Step &sp, const std::function<void(Step &)> &settle)
 {
-  const int nparts = (nsteps == 0) ? 1 : stress_substeps(ramps, sp.knext);
+  const int nparts = (nsteps == 0) ? 1 : stress_substeps();
   for (int j = 1; j <= nparts; j++) {
     const bigint before = sp.broken;
     set_load(sp, (double) j / nparts);
-    if (dynamic) dynamic_relax(sp);
-    else break_relax(sp, false);
+    settle(sp);
     if (sp.st.stop != CONVERGED || sp.cap) break;
     sp.nsub++;
-    if (nparts > 1 && comm->me == 0) {
-      utils::logmesg(lmp,
-                     "peri/unsat/relax:   load step {} sub-step {} of {}: suction {:.6g}, "
-                     "Sr*s {:.6g}, {} bonds broken\n",
-                     sp.kshow, j, nparts, ramps[0]->current_suction(),
-                     ramps[0]->compute_vector(3), sp.broken - before);
-      if (logfile) fflush(logfile);
-    }
+    if (nparts > 1) sub_step_note(sp, fmt::format("{} of {}", j, nparts), sp.broken - before);
     if (j < nparts) state->accept(sp.sigall);
   }
 }
 
 /* ----------------------------------------------------------------------
-   adaptive sub-steps: a trial load whose equilibrium puts some bond past
-   1 + adapt of its criterion is halved (down to 2^-levels of the step), so
-   bonds cross their threshold a few at a time
+   a line for a finished sub-step (collective; rank 0 prints)
 ------------------------------------------------------------------------- */
 
-void RelaxPeriUnsat::adaptive_substeps(Step &sp)
+void RelaxPeriUnsat::sub_step_note(const Step &sp, const std::string &which, bigint broken)
 {
-  MinStats &st = sp.st;
-  double ta = 0.0, tb = 1.0;
-  const double dtmin = std::ldexp(1.0, -adapt_levels);
-  while (true) {
-    set_load(sp, tb);
-    relax(sp.ftol_abs, budget - st.evals, st);
-    sp.passes++;
-    if (st.stop != CONVERGED) break;
-    double rmax = 0.0;
-    for (auto *fr : fractures) rmax = MAX(rmax, fr->peek());
-    if (rmax > 1.0 + adapt && tb - ta > dtmin * (1.0 + 1.0e-12)) {
-      tb = 0.5 * (ta + tb);
-      tot.nbisect++;
-      continue;
-    }
-    const bigint before = sp.broken;
-    break_relax(sp, true);
-    if (st.stop != CONVERGED || sp.cap) break;
-    sp.nsub++;
-    if ((tb < 1.0 || sp.nsub > 1) && comm->me == 0)
-      utils::logmesg(lmp,
-                     "peri/unsat/relax:   load step {} sub-step {} at t = {:.6g}: suction "
-                     "{:.6g}, Sr*s {:.6g}, {} bonds broken\n",
-                     sp.kshow, sp.nsub, tb, ramps[0]->current_suction(),
-                     ramps[0]->compute_vector(3), sp.broken - before);
-    if (comm->me == 0 && logfile) fflush(logfile);
-    if (tb >= 1.0) break;
-    state->accept(sp.sigall);
-    const double dt = tb - ta;
-    ta = tb;
-    tb = MIN(1.0, ta + 2.0 * dt);    // grow the sub-step again while bonds allow
-  }
+  const double s = loads.empty() ? 0.0 : loads[0]->shown_suction();
+  const double sr = loads.empty() ? sp.sigall : loads[0]->load_stress();
+  if (comm->me != 0) return;
+  utils::logmesg(lmp, "peri/unsat/relax:   load step {} sub-step {}: suction {:.6g}, Sr*s "
+                 "{:.6g}, {} bonds broken\n", sp.kshow, which, s, sr, broken);
+  if (logfile) fflush(logfile);
+}
+
+/* ----------------------------------------------------------------------
+   the breaking and accepting fixes at the current state (collective)
+------------------------------------------------------------------------- */
+
+bigint RelaxPeriUnsat::break_bonds(int all_at_once)
+{
+  bigint nb = 0;
+  for (auto *b : breakers) nb += b->evaluate(1, all_at_once);
+  return nb;
+}
+
+double RelaxPeriUnsat::peek_bonds()
+{
+  double rmax = 0.0;
+  for (auto *b : breakers) rmax = MAX(rmax, b->peek());
+  return rmax;
+}
+
+void RelaxPeriUnsat::commit_accepted()
+{
+  for (auto *a : accepting) a->commit();
 }
 
 /* ----------------------------------------------------------------------
@@ -602,14 +531,9 @@ int RelaxPeriUnsat::finish_step(Step &sp)
 {
   const MinStats &st = sp.st;
   bigint total = 0;
-  for (auto *fr : fractures) total += fr->nbroken_total;
-  double s_show = 0.0, sr_show = sp.sigall;
-  if (!ramps.empty()) {
-    s_show = ramps[0]->current_suction();
-    sr_show = ramps[0]->compute_vector(3);
-  } else if (!flows.empty()) {
-    s_show = flows[0]->mean_suction();
-  }
+  for (auto *b : breakers) total += b->broken_total();
+  const double s_show = loads.empty() ? 0.0 : loads[0]->shown_suction();
+  const double sr_show = loads.empty() ? sp.sigall : loads[0]->load_stress();
   std::string flag;
   if (st.stop != CONVERGED)
     flag = fmt::format("  (not converged: {})", stop_text(st.stop));
@@ -661,17 +585,9 @@ int RelaxPeriUnsat::finish_step(Step &sp)
 
 void RelaxPeriUnsat::print_summary()
 {
-  if (!frictions.empty()) {    // collective sums, printed by rank 0
-    double w = 0.0;
-    bigint nsl = 0, nlayer = 0;
-    for (auto *fx : frictions) {
-      nlayer += (bigint) fx->compute_vector(0);
-      nsl += (bigint) fx->compute_vector(1);
-      w += fx->compute_vector(2);
-    }
-    if (comm->me == 0)
-      utils::logmesg(lmp, "peri/unsat/relax: base friction: {} of {} interface points at the slip "
-                     "limit, slip work {:.6g}\n", nsl, nlayer, w);
+  for (auto *a : accepting) {    // collective, printed by rank 0
+    const std::string text = a->summary();
+    if (comm->me == 0 && !text.empty()) utils::logmesg(lmp, "peri/unsat/relax: {}\n", text);
   }
   if (comm->me != 0) return;
   utils::logmesg(lmp,
@@ -741,23 +657,22 @@ void RelaxPeriUnsat::minimize(double ftol_abs, const std::string &ls, bigint eva
 }
 
 /* ----------------------------------------------------------------------
-   number of equal sub-steps (in suction) of the load step to knext such that
-   none raises the suction stress of any ramp by more than dstress
+   number of equal sub-steps (fractions of the load step) such that none
+   raises the suction stress of any load by more than dstress
 ------------------------------------------------------------------------- */
 
-int RelaxPeriUnsat::stress_substeps(const std::vector<FixSuctionRamp *> &ramps,
-                                    const std::vector<int> &knext)
+int RelaxPeriUnsat::stress_substeps()
 {
-  if (dstress <= 0.0 || ramps.empty()) return 1;
+  if (dstress <= 0.0 || loads.empty()) return 1;
   const int MAXPARTS = 4096;
-  auto rise = [&](int parts) {    // largest rise of S_r s of any ramp over one of the parts
+  auto rise = [&](int parts) {    // largest rise of S_r s of any load over one of the parts
     double worst = 0.0;
-    for (size_t n = 0; n < ramps.size(); n++) {
-      ramps[n]->set_step(knext[n], 0.0);
-      double prev = ramps[n]->compute_vector(3);
+    for (auto *l : loads) {
+      l->set_fraction(0.0);
+      double prev = l->load_stress();
       for (int j = 1; j <= parts; j++) {
-        ramps[n]->set_step(knext[n], (double) j / parts);
-        const double cur = ramps[n]->compute_vector(3);
+        l->set_fraction((double) j / parts);
+        const double cur = l->load_stress();
         worst = MAX(worst, std::fabs(cur - prev));
         prev = cur;
       }
@@ -779,62 +694,6 @@ int RelaxPeriUnsat::stress_substeps(const std::vector<FixSuctionRamp *> &ramps,
     else lo = mid;
   }
   return hi;
-}
-
-/* ----------------------------------------------------------------------
-   mode dynamic: damped dynamics from the current positions (a fresh start of
-   the motion), bonds checked every 'check' steps and broken when past their
-   criterion, until a settled state (largest force and largest motion force
-   below the tolerance) breaks no bond, or the budget is spent
-------------------------------------------------------------------------- */
-
-void RelaxPeriUnsat::dynamic_relax(Step &sp)
-{
-  const double ftol_abs = sp.ftol_abs;
-  MinStats &st = sp.st;
-  bigint &broken = sp.broken;
-  int &passes = sp.passes;
-  const bigint step0 = update->ntimestep, eval0 = pair->neval;
-  const double t0 = platform::walltime();
-  double tnote = t0;
-  int first = 1;
-  st.stop = CONVERGED;
-  st.lines_tried = "none (dynamics)";
-  while (true) {
-    const bigint used = st.evals + (pair->neval - eval0);
-    if (used >= budget) {
-      st.stop = BUDGET;
-      break;
-    }
-    run_dynamics((int) MIN((bigint) check, budget - used), first);
-    first = 0;
-    if (timed_out()) {
-      st.stop = TIMEOUT;
-      break;
-    }
-    st.fnorm = force_norm_max();
-    if (!std::isfinite(st.fnorm))
-      error->all(FLERR, "peri/unsat/relax: the force norm is not finite in mode dynamic; the "
-                 "load or the material gives no finite equilibrium");
-    const bool settled = st.fnorm <= ftol_abs && dyn->motion_force() <= ftol_abs;
-    bigint nb = 0;
-    for (auto *fr : fractures) nb += fr->evaluate(1, 1);
-    passes++;
-    if (nb > 0) {
-      broken += nb;
-      dyn->update_mass(1);
-    } else if (settled) {
-      base_slip();
-      break;
-    }
-    progress_note(tnote, [&](double now) {
-      return fmt::format("dynamics after {:.0f} s: {} steps, {} bonds broken, largest force "
-                         "{:.4g} (tolerance {:.4g})", now - t0, update->ntimestep - step0,
-                         broken, st.fnorm, ftol_abs);
-    });
-  }
-  st.iters += update->ntimestep - step0;
-  st.evals += pair->neval - eval0;
 }
 
 /* ----------------------------------------------------------------------
@@ -865,16 +724,6 @@ int RelaxPeriUnsat::timed_out()
   MPI_Bcast(&out, 1, MPI_INT, 0, world);
   if (out) timer->force_timeout();
   return out;
-}
-
-/* ----------------------------------------------------------------------
-   nsteps of LAMMPS' run with the dynamics fix, quiet unless verbose; pre
-   sets the run up (forces of the start state, a fresh start of the motion)
-------------------------------------------------------------------------- */
-
-void RelaxPeriUnsat::run_dynamics(int nsteps, int pre)
-{
-  quietly(fmt::format("run {} pre {} post no", nsteps, pre ? "yes" : "no"));
 }
 
 /* ----------------------------------------------------------------------
@@ -942,14 +791,4 @@ int RelaxPeriUnsat::history_matches()
       if (x[i][k] != state->last_position(i)[k]) bad = 1;
   MPI_Allreduce(&bad, &all, 1, MPI_INT, MPI_MAX, world);
   return !all;
-}
-
-/* ----------------------------------------------------------------------
-   commit the slip of the frictional bases at an accepted state (the forces
-   there are unchanged by it).  Collective.
-------------------------------------------------------------------------- */
-
-void RelaxPeriUnsat::base_slip()
-{
-  for (auto *fx : frictions) fx->commit();
 }

@@ -1,11 +1,11 @@
 /* -*- c++ -*- ----------------------------------------------------------
    peri-unsat: command peri/unsat/relax
-   Load stepping: advance every fix suction/ramp by one load step, relax
-   with LAMMPS' minimize, evaluate fix peri/unsat/fracture at the converged
-   state, break, relax again, until a converged state breaks no bond
-   (staggered) or once per load step (single); or relax by damped explicit
-   dynamics with bond checks during the run until a settled state breaks no
-   bond (dynamic).  One line per load step.
+   Load stepping: each load step starts every load (fix suction/ramp, fix
+   peri/unsat/flow: the PeriUnsatLoad role), relaxes and breaks bonds by the
+   chosen mode (a RelaxMode strategy, peri_unsat_relax_modes.h: staggered,
+   single, dynamic), commits the accepted state and prints one table row.
+   This class owns the step loop, the table, the totals and the services the
+   modes share (relaxation by LAMMPS' minimize, sub-steps, bond checks).
 ------------------------------------------------------------------------- */
 
 #ifndef PERI_UNSAT_RELAX_H
@@ -14,48 +14,24 @@
 #include "command.h"
 
 #include <functional>
+#include <memory>
 #include <string>
 #include <vector>
 
 namespace LAMMPS_NS {
 
+class PeriUnsatLoad;
+class PeriUnsatBreaking;
+class PeriUnsatAccepting;
+class RelaxMode;
+
 class RelaxPeriUnsat : public Command {
  public:
-  RelaxPeriUnsat(class LAMMPS *lmp) : Command(lmp) {}
+  RelaxPeriUnsat(class LAMMPS *lmp);
+  ~RelaxPeriUnsat() override;
   void command(int, char **) override;
 
- private:
-  int staggered = 1;
-  int dynamic = 0;        // mode dynamic: damped explicit dynamics, bonds checked during the run
-  int check = 10;         // dynamic: steps between bond checks
-  int physical_mass = 0;  // dynamic: 1 = rho V and the stable dt, 0 = fictitious masses (ADR)
-  double safety = 0.9;    // dynamic: fraction of the stable time step
-  double dstress = 0.0;   // > 0: sub-steps raise the suction stress S_r s by at most this
-  double flow_dt = 0.0;   // > 0: each load step advances the flow fixes by this time
-  int max_passes = 1000;
-  double ftol_rel = 1.0e-6;
-  double ftol_pass = -1.0;    // relative tolerance of passes after a break (< 0: = ftol)
-  int maxiter = 20000;
-  int maxeval = 50000;
-  bigint budget = -1;     // force evaluations per load step; < 0: 10 x maxeval
-  int stop_unconverged = 1;
-  int warm = 1;
-  double adapt = 0.0;     // > 0: sub-step while a bond would pass 1 + adapt of its criterion
-  int adapt_levels = 6;   // at most 2^levels sub-steps of one load step          // start each load step from the extrapolated displacement
-  double dmax = -1.0;    // < 0: 1% of the mean point spacing
-  int verbose = 0;
-  std::string line = "forcezero";
-  int every = 0;
-  std::vector<std::string> every_cmds;
-  double progress_every = 10.0;    // seconds between progress lines within a load step
-
-  class PairPeriUnsat *pair = nullptr;
-  class FixPeriUnsatRelaxState *state = nullptr;
-  class FixPeriUnsatDynamics *dyn = nullptr;
-  std::vector<class FixPeriUnsatFriction *> frictions;
-  double current_load();
-  int history_matches();
-
+  // ---- what the modes share -------------------------------------------
   enum Stop { CONVERGED = 0, MAXITER, MAXEVAL, TIMEOUT, STALLED, BUDGET };
   static const char *stop_text(int);
 
@@ -65,46 +41,78 @@ class RelaxPeriUnsat : public Command {
     int stop = CONVERGED;          // why the last relaxation stopped
     std::string lines_tried;       // line searches used by the last relaxation
   };
-  // what command() drives and the scales it works in (setup_styles, setup_scales)
-  std::vector<class FixSuctionRamp *> ramps;
-  std::vector<class FixPeriUnsatFracture *> fractures;
-  std::vector<class FixPeriUnsatFlow *> flows;
-  int nsteps = 0;
-  double vbar = 0.0, spacing = 0.0, area = 0.0, kmax = 0.0;
   struct Totals {
     bigint iters = 0, evals = 0, broken = 0, nbisect = 0;
     int passes = 0, unconv = 0, capped = 0, nrun = 0, stopped_at = -1, nwarm = 0;
-  } tot;
+  };
   // one load step in progress
   struct Step {
     int istep = 0, kshow = 0, passes = 0, cap = 0, nsub = 0;
-    std::vector<int> knext;
     MinStats st;
     bigint broken = 0;
-    double t0 = 0.0, tnote = 0.0, sigall = 0.0, ftol_abs = 0.0, ftol_loose = 0.0;
+    double t0 = 0.0, tnote = 0.0, sigall = 0.0, fload = 0.0, ftol_abs = 0.0;
+    // fload: the force scale of the load, ftol_abs = ftol x fload
   };
+
+  // settings common to every mode (parse)
+  int nsteps = 0;
+  double dstress = 0.0;   // > 0: sub-steps raise the suction stress S_r s by at most this
+  double flow_dt = 0.0;   // > 0: each load step advances the time-driven loads by this time
+  int max_passes = 1000;
+  double ftol_rel = 1.0e-6;
+  bigint budget = -1;     // force evaluations per load step; < 0: 10 x maxeval
+  Totals tot;
+
+  class PairPeriUnsat *pair = nullptr;
+  class FixPeriUnsatRelaxState *state = nullptr;
+  std::vector<PeriUnsatLoad *> loads;
+  std::vector<PeriUnsatBreaking *> breakers;
+  std::vector<PeriUnsatAccepting *> accepting;
+
+  // the load at fraction t of this load step, its force tolerances, the warm start
+  void set_load(Step &, double t);
+  void state_accept(const Step &);    // a sub-step's state joins the warm-start history
+  // equal sub-steps (dstress; one without it), each settled by settle(sp)
+  void equal_substeps(Step &, const std::function<void(Step &)> &settle);
+  void relax(double ftol_abs, bigint evals_left, MinStats &);    // minimize, line fallback
+  bigint break_bonds(int all_at_once);    // every breaking fix, at the current state
+  double peek_bonds();                    // the largest criterion ratio, nothing broken
+  void commit_accepted();                 // every accepting fix, at an accepted state
+  double force_norm_max();
+  void quietly(const std::string &cmd);
+  int timed_out();
+  void progress_note(double &tlast, const std::function<std::string(double)> &text);
+  void sub_step_note(const Step &, const std::string &where, bigint broken);
+  bool can_substep() const;               // every load can take fractions of a step
+
+ private:
+  // settings of the relaxations (parse)
+  int maxiter = 20000;
+  int maxeval = 50000;
+  int stop_unconverged = 1;
+  int warm = 1;           // start each load step from the extrapolated displacement
+  double dmax = -1.0;     // < 0: 1% of the mean point spacing
+  int verbose = 0;
+  std::string line = "forcezero";
+  int every = 0;
+  std::vector<std::string> every_cmds;
+  double progress_every = 10.0;    // seconds between progress lines within a load step
+  std::unique_ptr<RelaxMode> mode;
+
+  double vbar = 0.0, spacing = 0.0, area = 0.0, kmax = 0.0;
+
+  double current_load();
+  int history_matches();
+  void parse(int, char **);
+  void check_system();
   void setup_styles();
   void setup_scales();
   void print_header();
   int load_step(int istep);    // 1: the load stepping stops here
-  void set_load(Step &, double t);
-  void break_relax(Step &, bool relaxed);
-  void equal_substeps(Step &);
-  void adaptive_substeps(Step &);
   int finish_step(Step &);
   void print_summary();
-  void parse(int, char **);
-  void check_system();
   void minimize(double ftol_abs, const std::string &ls, bigint evalcap, MinStats &);
-  void relax(double ftol_abs, bigint evals_left, MinStats &);
-  double force_norm_max();
-  void run_dynamics(int nsteps, int pre);
-  void quietly(const std::string &cmd);
-  int timed_out();
-  void progress_note(double &tlast, const std::function<std::string(double)> &text);
-  void base_slip();
-  int stress_substeps(const std::vector<class FixSuctionRamp *> &, const std::vector<int> &);
-  void dynamic_relax(Step &);
+  int stress_substeps();
 };
 
 }    // namespace LAMMPS_NS

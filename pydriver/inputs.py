@@ -120,21 +120,23 @@ def input_text(scene, geom, data_name: str, dump_dir: str = "dumps", alt_dir: st
     sK, sG = _fmt(K * PRESSURE), _fmt(G * PRESSURE)
     ah = scene["container"]["adhesion_horizon"]
     adh_delta = ah * LENGTH if ah > 0 else delta
-    # keywords whose plugin default is the schema's are written only when set
-    maxiter = (f" maxiter {sv['maxiter']}" if sv["maxiter"] != lookup("solver.maxiter").default
-               else "")
+    # the optional relax keywords: those whose plugin default is the schema's
+    # are written only when set
+    relax_opts = ""
+    if sv["maxiter"] != lookup("solver.maxiter").default:
+        relax_opts += f" maxiter {sv['maxiter']}"
     if not sv["warm"]:
-        maxiter += " warm no"
+        relax_opts += " warm no"
     if sv["ftol_pass"] > 0 and sv["ftol_pass"] != sv["ftol"]:
-        maxiter += f" ftol/pass {_fmt(sv['ftol_pass'])}"
+        relax_opts += f" ftol/pass {_fmt(sv['ftol_pass'])}"
     if sv["adapt"] > 0:
-        maxiter += f" adapt {_fmt(sv['adapt'])}"
+        relax_opts += f" adapt {_fmt(sv['adapt'])}"
     if sv["dstress"] > 0:
-        maxiter += f" dstress {_fmt(sv['dstress'] * PRESSURE)}"
+        relax_opts += f" dstress {_fmt(sv['dstress'] * PRESSURE)}"
     if sv["check"] != lookup("solver.check").default:
-        maxiter += f" check {sv['check']}"
+        relax_opts += f" check {sv['check']}"
     if sv["mass"] != lookup("solver.mass").default:
-        maxiter += f" mass {sv['mass']}"
+        relax_opts += f" mass {sv['mass']}"
     flow_dt = (f" flow {_fmt(scene.flow_parameters()['step_time'] * units.TIME)}"
                if scene["flow"]["enabled"] else "")
     read_data = f"read_data       {input_word(data_name, 'data file')}"
@@ -211,7 +213,7 @@ thermo_style    custom step {"f_flow[5] f_flow[1]" if flow else "f_dry[1] f_dry[
 run             0 post no                          # families, load step 0, reference dumps
 {dump.replace(f'$({counter}:%04.0f)', '0000')}
 {bonds}
-peri/unsat/relax {lo['steps']} mode {sv['mode']} ftol {_fmt(sv['ftol'])} passes {sv['passes']} dmax {_fmt(sv['dmax_fraction'] * spacing)}{maxiter}{flow_dt} every {out['dump_every']} "{dump}" "{broken}"
+peri/unsat/relax {lo['steps']} mode {sv['mode']} ftol {_fmt(sv['ftol'])} passes {sv['passes']} dmax {_fmt(sv['dmax_fraction'] * spacing)}{relax_opts}{flow_dt} every {out['dump_every']} "{dump}" "{broken}"
 """
     if lo["steps"] % out["dump_every"]:
         for d in (dump, broken):

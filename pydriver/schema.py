@@ -87,19 +87,19 @@ class Field:
         return self.disc if kind == "disc" and self.disc is not NOTSET else self.default
 
 
-def F(default, doc="", dim=None, rule="", **kw):
+def real(default, doc="", dim=None, rule="", **kw):
     return Field("float", default, doc, dim=dim, rule=rule, **kw)
 
 
-def I(default, doc="", rule="", **kw):         # noqa: E743
+def integer(default, doc="", rule="", **kw):
     return Field("int", default, doc, rule=rule, **kw)
 
 
-def C(choices, default, doc="", **kw):
+def choice(choices, default, doc="", **kw):
     return Field("choice", default, doc, choices=tuple(choices), **kw)
 
 
-def B(default, doc="", **kw):
+def flag(default, doc="", **kw):
     return Field("bool", default, doc, **kw)
 
 
@@ -142,25 +142,25 @@ QUASI_STATIC = ("solver.mode", ("staggered", "single"))
 # the fields of each per-pair fracture table, and the tables with their
 # LAMMPS type pairs and defaults
 PAIR_FIELDS = {
-    "energy": lambda d, who: F(d["energy"], f"critical energy release rate G0 of {who} bonds "
+    "energy": lambda d, who: real(d["energy"], f"critical energy release rate G0 of {who} bonds "
                                "(0 = off)", "energy/area", ">= 0", keyword="energy"),
-    "critical_stretch": lambda d, who: F(d["critical_stretch"], f"critical stretch of {who} "
+    "critical_stretch": lambda d, who: real(d["critical_stretch"], f"critical stretch of {who} "
                                          "bonds (0 = off)", None, ">= 0", keyword="stretch"),
-    "shear": lambda d, who: F(d.get("shear", 0.0), f"critical tangential strain gamma_c of "
+    "shear": lambda d, who: real(d.get("shear", 0.0), f"critical tangential strain gamma_c of "
                               f"{who} bonds: the relative displacement of the ends across the "
                               "bond, rotation and free shrinkage removed, over r0; with the "
                               "stretch under an elliptic envelope (0 = off)", None, ">= 0",
                               keyword="shear",
                               emit=lambda v, t: f"shear {v:.10g}" if v > 0 else ""),
-    "scatter": lambda d, who: C(("none", "weibull", "normal"), "none",
+    "scatter": lambda d, who: choice(("none", "weibull", "normal"), "none",
                                 f"per-bond strength factor of {who} bonds on both criteria, "
                                 "a pure function of scene.seed and the two atom tags",
                                 keyword="scatter", emit=_scatter_words),
-    "scatter_value": lambda d, who: F(0.0, "the scatter's Weibull modulus or coefficient of "
+    "scatter_value": lambda d, who: real(0.0, "the scatter's Weibull modulus or coefficient of "
                                       "variation", None, "a Weibull modulus >= 1, or a normal "
                                       "CoV in (0, 0.3]", check=_scatter_ok,
                                       emit=lambda v, t: ""),
-    "scatter_per": lambda d, who: C(("bond", "point"), "bond",
+    "scatter_per": lambda d, who: choice(("bond", "point"), "bond",
                                     "bond: one factor per bond; point: one per point, a bond "
                                     "taking the smaller of its two points' (weak points act "
                                     "as flaws)", emit=lambda v, t: ""),
@@ -199,152 +199,152 @@ SCHEMA: dict[str, dict] = {
                       rule="1-64 letters, digits, '_', '-', '+' or '.', starting with a letter "
                            "or digit, no '..', not a name the driver uses for its own files "
                            f"({', '.join(sorted(RESERVED_NAMES))})", check=_name_ok),
-        "kind": C(KINDS, REQUIRED, "the experiment: bar (section 3.1) or disc (section 3.2)"),
-        "seed": I(1, "seeds the disc's points and the strength scatter; recorded with every "
+        "kind": choice(KINDS, REQUIRED, "the experiment: bar (section 3.1) or disc (section 3.2)"),
+        "seed": integer(1, "seeds the disc's points and the strength scatter; recorded with every "
                   "result", f"in 0..{2**31 - 1}"),
         "description": Field("str", "", "one line, written into the input as a comment",
                              rule=f"one line of at most {MAX_DESCRIPTION} printable characters",
                              check=_description_ok),
     },
     "geometry": {
-        "length": F(0.295, "bar length", "length", "> 0", kinds=BAR),
-        "width": F(0.012, "bar width", "length", "> 0", kinds=BAR),
-        "thickness": F(0.003, "soil thickness", "length", "> 0", disc=0.004),
+        "length": real(0.295, "bar length", "length", "> 0", kinds=BAR),
+        "width": real(0.012, "bar width", "length", "> 0", kinds=BAR),
+        "thickness": real(0.003, "soil thickness", "length", "> 0", disc=0.004),
         "grid": Field("list3int", [196, 7, 2], "bar points along x, y, z (equal cells)",
                       rule="three positive integers nx ny nz", kinds=BAR),
-        "diameter": F(0.118, "disc diameter", "length", "> 0", kinds=DISC),
-        "points": I(23000, "disc points (Poisson-disc sampled)", ">= 100", kinds=DISC),
-        "radius_min": F(0.0005, "smallest point radius", "length", "> 0", kinds=DISC),
-        "radius_max": F(0.001, "largest point radius", "length", ">= radius_min", kinds=DISC),
+        "diameter": real(0.118, "disc diameter", "length", "> 0", kinds=DISC),
+        "points": integer(23000, "disc points (Poisson-disc sampled)", ">= 100", kinds=DISC),
+        "radius_min": real(0.0005, "smallest point radius", "length", "> 0", kinds=DISC),
+        "radius_max": real(0.001, "largest point radius", "length", ">= radius_min", kinds=DISC),
     },
     "material": {
-        "youngs_modulus": F(50e6, "Young's modulus E", "pressure", "> 0", disc=30e6),
-        "poisson_ratio": F(0.33, "Poisson's ratio", None, "in (-1, 0.5)", disc=0.3),
-        "horizon": F(0.003, "peridynamic horizon delta", "length",
+        "youngs_modulus": real(50e6, "Young's modulus E", "pressure", "> 0", disc=30e6),
+        "poisson_ratio": real(0.33, "Poisson's ratio", None, "in (-1, 0.5)", disc=0.3),
+        "horizon": real(0.003, "peridynamic horizon delta", "length",
                      "> the largest point spacing", check=_horizon_ok),
-        "density": F(1800.0, "mass density (self-weight, physical masses)", "density", "> 0"),
-        "vg_sa": F(20e3, "van Genuchten air-entry suction", "pressure", "> 0"),
-        "vg_n": F(2.0, "van Genuchten n", None, "> 1"),
-        "vg_s1": F(0.0, "residual degree of saturation", None, "in [0, 1]"),
-        "vg_s2": F(1.0, "saturated degree of saturation", None, "in [vg_s1, 1]"),
-        "influence": C(("inverse", "unit", "gaussian"), "inverse", "influence function"),
+        "density": real(1800.0, "mass density (self-weight, physical masses)", "density", "> 0"),
+        "vg_sa": real(20e3, "van Genuchten air-entry suction", "pressure", "> 0"),
+        "vg_n": real(2.0, "van Genuchten n", None, "> 1"),
+        "vg_s1": real(0.0, "residual degree of saturation", None, "in [0, 1]"),
+        "vg_s2": real(1.0, "saturated degree of saturation", None, "in [vg_s1, 1]"),
+        "influence": choice(("inverse", "unit", "gaussian"), "inverse", "influence function"),
     },
     "fracture": {
         "soil": _pair_table("soil"),
         "adhesion": _pair_table("adhesion"),
         "wall": _pair_table("wall"),
-        "sequential": F(0.01, "share of the critical bonds broken per pass", None, "in (0, 1]"),
-        "select": C(("global", "local"), "global", "which bonds a pass breaks: the worst "
+        "sequential": real(0.01, "share of the critical bonds broken per pass", None, "in (0, 1]"),
+        "select": choice(("global", "local"), "global", "which bonds a pass breaks: the worst "
                     "everywhere, or the worst of each neighbourhood"),
     },
     "container": {
-        "bed": B(True, "a base under the soil"),
-        "notches": I(5, "notches in the bar's bed, at x = L (i + 1/2) / notches", ">= 0",
+        "bed": flag(True, "a base under the soil"),
+        "notches": integer(5, "notches in the bar's bed, at x = L (i + 1/2) / notches", ">= 0",
                      kinds=BAR),
-        "notch_width": F(0.003, "notch width", "length", "> 0", kinds=BAR),
-        "notch_style": C(("strip", "ridge"), "strip",
+        "notch_width": real(0.003, "notch width", "length", "> 0", kinds=BAR),
+        "notch_style": choice(("strip", "ridge"), "strip",
                          "strip: bed points bonded to the soil's base; ridge: rigid ridges "
                          "across the width, into the soil", kinds=BAR),
-        "notch_height": F(1.0, "the ridges' height as a fraction of the soil thickness", None,
+        "notch_height": real(1.0, "the ridges' height as a fraction of the soil thickness", None,
                           "in (0, 1]", kinds=BAR),
-        "walls": B(True, "end walls (bar) or the ring (disc)"),
-        "spacing": F(0.0, "container point spacing (0 = the soil spacing)", "length", ">= 0"),
-        "adhesion_horizon": F(0.0, "reach of the soil-base adhesion bonds (0 = the soil's "
+        "walls": flag(True, "end walls (bar) or the ring (disc)"),
+        "spacing": real(0.0, "container point spacing (0 = the soil spacing)", "length", ">= 0"),
+        "adhesion_horizon": real(0.0, "reach of the soil-base adhesion bonds (0 = the soil's "
                               "horizon)", "length", "in [0, material.horizon]"),
-        "base": C(("bonded", "frictional"), "bonded",
+        "base": choice(("bonded", "frictional"), "bonded",
                   "bonded: the disc's base plate bonded to the soil (adhesion bonds; the bar's "
                   "bed as its notches say); frictional: the base plate in contact only and the "
                   "soil's bottom layer sliding on the base (fix peri/unsat/friction)"),
-        "base_stiffness": F(0.0, "shear stiffness of a frictional base (0 = G / the soil's "
+        "base_stiffness": real(0.0, "shear stiffness of a frictional base (0 = G / the soil's "
                             "spacing)", "pressure/length", ">= 0", applies=FRICTIONAL),
-        "base_cohesion": F(0.0, "shear strength of a frictional base (interface cohesion)",
+        "base_cohesion": real(0.0, "shear strength of a frictional base (interface cohesion)",
                            "pressure", ">= 0", applies=FRICTIONAL),
-        "base_friction": F(0.0, "friction coefficient of a frictional base, on the self-weight "
+        "base_friction": real(0.0, "friction coefficient of a frictional base, on the self-weight "
                            "rho g thickness", None, ">= 0", applies=FRICTIONAL),
-        "base_normal_stiffness": F(0.0, "normal stiffness of an adhesive frictional base "
+        "base_normal_stiffness": real(0.0, "normal stiffness of an adhesive frictional base "
                                    "(0 = contact only; without it the layer curls off the base)",
                                    "pressure/length", ">= 0", applies=FRICTIONAL),
     },
     "contact": {
-        "enabled": B(True, "short-range contact forces (soil-container, closing cracks)"),
-        "c_sh": F(2.5e19, "contact stiffness", "force/volume^2", "> 0"),
-        "r_sh": F(0.00075, "contact distance", "length", "in (0, material.horizon]"),
+        "enabled": flag(True, "short-range contact forces (soil-container, closing cracks)"),
+        "c_sh": real(2.5e19, "contact stiffness", "force/volume^2", "> 0"),
+        "r_sh": real(0.00075, "contact distance", "length", "in (0, material.horizon]"),
     },
     "loading": {
-        "suction_start": F(0.0, "suction at load step 0", "pressure", ">= 0"),
-        "suction_end": F(250e3, "suction at the last load step", "pressure", ">= suction_start",
+        "suction_start": real(0.0, "suction at load step 0", "pressure", ">= 0"),
+        "suction_end": real(250e3, "suction at the last load step", "pressure", ">= suction_start",
                          disc=4e6),
-        "steps": I(250, "load steps", f"in 1..{MAX_STEPS}", disc=200),
-        "duration": F(0.0, "drying time of a flow scene (each load step is duration / steps; "
+        "steps": integer(250, "load steps", f"in 1..{MAX_STEPS}", disc=200),
+        "duration": real(0.0, "drying time of a flow scene (each load step is duration / steps; "
                       "the suction then comes from the flow, starting at suction_start, and "
                       "suction_end only bounds the small-strain check)", "time", ">= 0"),
     },
     "flow": {
-        "enabled": B(False, "drying from the top surface by unsaturated flow (fix "
+        "enabled": flag(False, "drying from the top surface by unsaturated flow (fix "
                      "peri/unsat/flow) instead of a uniform suction ramp"),
-        "porosity": F(0.4, "porosity", None, "in (0, 1)", applies=FLOW),
-        "conductivity": F(1e-9, "saturated hydraulic conductivity K_h", "velocity", "> 0",
+        "porosity": real(0.4, "porosity", None, "in (0, 1)", applies=FLOW),
+        "conductivity": real(1e-9, "saturated hydraulic conductivity K_h", "velocity", "> 0",
                           applies=FLOW),
-        "storage": F(0.0, "specific storage (0 = 1/K, the drained compressibility of the "
+        "storage": real(0.0, "specific storage (0 = 1/K, the drained compressibility of the "
                      "skeleton)", "compliance", ">= 0", applies=FLOW),
-        "evaporation": F(3e-3 / 86400, "potential evaporation rate from the top surface "
+        "evaporation": real(3e-3 / 86400, "potential evaporation rate from the top surface "
                          "(3 mm/day)", "velocity", ">= 0", applies=FLOW),
-        "humidity": F(0.5, "relative humidity of the air (Kelvin's law at the surface)", None,
+        "humidity": real(0.5, "relative humidity of the air (Kelvin's law at the surface)", None,
                       "in [0, 1)", applies=FLOW),
-        "temperature": F(293.15, "temperature of Kelvin's law", "temperature", "> 0",
+        "temperature": real(293.15, "temperature of Kelvin's law", "temperature", "> 0",
                          applies=FLOW),
-        "crack_damage": F(0.5, "points whose damage reaches this evaporate through their "
+        "crack_damage": real(0.5, "points whose damage reaches this evaporate through their "
                           "crack faces too (0 = off)", None, "in [0, 1]", applies=FLOW),
-        "implicit": B(False, "backward Euler for the flow (one step per load step, for starts "
+        "implicit": flag(False, "backward Euler for the flow (one step per load step, for starts "
                       "from saturation) instead of explicit sub-steps", applies=FLOW),
     },
     "solver": {
-        "preset": C(("none", "fast", "balanced", "accurate"), "none",
+        "preset": choice(("none", "fast", "balanced", "accurate"), "none",
                     "fills the solver fields the scene does not set (PRESETS; measured cost "
                     "and error in doc/peri_unsat_relax.md)"),
-        "mode": C(("staggered", "single", "dynamic"), "staggered",
+        "mode": choice(("staggered", "single", "dynamic"), "staggered",
                   "staggered/single: quasi-static minimisation; dynamic: damped explicit "
                   "dynamics"),
-        "check": I(10, "dynamics steps between bond checks", ">= 1", applies=DYNAMIC,
+        "check": integer(10, "dynamics steps between bond checks", ">= 1", applies=DYNAMIC,
                    keyword="check"),
-        "mass": C(("adr", "physical"), "adr", "fictitious masses (adaptive dynamic "
+        "mass": choice(("adr", "physical"), "adr", "fictitious masses (adaptive dynamic "
                   "relaxation) or rho V", applies=DYNAMIC, keyword="mass"),
-        "ftol": F(1e-6, "force tolerance of a relaxation (relative)", None, "> 0"),
-        "dmax_fraction": F(0.01, "largest line-search move, as a fraction of the spacing",
+        "ftol": real(1e-6, "force tolerance of a relaxation (relative)", None, "> 0"),
+        "dmax_fraction": real(0.01, "largest line-search move, as a fraction of the spacing",
                            None, "in (0, 0.5]"),
-        "passes": I(1000, "break-relax passes per load step at most", ">= 1"),
-        "maxiter": I(20000, "minimizer iterations per relaxation", ">= 1", keyword="maxiter"),
-        "warm": B(True, "start each load step from the extrapolated displacement"),
-        "ftol_pass": F(0.0, "tolerance between break passes (0 = ftol)", None, ">= ftol, or 0",
+        "passes": integer(1000, "break-relax passes per load step at most", ">= 1"),
+        "maxiter": integer(20000, "minimizer iterations per relaxation", ">= 1", keyword="maxiter"),
+        "warm": flag(True, "start each load step from the extrapolated displacement"),
+        "ftol_pass": real(0.0, "tolerance between break passes (0 = ftol)", None, ">= ftol, or 0",
                        applies=QUASI_STATIC),
-        "adapt": F(0.0, "sub-step while a bond would pass 1 + adapt (0 = off)", None, ">= 0",
+        "adapt": real(0.0, "sub-step while a bond would pass 1 + adapt (0 = off)", None, ">= 0",
                    applies=QUASI_STATIC),
-        "dstress": F(0.0, "equal sub-steps raising the suction stress S_r s by at most this "
+        "dstress": real(0.0, "equal sub-steps raising the suction stress S_r s by at most this "
                      "(0 = off; not with adapt)", "pressure", ">= 0"),
-        "min_style": C(("cg", "sd", "fire"), "cg", "LAMMPS minimizer"),
-        "nprocs": I(1, "MPI ranks", ">= 1"),
+        "min_style": choice(("cg", "sd", "fire"), "cg", "LAMMPS minimizer"),
+        "nprocs": integer(1, "MPI ranks", ">= 1"),
     },
     "output": {
-        "dump_every": I(10, "load steps between dumps", ">= 1"),
+        "dump_every": integer(10, "load steps between dumps", ">= 1"),
         "map_steps": Field("intlist", [], "load steps drawn as maps ([] = the last six dumps)",
                            rule="load steps in 1..steps", check=_map_steps_ok),
-        "amplification": F(15.0, "deformation amplification of the maps", None, "> 0",
+        "amplification": real(15.0, "deformation amplification of the maps", None, "> 0",
                            disc=5.0),
-        "crack_damage": F(0.25, "a point is cracked when its damage reaches this (crack "
+        "crack_damage": real(0.25, "a point is cracked when its damage reaches this (crack "
                           "classification, crack images)", None, "in (0, 1]"),
-        "open_strain": F(5e-3, "consistency check only (metrics.csv fragments_open_strain): "
+        "open_strain": real(5e-3, "consistency check only (metrics.csv fragments_open_strain): "
                          "pieces when an intact bond whose ends have moved apart by more than "
                          "this times its length (free shrinkage removed) no longer holds; "
                          "fragments and through cracks come from intact bonds alone", None,
                          "> 0", disc=1e-2),
-        "pixel": F(0.25e-3, "edge of the pixels of the disc's top-view crack image", "length",
+        "pixel": real(0.25e-3, "edge of the pixels of the disc's top-view crack image", "length",
                    "> 0", kinds=DISC),
-        "point_radius": F(0.8e-3, "a pixel of the disc's crack image takes the largest damage "
+        "point_radius": real(0.8e-3, "a pixel of the disc's crack image takes the largest damage "
                           "of the points this close", "length", "> pixel", kinds=DISC),
-        "junction_ring": I(8, "radius (pixels) of the ring around a junction of the disc's "
+        "junction_ring": integer(8, "radius (pixels) of the ring around a junction of the disc's "
                            "crack skeleton in which its branches are counted", ">= 2",
                            kinds=DISC),
-        "min_cell_area": F(4e-6, "smallest intact region of the disc's crack image counted as "
+        "min_cell_area": real(4e-6, "smallest intact region of the disc's crack image counted as "
                            "a cell", "area", "> 0", kinds=DISC),
     },
 }

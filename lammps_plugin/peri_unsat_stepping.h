@@ -1,0 +1,74 @@
+/* -*- c++ -*- ----------------------------------------------------------
+   peri-unsat: the roles command peri/unsat/relax drives, by what they do and
+   not by their style.  A fix takes a role by deriving from its interface
+   (besides Fix); the relax command finds every fix that has a role and
+   calls it only through these methods:
+
+     PeriUnsatLoad       the load of a load step (fix suction/ramp,
+                         fix peri/unsat/flow)
+     PeriUnsatBreaking   bonds broken at accepted states
+                         (fix peri/unsat/fracture)
+     PeriUnsatAccepting  state committed at accepted states
+                         (fix peri/unsat/friction)
+
+   Every method is collective unless it says otherwise.  A role is never
+   owned or deleted through its interface (LAMMPS' modify owns the fix).
+------------------------------------------------------------------------- */
+
+#ifndef PERI_UNSAT_STEPPING_H
+#define PERI_UNSAT_STEPPING_H
+
+#include "lmptype.h"
+
+#include <string>
+
+namespace LAMMPS_NS {
+
+class PeriUnsatLoad {
+ public:
+  // start load step istep of nsteps (nsteps = 0: the load as it stands);
+  // dt is the relax command's physical time per load step (0 if not
+  // given).  Returns the load step number the table shows, or -1 if the
+  // load does not count steps of its own.
+  virtual int begin_step(int istep, int nsteps, double dt) = 0;
+  // the load at fraction t (0 < t <= 1) of the way from the last accepted
+  // load step to this one; only called with t < 1 if substeps() is true
+  virtual void set_fraction(double t) = 0;
+  virtual bool substeps() const = 0;        // set_fraction(t < 1) is meaningful
+  virtual bool time_driven() const = 0;     // advances in physical time (needs dt)
+  virtual double load_stress() = 0;         // largest suction stress S_r s it imposes now
+  virtual double shown_suction() = 0;       // the suction of the table's row
+  virtual void hold() = 0;                  // the relax command drives it from now on
+  virtual void release() = 0;               // back to the user's run commands
+  virtual const char *load_id() const = 0;  // the fix ID, for messages (not collective)
+
+ protected:
+  ~PeriUnsatLoad() = default;    // not owned through the role
+};
+
+class PeriUnsatBreaking {
+ public:
+  // accumulate the bond history of the current (accepted) state and, if
+  // do_break, break the bonds past their criterion (all of them, or a band
+  // of the most critical if not all_at_once); the number broken
+  virtual bigint evaluate(int do_break, int all_at_once) = 0;
+  // the largest criterion ratio of the intact bonds, without accepting
+  virtual double peek() = 0;
+  virtual bigint broken_total() const = 0;    // broken bonds in the system (not collective)
+
+ protected:
+  ~PeriUnsatBreaking() = default;    // not owned through the role
+};
+
+class PeriUnsatAccepting {
+ public:
+  virtual bigint commit() = 0;             // at every accepted state; the items changed
+  virtual std::string summary() = 0;       // a line for the relax command's summary, or ""
+
+ protected:
+  ~PeriUnsatAccepting() = default;    // not owned through the role
+};
+
+}    // namespace LAMMPS_NS
+
+#endif
