@@ -244,12 +244,6 @@ void FixPeriUnsatFriction::add_stiffness(double *k) const
     if (in_layer(i)) k[i] += MAX(kt, kn) * vfrac[i] / layer;
 }
 
-/* ---------------------------------------------------------------------- */
-
-
-
-
-
 
 void FixPeriUnsatFriction::write_restart(FILE *fp)
 {
@@ -264,6 +258,4 @@ void FixPeriUnsatFriction::restart(char *buf)
 {
   work_local = (comm->me == 0) ? ((double *) buf)[0] : 0.0;
 }
-
-
 

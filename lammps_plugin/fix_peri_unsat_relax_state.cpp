@@ -59,7 +59,7 @@ void FixPeriUnsatRelaxState::accept(double load)
   nstates++;
 }
 
-int FixPeriUnsatRelaxState::extrapolate(double load)
+int FixPeriUnsatRelaxState::extrapolate(double load, const double *vintact)
 {
   if (nstates < 2) return 0;
   const double dl = load_last - load_prev;
@@ -67,16 +67,12 @@ int FixPeriUnsatRelaxState::extrapolate(double load)
   const double c = (load - load_last) / dl;
   if (!std::isfinite(c) || c == 0.0) return 0;
   double **x = atom->x;
-  for (int i = 0; i < atom->nlocal; i++)
-    for (int k = 0; k < 3; k++) x[i][k] = xlast[i][k] + c * dlast[i][k];
+  for (int i = 0; i < atom->nlocal; i++) {
+    const double ci = (vintact && vintact[i] <= 0.0) ? 0.0 : c;    // a loose point stays
+    for (int k = 0; k < 3; k++) x[i][k] = xlast[i][k] + ci * dlast[i][k];
+  }
   return 1;
 }
-
-/* ---------------------------------------------------------------------- */
-
-
-
-
 
 
 /* ---------------------------------------------------------------------- */
@@ -97,6 +93,4 @@ void FixPeriUnsatRelaxState::restart(char *buf)
   load_last = list[1];
   load_prev = list[2];
 }
-
-
 

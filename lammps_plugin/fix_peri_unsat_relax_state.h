@@ -25,8 +25,10 @@ class FixPeriUnsatRelaxState : public FixPeriUnsatPerAtom {
 
   // record the current positions as an accepted state at load L
   void accept(double load);
-  // move atoms to the extrapolated state for load L; returns 1 if moved
-  int extrapolate(double load);
+  // move atoms to the extrapolated state for load L; returns 1 if moved.
+  // Atoms whose intact volume (vintact, per local atom, may be nullptr) is
+  // zero have no bond to follow and stay where they are.
+  int extrapolate(double load, const double *vintact = nullptr);
   // forget the history (e.g. after an unconverged step)
   void reset() { nstates = 0; }
 

@@ -35,11 +35,6 @@ FixPeriUnsatSuction::FixPeriUnsatSuction(LAMMPS *lmp, int narg, char **arg) :
   start();
 }
 
-
-
-
-
-
 void FixPeriUnsatSuction::write_restart(FILE *fp)
 {
   if (comm->me != 0) return;
@@ -58,6 +53,4 @@ void FixPeriUnsatSuction::restart(char *buf)
                RESTART_VERSION);
   restored = 1;
 }
-
-
 

@@ -459,7 +459,15 @@ void RelaxPeriUnsat::set_load(Step &sp, double t)
   if (loads.empty()) sp.sigall = current_load();
   sp.fload = area * MAX(sp.sigall, 1.0e-6 * kmax);
   sp.ftol_abs = ftol_rel * sp.fload;
-  if (warm && state->extrapolate(sp.sigall)) tot.nwarm++;
+  if (!warm) return;
+  // the intact volumes of the accepted state's bond set (bonds may have broken
+  // since its last force evaluation): points without bonds are not moved
+  const double *vintact = nullptr;
+  if (state->nstates >= 2 && pair->fix_bonds->built) {
+    pair->compute_state();
+    vintact = pair->intact_volume();
+  }
+  if (state->extrapolate(sp.sigall, vintact)) tot.nwarm++;
 }
 
 void RelaxPeriUnsat::state_accept(const Step &sp)

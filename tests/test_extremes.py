@@ -199,3 +199,27 @@ def test_doc_table_is_current():
 if __name__ == "__main__":
     DOC.write_text(render())
     print(f"wrote {DOC}")
+
+
+def test_a_loose_point_is_not_moved_by_the_warm_start(rundir):
+    """A corner point pulled off the block breaks all its bonds at load step 1;
+    from then on it has no bond to follow, and the warm start (which moves every
+    point by its last increment) must leave it where it came loose: its position
+    is the same at every later load step.  (Extrapolated, it drifted on by the
+    jump it made when it tore off, once per load step.)"""
+    dump = ("write_dump all custom out.$(f_dry[1]:%02.0f).dump id x y z c_pa[5] "
+            "modify format float %.17g")
+    text = pulled_corner(rundir).replace("peri/unsat/relax 1 ",
+                                         f'peri/unsat/relax 6 mode staggered ftol 1e-4 every 1 "{dump}" ')
+    text = text.replace("fix dry all suction/ramp 0.0 100 1", "fix dry all suction/ramp 0.0 100 6")
+    assert "relax 6 mode staggered" in text and "suction/ramp 0.0 100 6" in text
+    p = run_lmp(text, rundir)
+    assert p.returncode == 0, p.stdout[-2000:]
+    dumps = [read_dump(rundir / f"out.{k:02d}.dump") for k in range(1, 7)]
+    loose = np.flatnonzero(dumps[0]["c_pa[5]"] == 1.0)
+    assert len(loose) == 1, "the corner point did not come loose at load step 1"
+    i = loose[0]
+    for d in dumps[1:]:
+        assert d["c_pa[5]"][i] == 1.0
+        assert (d["x"][i], d["y"][i], d["z"][i]) == (dumps[0]["x"][i], dumps[0]["y"][i],
+                                                     dumps[0]["z"][i])
