@@ -1,6 +1,7 @@
 # peri-unsat: one entry point for set-up, build, main job and tests.
 #   make run    build everything in a fresh clone and run the main job (the bar scene)
 #   make test   build everything and run the whole test suite
+#   make smoke-ref  regenerate inputs/smoke.log.ref (the smoke input's expected output)
 #   make data   write the generated disc points, inputs/disc.data (not committed), for
 #               `lmp -in inputs/disc.in`
 VENV   := .venv
@@ -8,7 +9,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 JOBS   ?= 2
 
-.PHONY: all venv build run smoke test bench clean data
+.PHONY: all venv build run smoke smoke-ref test bench clean data
 
 all: build
 
@@ -37,6 +38,10 @@ run: build
 
 smoke: build
 	cd inputs && ../$(VENV)/bin/lmp -in smoke.in -log ../build/smoke.log
+
+# the smoke input's expected output, which tests/test_suction_ramp.py compares
+smoke-ref: smoke
+	cp build/smoke.log inputs/smoke.log.ref
 
 test: build
 	$(VENV)/bin/pytest -q -ra

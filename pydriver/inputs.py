@@ -27,6 +27,9 @@ def _fmt(v):
 
 
 _WORD = re.compile(r"[A-Za-z0-9_+.-]+")
+# the container types as one LAMMPS range (geometry numbers them after the soil)
+CONTAINER = f"{geo.BED}*{geo.WALL}"
+assert (geo.BED, geo.ANCHOR, geo.WALL) == (geo.SOIL + 1, geo.SOIL + 2, geo.SOIL + 3)
 
 
 def comment(text) -> str:
@@ -108,12 +111,12 @@ def input_text(scene, geom, data_name: str, dump_dir: str = "dumps", alt_dir: st
                 f"{_fmt(scene['contact']['r_sh'] * LENGTH)}"
     present = set(int(t) for t in np.unique(geom.types))
     if present - {geo.SOIL}:           # the container is held: its own bonds are never computed
-        pair += " frozen 2*4"
+        pair += f" frozen {CONTAINER}"
     scatter = any(fr[p]["scatter"] != "none" for p in FRACTURE_PAIRS)
-    frac = "fix             crack all peri/unsat/fracture sequential {}{}{} {} pair 2*4 2*4 {}".format(
+    frac = "fix             crack all peri/unsat/fracture sequential {}{}{} {} pair {c} {c} {}".format(
         _fmt(fr["sequential"]), " select local" if fr["select"] == "local" else "",
         f" seed {scene['scene']['seed']}" if scatter else "",
-        " ".join(pair_command(p, fr[p]) for p in FRACTURE_PAIRS), pair_off())
+        " ".join(pair_command(p, fr[p]) for p in FRACTURE_PAIRS), pair_off(), c=CONTAINER)
     counter = "f_flow[5]" if scene["flow"]["enabled"] else "f_dry[1]"    # the load step k
     dump = (f"write_dump soil custom {dump_dir}/{name}.$({counter}:%04.0f).dump {DUMP_COLUMNS} "
             "modify format float %.10g")
@@ -158,20 +161,20 @@ boundary        m m m
 atom_style      peri
 atom_modify     map array
 {read_data}
-group           soil type 1
-group           container type 2 3 4
+group           soil type {geo.SOIL}
+group           container type {geo.BED} {geo.ANCHOR} {geo.WALL}
 
 # soil: E = {m['youngs_modulus']:.4g} Pa, nu = {m['poisson_ratio']} -> K, G (kPa); horizon (um);
 # van Genuchten sa (kPa), n, S1, S2.  Container points carry the soil moduli and are held fixed.
 {pair}
-pair_coeff      1 1 {sK} {sG} {_fmt(delta)} {_fmt(m['vg_sa'] * PRESSURE)} {_fmt(m['vg_n'])} {_fmt(m['vg_s1'])} {_fmt(m['vg_s2'])}
-pair_coeff      2*4 2*4 {sK} {sG} {_fmt(delta)}
-pair_coeff      1 2 0.0
-pair_coeff      1 3 {_fmt(adh_delta)}
-pair_coeff      1 4 {_fmt(delta)}
-pair_coeff      2 3 0.0
-pair_coeff      2 4 0.0
-pair_coeff      3 4 0.0
+pair_coeff      {geo.SOIL} {geo.SOIL} {sK} {sG} {_fmt(delta)} {_fmt(m['vg_sa'] * PRESSURE)} {_fmt(m['vg_n'])} {_fmt(m['vg_s1'])} {_fmt(m['vg_s2'])}
+pair_coeff      {CONTAINER} {CONTAINER} {sK} {sG} {_fmt(delta)}
+pair_coeff      {geo.SOIL} {geo.BED} 0.0
+pair_coeff      {geo.SOIL} {geo.ANCHOR} {_fmt(adh_delta)}
+pair_coeff      {geo.SOIL} {geo.WALL} {_fmt(delta)}
+pair_coeff      {geo.BED} {geo.ANCHOR} 0.0
+pair_coeff      {geo.BED} {geo.WALL} 0.0
+pair_coeff      {geo.ANCHOR} {geo.WALL} 0.0
 neighbor        {_fmt(0.1 * delta)} bin
 """
     if present - {geo.SOIL}:

@@ -42,6 +42,19 @@ def write_data(path: Path, geom, scene):
     Path(path).write_text("\n".join(lines) + "\n")
 
 
+def read_data(path):
+    """The atoms of a data file write_data wrote: dict column -> array sorted by
+    id (id, type, volume, density, x, y, z; units micro)."""
+    lines = Path(path).read_text().splitlines()
+    start = lines.index("Atoms # peri") + 2
+    body = []
+    for ln in lines[start:]:
+        if not ln.strip():
+            break
+        body.append(ln)
+    data = np.loadtxt(body, ndmin=2)
+    data = data[np.argsort(data[:, 0])]
+    return {c: data[:, k] for k, c in enumerate(("id", "type", "volume", "density", "x", "y", "z"))}
 
 
 def read_dump(path):

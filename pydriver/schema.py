@@ -32,6 +32,7 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 from . import units
+from .geometry import ANCHOR, SOIL, WALL
 
 KINDS = ("bar", "disc")
 MAX_STEPS = 1_000_000
@@ -166,10 +167,10 @@ PAIR_FIELDS = {
                                     "as flaws)", emit=lambda v, t: ""),
 }
 FRACTURE_PAIRS = {
-    "soil": ((1, 1), "soil-soil", {"energy": 0.98, "critical_stretch": 3.8e-4}),
-    "adhesion": ((1, 3), "soil-anchor and soil-base",
+    "soil": ((SOIL, SOIL), "soil-soil", {"energy": 0.98, "critical_stretch": 3.8e-4}),
+    "adhesion": ((SOIL, ANCHOR), "soil-anchor and soil-base",
                  {"energy": 0.0, "critical_stretch": 0.0}),
-    "wall": ((1, 4), "soil-wall", {"energy": 0.0, "critical_stretch": 1.9e-4}),
+    "wall": ((SOIL, WALL), "soil-wall", {"energy": 0.0, "critical_stretch": 1.9e-4}),
 }
 
 

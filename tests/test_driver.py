@@ -210,6 +210,20 @@ def test_bar_geometry_counts_volumes_notches_walls():
     assert d.max() < delta
 
 
+def test_the_data_file_reads_back_as_written(tmp_path):
+    """lammpsio.read_data returns what write_data wrote (units micro), by id."""
+    from pydriver import lammpsio
+    from pydriver.units import LENGTH, VOLUME
+    s = load(REPO / "inputs" / "bar.toml")
+    g = geometry.build(s)
+    lammpsio.write_data(tmp_path / "b.data", g, s)
+    d = lammpsio.read_data(tmp_path / "b.data")
+    assert np.array_equal(d["id"], np.arange(1, len(g.X) + 1))
+    assert np.array_equal(d["type"], g.types)
+    assert np.allclose(d["volume"], g.V * VOLUME, rtol=1e-11)
+    assert np.allclose(np.c_[d["x"], d["y"], d["z"]], g.X * LENGTH, rtol=1e-11, atol=1e-6)
+
+
 @pytest.mark.parametrize("height", [1.0, 0.5])
 def test_bar_ridges_replace_the_soil_they_occupy(height):
     """Ridges: the grid cells within half a notch width of each notch centre and
@@ -290,6 +304,25 @@ def test_run_writes_results_maps_and_vtk(tiny_run):
     # bond metrics at every dumped step, from the bond dumps
     rows = list(csv.DictReader(open(rundir / "metrics.csv")))
     assert all(int(r["fragments"]) >= 1 and 0 <= float(r["broken_share90"]) <= 1 for r in rows)
+    # recounted here from the dumps as a user would (scipy on the intact bonds):
+    # pieces of at least post.MIN_FRAGMENT_POINTS points, points with no intact bond
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from pydriver.lammpsio import read_local
+    broken_files, ref_file = post.bond_files(rundir, "tiny")
+    ids = post.frame(post.dump_files(rundir, "tiny")[0])["id"]
+    pos = {t: k for k, t in enumerate(ids)}
+    for r in rows:
+        ref = {tuple(sorted(b)) for b in read_local(ref_file)[:, :2].astype(int).tolist()}
+        gone = {tuple(sorted(b)) for b in read_local(broken_files[int(r["step"])])[:, :2]
+                .astype(int).tolist()}
+        kept = np.array([(pos[a], pos[b]) for a, b in ref - gone]).reshape(-1, 2)
+        g = coo_matrix((np.ones(len(kept)), (kept[:, 0], kept[:, 1])), shape=(len(ids),) * 2)
+        _, lab = connected_components(g, directed=False)
+        sizes = np.bincount(lab)
+        assert int(r["fragments"]) == int((sizes >= post.MIN_FRAGMENT_POINTS).sum()), r["step"]
+        lone = len(ids) - len(np.unique(kept))
+        assert int(r["isolated_points"]) == lone, r["step"]
     assert res["final_fragments"] == int(rows[-1]["fragments"])
     assert (rundir / "dumps" / "tiny.bonds.dump").exists()
     assert len(post.bond_files(rundir, "tiny")[0]) == 5

@@ -9,6 +9,7 @@ Regenerate the table after changing a case:  .venv/bin/python tests/test_extreme
 from __future__ import annotations
 
 import math
+import re
 import sys
 from pathlib import Path
 
@@ -134,6 +135,7 @@ CASES = {
 }
 
 NAN = ("nan", "NaN", "-nan", "inf")
+FREE_BODIES = ("pieces", "volume_2e-3", "volume_1e3")    # nothing holds them: free shrinkage
 
 
 def outcome(p, rows):
@@ -165,6 +167,16 @@ def test_extreme(case, rundir):
         assert np.all(np.isfinite(v)), (case, c)
     if check is not None:
         assert check(rows, d), rows
+    # the converged state is the shrinkage the load makes: every point's
+    # dilatation lies between 0 and the free-shrinkage -S_r s / K (up to 10 %
+    # more at the surfaces of a held block), and a free body shrinks freely
+    if expect == "converged":
+        K = float(re.search(r"^pair_coeff\s+\S+\s+\S+\s+(\S+)", make(rundir), re.M).group(1))
+        free = rows[-1]["sigma"] / K
+        theta = d["c_pa[4]"]
+        assert theta.max() <= 1e-9 * free and theta.min() >= -1.1 * free, (theta.min(), free)
+        if case in FREE_BODIES:
+            assert np.allclose(theta, -free, rtol=1e-4), (theta.min(), theta.max(), free)
 
 
 def render() -> str:
@@ -173,8 +185,10 @@ def render() -> str:
             "block (6 x 4 x 3 points at 1 mm, units micro, bottom layer held, E = 50 MPa, "
             "horizon 3.015 mm and 100 kPa over 4 load steps unless the row says otherwise) "
             "or a 125-point irregular cloud, run by `peri/unsat/relax`. The test checks the "
-            "outcome below and that no output (screen table, per-atom dump) holds a NaN or an "
-            "infinity.  Regenerate this page with `.venv/bin/python tests/test_extremes.py`.\n\n"
+            "outcome below, that no output (screen table, per-atom dump) holds a NaN or an "
+            "infinity, and for every converged case that each point's dilatation lies between 0 "
+            "and 1.1 times the free shrinkage -S_r s / K (exactly -S_r s / K, to 1e-4, for the "
+            "bodies nothing holds: the two blocks, the clouds).  Regenerate this page with `.venv/bin/python tests/test_extremes.py`.\n\n"
             "| case | outcome | what is shown |\n|---|---|---|\n")
     lines = []
     for case, (what, _make, expect, message, _check) in CASES.items():

@@ -321,11 +321,21 @@ def test_local_selection_breaks_far_apart_bonds_in_one_pass(rundir, select, pass
 
 
 def test_load_stepping_benchmark_smoke():
-    """The benchmark's small configuration runs and its reference row is itself."""
+    """The benchmark's small configuration (4 load steps to 12 kPa, the
+    reference, warm starts, warm starts with looser passes): every variant
+    breaks bonds, the same ones (the staggered modes end every load step at an
+    equilibrium, however they get there), and the warm starts cost fewer force
+    evaluations than the reference (measured: 601, 495, 431)."""
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
     import bench_load_stepping
     rows = bench_load_stepping.main(["--smoke"])
-    assert len(rows) == 3 and all(r[2] > 0 for r in rows)
+    assert [r[0] for r in rows] == ["reference", "warm", "warm, ftol/pass 1e-5"]
+    ref = rows[0]
+    assert ref[4] > 0, "nothing broke: the smoke lost its teeth"
+    for label, _steps, fevals, _passes, broken, _wall, damage in rows[1:]:
+        assert broken == ref[4], label
+        assert np.array_equal(damage, ref[6]), label
+        assert fevals < ref[2], (label, fevals, ref[2])
 
 
 def test_loose_passes_end_at_the_users_tolerance(rundir):
