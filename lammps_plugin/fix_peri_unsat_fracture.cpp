@@ -45,6 +45,18 @@ using namespace FixConst;
 
 static constexpr double MY_PI = 3.14159265358979323846;
 
+// the per-pair criteria: keyword, and what a message calls its value (positive,
+// or 'off'); the values go to g0, scrit, gcrit in this order
+namespace {
+struct Criterion {
+  const char *key, *what;
+};
+constexpr Criterion CRITERIA[] = {{"energy", "fracture energy G0"},
+                                  {"stretch", "critical stretch s_c"},
+                                  {"shear", "critical tangential strain gamma_c"}};
+constexpr int NCRITERIA = sizeof(CRITERIA) / sizeof(CRITERIA[0]);
+}    // namespace
+
 /* ---------------------------------------------------------------------- */
 
 FixPeriUnsatFracture::FixPeriUnsatFracture(LAMMPS *lmp, int narg, char **arg) :
@@ -120,7 +132,7 @@ FixPeriUnsatFracture::FixPeriUnsatFracture(LAMMPS *lmp, int narg, char **arg) :
     utils::bounds(FLERR, arg[iarg + 2], 1, atom->ntypes, jlo, jhi, error);
     const char *pi = arg[iarg + 1], *pj = arg[iarg + 2];    // the pair, for messages
     iarg += 3;
-    double gval = 0.0, sval = 0.0, tval = 0.0;
+    double value[NCRITERIA] = {0.0, 0.0, 0.0};    // the criteria in CRITERIA's order
     int nkey = 0;
     int skind = SCATTER_NONE, sperpoint = 0;
     double sp = 0.0;
@@ -157,34 +169,18 @@ FixPeriUnsatFracture::FixPeriUnsatFracture(LAMMPS *lmp, int narg, char **arg) :
         continue;
       }
       if (iarg + 2 > narg) utils::missing_cmd_args(FLERR, "fix peri/unsat/fracture", error);
-      const bool off = strcmp(arg[iarg + 1], "off") == 0;
-      if (strcmp(arg[iarg], "energy") == 0) {
-        gval = off ? 0.0 : utils::numeric(FLERR, arg[iarg + 1], false, lmp);
-        if (!off && !(gval > 0.0))
-          error->all(FLERR,
-                     "fix peri/unsat/fracture: fracture energy G0 = {} must be positive (or "
-                     "'off')",
-                     arg[iarg + 1]);
-      } else if (strcmp(arg[iarg], "stretch") == 0) {
-        sval = off ? 0.0 : utils::numeric(FLERR, arg[iarg + 1], false, lmp);
-        if (!off && !(sval > 0.0))
-          error->all(FLERR,
-                     "fix peri/unsat/fracture: critical stretch s_c = {} must be positive (or "
-                     "'off')",
-                     arg[iarg + 1]);
-      } else if (strcmp(arg[iarg], "shear") == 0) {
-        tval = off ? 0.0 : utils::numeric(FLERR, arg[iarg + 1], false, lmp);
-        if (!off && !(tval > 0.0))
-          error->all(FLERR,
-                     "fix peri/unsat/fracture: critical tangential strain gamma_c = {} must be "
-                     "positive (or 'off')",
-                     arg[iarg + 1]);
-      } else {
+      int c = 0;
+      while (c < NCRITERIA && strcmp(arg[iarg], CRITERIA[c].key) != 0) c++;
+      if (c == NCRITERIA)
         error->all(FLERR,
                    "fix peri/unsat/fracture: unknown keyword '{}' after pair {} {}; expected "
                    "energy, stretch, shear or scatter",
                    arg[iarg], pi, pj);
-      }
+      const bool off = strcmp(arg[iarg + 1], "off") == 0;
+      value[c] = off ? 0.0 : utils::numeric(FLERR, arg[iarg + 1], false, lmp);
+      if (!off && !(value[c] > 0.0))
+        error->all(FLERR, "fix peri/unsat/fracture: {} = {} must be positive (or 'off')",
+                   CRITERIA[c].what, arg[iarg + 1]);
       nkey++;
       iarg += 2;
     }
@@ -195,9 +191,8 @@ FixPeriUnsatFracture::FixPeriUnsatFracture(LAMMPS *lmp, int narg, char **arg) :
                  pi, pj);
     for (int i = ilo; i <= ihi; i++)
       for (int j = jlo; j <= jhi; j++) {
-        g0[i][j] = g0[j][i] = gval;
-        scrit[i][j] = scrit[j][i] = sval;
-        gcrit[i][j] = gcrit[j][i] = tval;
+        double **const table[NCRITERIA] = {g0, scrit, gcrit};
+        for (int c = 0; c < NCRITERIA; c++) table[c][i][j] = table[c][j][i] = value[c];
         scatter[i][j] = scatter[j][i] = skind;
         spar[i][j] = spar[j][i] = sp;
         spoint[i][j] = spoint[j][i] = sperpoint;
