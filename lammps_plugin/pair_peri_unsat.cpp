@@ -437,16 +437,11 @@ void PairPeriUnsat::compute_contact()
   const int periodic = domain->xperiodic || domain->yperiodic || domain->zperiodic;
   const double dmax = 2.0 * r_sh, dmaxsq = dmax * dmax;
 
-  const int inum = list->inum;
-  const int *ilist = list->ilist;
-  const int *numneigh = list->numneigh;
-  int **firstneigh = list->firstneigh;
-
-  for (int ii = 0; ii < inum; ii++) {
-    const int i = ilist[ii];
-    const int *jlist = firstneigh[i];
-    for (int jj = 0; jj < numneigh[i]; jj++) {
-      const int j = jlist[jj] & NEIGHMASK;
+  contact_candidates();
+  const int ncand = static_cast<int>(cpair.size() / 2);
+  for (int c = 0; c < ncand; c++) {
+    {
+      const int i = cpair[2 * c], j = cpair[2 * c + 1];
       if (frozen[atom->type[i]] && frozen[atom->type[j]]) continue;    // acts on held points only
       const double delx = x[i][0] - x[j][0], dely = x[i][1] - x[j][1], delz = x[i][2] - x[j][2];
       const double rsq = delx * delx + dely * dely + delz * delz;
@@ -474,6 +469,36 @@ void PairPeriUnsat::compute_contact()
       if (evflag) ev_tally(i, j, nlocal, newton_pair, evdwl, 0.0, fpair, delx, dely, delz);
     }
   }
+}
+
+/* ----------------------------------------------------------------------
+   the contact candidates of the current neighbour list: rebuilt after every
+   build of the list.  Each atom stays within skin/2 of where it was at the
+   build, so two positions of one atom between builds differ by at most skin,
+   and a pair farther apart than the reach + 2 skin when the candidates are
+   taken cannot come within the reach before the next build.
+------------------------------------------------------------------------- */
+
+void PairPeriUnsat::contact_candidates()
+{
+  if (cpair_list == list && cpair_ncalls == neighbor->ncalls && cpair_inum == list->inum) return;
+  double **x = atom->x;
+  const double reach = 1.1 * 2.0 * r_sh + 2.0 * neighbor->skin, reachsq = reach * reach;
+  cpair.clear();
+  for (int ii = 0; ii < list->inum; ii++) {
+    const int i = list->ilist[ii];
+    const int *jlist = list->firstneigh[i];
+    for (int jj = 0; jj < list->numneigh[i]; jj++) {
+      const int j = jlist[jj] & NEIGHMASK;
+      const double dx = x[i][0] - x[j][0], dy = x[i][1] - x[j][1], dz = x[i][2] - x[j][2];
+      if (dx * dx + dy * dy + dz * dz >= reachsq) continue;
+      cpair.push_back(i);
+      cpair.push_back(j);
+    }
+  }
+  cpair_list = list;
+  cpair_ncalls = neighbor->ncalls;
+  cpair_inum = list->inum;
 }
 
 /* ----------------------------------------------------------------------
@@ -1017,11 +1042,11 @@ void PairPeriUnsat::stiffness_bound(double *kout)
     tagint **partner = fix_bonds->partner;
     const int periodic = domain->xperiodic || domain->yperiodic || domain->zperiodic;
     const double dmax = 2.0 * r_sh;
-    for (int ii = 0; ii < list->inum; ii++) {
-      const int i = list->ilist[ii];
-      const int *jlist = list->firstneigh[i];
-      for (int jj = 0; jj < list->numneigh[i]; jj++) {
-        const int j = jlist[jj] & NEIGHMASK;
+    contact_candidates();
+    const int ncand = static_cast<int>(cpair.size() / 2);
+    for (int c = 0; c < ncand; c++) {
+      {
+        const int i = cpair[2 * c], j = cpair[2 * c + 1];
         const double dx = x[i][0] - x[j][0], dy = x[i][1] - x[j][1], dz = x[i][2] - x[j][2];
         const double rsq = dx * dx + dy * dy + dz * dz;
         if (rsq >= 1.21 * dmax * dmax) continue;

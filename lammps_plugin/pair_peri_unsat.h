@@ -11,6 +11,8 @@
 
 #include "pair.h"
 
+#include <vector>
+
 #include <string>
 
 namespace LAMMPS_NS {
@@ -138,6 +140,15 @@ class PairPeriUnsat : public Pair {
   double *gstiff;         // per atom: |dA_i/dtheta_i| (3/m_i) sum omega nu r0 V_j
   double *kstiff;         // per atom: row bound being accumulated (local + ghost)
   double *sstiff;         // per atom: sum_j omega nu V_i V_j r0 n_ij (3 per atom)
+
+  // contact candidates: the pairs of the neighbour list within 1.1 x 2 r_sh +
+  // 2 skin after its last build (no pair can come closer than the contact reach
+  // before the next build), as flat (i, j) indices, in the list's order
+  std::vector<int> cpair;
+  bigint cpair_ncalls = -1;
+  int cpair_inum = -1;
+  const class NeighList *cpair_list = nullptr;
+  void contact_candidates();
 
   void allocate();
   void compute_contact();
