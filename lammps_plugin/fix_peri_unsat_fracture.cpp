@@ -247,6 +247,16 @@ void FixPeriUnsatFracture::init()
           ? 4.0 * g0[i][j] / (MY_PI * delta * delta * delta * delta)
           : 0.0;
     }
+  // the types with some breakable pair, and with some pair under the
+  // tangential criterion: the scan and the deformation gradients skip the
+  // points of the others (a held container's bonds among themselves)
+  breakable_type.assign(atom->ntypes + 1, 0);
+  shear_type.assign(atom->ntypes + 1, 0);
+  for (int i = 1; i <= atom->ntypes; i++)
+    for (int j = 1; j <= atom->ntypes; j++) {
+      if (wcrit[i][j] > 0.0 || scrit[i][j] > 0.0 || gcrit[i][j] > 0.0) breakable_type[i] = 1;
+      if (gcrit[i][j] > 0.0) shear_type[i] = 1;
+    }
   if (fix_bonds->built) nbroken_total = count_broken();
 
   // isolated points are held by zeroing their force after every force call;
@@ -365,6 +375,7 @@ double FixPeriUnsatFracture::scan(int commit)
     for (int k = 0; k < npartner[i]; k++) ratio[i][k] = 0.0;
     if (!(mask[i] & groupbit)) continue;
     const int itype = type[i];
+    if (!breakable_type[itype]) continue;    // every bond of this point is unbreakable
     for (int k = 0; k < npartner[i]; k++) {
       const tagint jtag = partner[i][k];
       if (jtag <= 0) continue;
@@ -602,6 +613,8 @@ void FixPeriUnsatFracture::deformation_gradients()
   double **cut = pair->cut;
   const int periodic = domain->xperiodic || domain->yperiodic || domain->zperiodic;
   for (int i = 0; i < atom->nlocal; i++) {
+    defgrad[i][18] = 0.0;
+    if (!shear_type[type[i]]) continue;    // no bond of this point has a tangential criterion
     double K[9] = {0.0}, N[9] = {0.0};
     for (int k = 0; k < npartner[i]; k++) {
       if (partner[i][k] <= 0) continue;

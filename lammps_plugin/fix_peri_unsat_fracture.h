@@ -17,6 +17,8 @@
 #include "fix.h"
 #include "peri_unsat_stepping.h"
 
+#include <vector>
+
 namespace LAMMPS_NS {
 
 class FixPeriUnsatFracture : public Fix, public PeriUnsatBreaking {
@@ -68,6 +70,8 @@ class FixPeriUnsatFracture : public Fix, public PeriUnsatBreaking {
   int ndefgrad;
   int comm_what;    // what the forward communication carries: COMM_SCALAR or COMM_DEFGRAD
   int any_shear;    // 1 if some type pair has a tangential criterion
+  std::vector<char> breakable_type;    // per type: some pair of it is breakable (init)
+  std::vector<char> shear_type;        // per type: some pair of it has a tangential criterion
   int nmaxatom;
   bigint nisolated;       // points without an intact bond (held in place)
   double max_ratio;       // max over intact tension bonds of max(w/w_c, s/s_c)
