@@ -51,3 +51,16 @@ def test_readme_states_how_long_the_suite_takes():
     readme = " ".join(text("README.md").split())
     assert re.search(r"make test\S* takes about \d+ minutes", readme), \
         "README: give the duration of make test"
+
+
+def test_the_shipped_bar_is_described_with_its_fracture_parameters():
+    """scenes.md quotes the shipped bar's critical stretch, tangential
+    criterion and base as bar.toml sets them."""
+    sc = load(REPO / "inputs" / "bar.toml")
+    soil = sc["fracture"]["soil"]
+    para = " ".join(text("doc/scenes.md").split("- `inputs/bar.toml` (paper section 3.1)")[1]
+                    .split("- `inputs/disc.toml`")[0].split())
+    assert f"critical stretch {soil['critical_stretch']:.1e}".replace("e-04", "e-4") in para
+    assert f"{soil['shear']:.1e}".replace("e-03", "e-3") in para
+    assert soil["shear"] == 10 * soil["critical_stretch"] and "10 s_c" in para
+    assert sc["container"]["base"] == "frictional" and "frictional base" in para
