@@ -1,5 +1,5 @@
 """The build: in-source configuration is refused, and install puts the plugin
-where LAMMPS_PLUGIN_PATH can name it (issue 11)."""
+where LAMMPS_PLUGIN_PATH can name it."""
 
 import shutil
 import subprocess

@@ -1,4 +1,4 @@
-"""Issue 4: scenes, geometry, input writer, runs, sweeps and post-processing."""
+"""Scenes, geometry, input writer, runs, sweeps and post-processing."""
 
 import csv
 import json
@@ -583,7 +583,7 @@ def test_cli_reports_scene_errors(tmp_path):
     assert p.returncode == 0 and "2744 grid cells, 2674 soil points beside the ridges" in p.stdout
 
 
-# --- metrics from bonds (issue 10) ----------------------------------------------------
+# --- metrics from bonds ----------------------------------------------------
 
 def two_blocks():
     """Two 5 x 5 point blocks side by side (ids 1-25 left, 26-50 right) with

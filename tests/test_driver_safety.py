@@ -1,4 +1,4 @@
-"""Issue 8, driver side: the driver deletes only what it wrote, a result is
+"""Driver side: the driver deletes only what it wrote, a result is
 complete and from this run or absent, a sweep point is its full state point,
 a killed sweep leaves nothing running and resumes without redoing finished
 points, and every bad input is a clear error (exit 2), never a traceback."""

@@ -1,5 +1,5 @@
 """peri/unsat/relax mode dynamic (damped explicit dynamics) and dstress
-sub-steps (issue 9): the stiffness bound that sets its time step against a
+sub-steps: the stiffness bound that sets its time step against a
 finite-difference stiffness matrix, the settled state against the closed-form
 free shrinkage and the minimiser's equilibrium, ranks and restart, sub-step
 counts by hand, and the refusals."""
@@ -207,7 +207,7 @@ def test_dynamic_fix_is_gone_after_the_command(rundir):
     assert np.array_equal(a["x"], b["x"]) and np.array_equal(a["z"], b["z"])
 
 
-# --- compute peri/unsat/bond/local (issue 10: crack metrics from bonds) ----------------
+# --- compute peri/unsat/bond/local ----------------
 
 def test_bond_local_lists_every_bond_once_with_its_state(rundir):
     """Four points on a line 1 mm apart, nearest-neighbour bonds, held; point 4

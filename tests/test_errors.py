@@ -64,7 +64,7 @@ CASES = {
                                "step needs a variable v_name (loop, index or equal style), got k"),
     "ramp_missing_variable": (peri_input(extra="fix r all suction/ramp 0 1e5 10 step v_nope"),
                               "variable nope does not exist"),
-    # fracture, load stepping, contact (issue 3)
+    # fracture, load stepping, contact
     "fracture_negative_G0": (peri_input(extra="fix c all peri/unsat/fracture pair 1 1 energy -1"),
                              "fracture energy G0 = -1 must be positive"),
     "fracture_sc_zero": (peri_input(extra="fix c all peri/unsat/fracture pair 1 1 stretch 0"),

@@ -1,4 +1,4 @@
-"""Issue 8: the plugin at the extremes of its inputs.  Each case is one row of
+"""The plugin at the extremes of its inputs.  Each case is one row of
 the table in doc/extremes.md and one test: it runs, and its outcome must be
 the one the table states (converged, refused with the message shown, or
 flagged as not converged), with no NaN in any output.

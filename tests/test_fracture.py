@@ -1,4 +1,4 @@
-"""Issue 3: bond work and breaking (fix peri/unsat/fracture) and quasi-static
+"""Bond work and breaking (fix peri/unsat/fracture) and quasi-static
 load stepping (command peri/unsat/relax), checked against hand-computed values.
 
 Hand values used below (inverse influence omega = 1/r0, no partial volumes):

@@ -1,4 +1,4 @@
-"""Issue 8, plugin side: every command and fix checks its prerequisites and
+"""Plugin side: every command and fix checks its prerequisites and
 stops with a LAMMPS error (no segfault), refuses edits of its internal state,
 never breaks a bond at an unconverged state, bounds its work, and keeps the
 load across a restart."""
@@ -249,7 +249,7 @@ def test_restart_with_another_ramp_is_refused(rundir, ramp):
     assert_clean_error(restart_pair(rundir, ramp), "the restart file holds suction 25")
 
 
-# --- warm starts (issue 9) -----------------------------------------------------------
+# --- warm starts -----------------------------------------------------------
 
 def warm_block(warm, extra_between=""):
     return block(smax=100.0, nsteps=6, fracture="pair 1 1 stretch 1.0",
@@ -286,7 +286,7 @@ def test_warm_history_is_dropped_when_atoms_were_moved(rundir):
     assert p.stdout.count(", 2 warm starts") == 2           # the second command starts cold
 
 
-# --- neighbourhood selection of the bonds to break (issue 9) ---------------------------
+# --- neighbourhood selection of the bonds to break ---------------------------
 
 def line_of_points(select):
     """12 points on a line, 1 mm apart (ids 1..12), nearest-neighbour bonds
@@ -356,7 +356,7 @@ def test_loose_passes_end_at_the_users_tolerance(rundir):
     assert_clean_error(p, "ftol/pass 1e-07 must be >= ftol 1e-06")
 
 
-# --- adaptive load steps (issue 9) ---------------------------------------------------
+# --- adaptive load steps ---------------------------------------------------
 
 def held_chain(adapt):
     """Three held points (y = X), bonds 1-2 (type pair 1-1, s_c = 1e-4) and

@@ -1,4 +1,4 @@
-"""Issue 10, item 1: seeded per-bond strength scatter of fix peri/unsat/fracture.
+"""Seeded per-bond strength scatter of fix peri/unsat/fracture.
 
 A clamped block (every point held at its reference position) under suction
 has the same mechanical stretch S_r s / (3K) in every bond (hand value: e = 0,

@@ -1,4 +1,4 @@
-"""Issue 13: sweeps on a Dask cluster and as a SLURM job array, with the
+"""Sweeps on a Dask cluster and as a SLURM job array, with the
 guarantees of local sweeps: a point is its full state point, a finished point
 is never redone, a point lost with its worker is rerun, results.csv holds each
 point once, and the table is the local executor's."""

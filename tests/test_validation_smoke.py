@@ -3,6 +3,8 @@
 configurations: each runs end to end through the sweep, prints its table and
 draws its figure (the full studies are benchmarks, not tests)."""
 
+import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -10,6 +12,16 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parent.parent
+
+
+def plugin_totals(rundir):
+    """The plugin's own summary line of a run (log.lammps): force evaluations and
+    broken bonds, counted by the relax command, not by the driver's table."""
+    m = re.search(r"peri/unsat/relax: \d+ load steps, \d+ passes, \d+ minimizer iterations, "
+                  r"(\d+) force evaluations .*?, (\d+) bonds broken",
+                  (rundir / "log.lammps").read_text())
+    assert m, f"{rundir}: no summary line"
+    return int(m.group(1)), int(m.group(2))
 
 
 def run_smoke(script, tmp_path, seeds, fig):
@@ -33,7 +45,14 @@ def test_calibrated_disc_script_smoke(tmp_path):
         assert f"{base} 1" in rows and f"{base} mean" in rows and f"{base} sprd" in rows
         vals = [float(v) for v in rows[f"{base} 1"]]
         assert vals[0] > 0 and vals[2] > 0            # force evaluations, broken bonds
-        assert all(float(v) == 0 for v in rows[f"{base} sprd"] if v != "nan")   # one seed
+    # the table's counts are the plugin's: each printed row matches the summary
+    # line of one run's log (sum of the per-step rows against the relax
+    # command's own totals)
+    runs = sorted((tmp_path / "sw").glob("*/log.lammps"))
+    assert len(runs) == 2, runs                      # one seed, two bases
+    totals = {tuple(f"{v:.4g}" for v in plugin_totals(r.parent)) for r in runs}
+    printed = {(rows[f"{b} 1"][0], rows[f"{b} 1"][2]) for b in ("bonded", "frictional")}
+    assert printed == totals, (printed, totals)
     assert fig.exists() and fig.stat().st_size > 10_000
 
 
@@ -54,7 +73,12 @@ def test_bar_validation_script_smoke(tmp_path):
     assert set(rows) == {"1", "2", "mean", "sprd"}
     assert all(float(rows[s][0]) > 0 and float(rows[s][2]) > 0 for s in ("1", "2"))
     assert fig.exists() and fig.stat().st_size > 10_000
-    import json
-    for res in (tmp_path / "sw").glob("*/result.json"):
+    results = sorted((tmp_path / "sw").glob("*/result.json"))
+    assert len(results) == 2, results                # one run per seed
+    for res in results:
         h = json.loads(res.read_text())
         assert isinstance(h["crack_history"], list) and "through_spans" in h
+        # the through cracks of the history are those the summary counts
+        assert h["through_spans"] <= sum(c["through_Pa"] is not None for c in h["crack_history"])
+    printed = {(rows[s][0], rows[s][2]) for s in ("1", "2")}    # printed with 4 digits
+    assert printed == {tuple(f"{v:.4g}" for v in plugin_totals(r.parent)) for r in results}
