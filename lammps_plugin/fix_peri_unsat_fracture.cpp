@@ -64,7 +64,8 @@ FixPeriUnsatFracture::FixPeriUnsatFracture(LAMMPS *lmp, int narg, char **arg) :
     scatter(nullptr),
     spar(nullptr), spoint(nullptr), ratio(nullptr),
     nratio_rows(0), nratio_cols(0), mbond(nullptr), mnear(nullptr), commvec(nullptr),
-    defgrad(nullptr), ndefgrad(0), comm_what(COMM_SCALAR), any_shear(0), nmaxatom(0),
+    defgrad(nullptr), ndefgrad(0), comm_what(COMM_SCALAR), any_shear(0), loose_tol(0.0),
+    looseflag(nullptr), nloose(0), nmaxatom(0),
     pair(nullptr), fix_bonds(nullptr)
 {
   if (!force->pair_match("peri/unsat", 1))
@@ -103,6 +104,18 @@ FixPeriUnsatFracture::FixPeriUnsatFracture(LAMMPS *lmp, int narg, char **arg) :
       iarg += 2;
       continue;
     }
+    if (strcmp(arg[iarg], "loose") == 0) {
+      if (iarg + 2 > narg) utils::missing_cmd_args(FLERR, "fix peri/unsat/fracture loose", error);
+      loose_tol = utils::numeric(FLERR, arg[iarg + 1], false, lmp);
+      if (!(loose_tol > 0.0 && loose_tol < 1.0))
+        error->all(FLERR,
+                   "fix peri/unsat/fracture: loose {} must be in (0, 1) (the share of the "
+                   "largest eigenvalue of a point's bond shape tensor below which a direction "
+                   "counts as lost)",
+                   arg[iarg + 1]);
+      iarg += 2;
+      continue;
+    }
     if (strcmp(arg[iarg], "select") == 0) {
       if (iarg + 2 > narg) utils::missing_cmd_args(FLERR, "fix peri/unsat/fracture select", error);
       if (strcmp(arg[iarg + 1], "global") == 0) local = 0;
@@ -137,7 +150,8 @@ FixPeriUnsatFracture::FixPeriUnsatFracture(LAMMPS *lmp, int narg, char **arg) :
     int skind = SCATTER_NONE, sperpoint = 0;
     double sp = 0.0;
     while (iarg < narg && strcmp(arg[iarg], "pair") != 0 && strcmp(arg[iarg], "sequential") != 0 &&
-           strcmp(arg[iarg], "select") != 0 && strcmp(arg[iarg], "seed") != 0) {
+           strcmp(arg[iarg], "select") != 0 && strcmp(arg[iarg], "seed") != 0 &&
+           strcmp(arg[iarg], "loose") != 0) {
       if (strcmp(arg[iarg], "scatter") == 0) {
         if (iarg + 3 > narg) utils::missing_cmd_args(FLERR, "fix peri/unsat/fracture scatter", error);
         sp = utils::numeric(FLERR, arg[iarg + 2], false, lmp);
@@ -218,6 +232,7 @@ FixPeriUnsatFracture::~FixPeriUnsatFracture()
   memory->destroy(scrit);
   memory->destroy(gcrit);
   memory->destroy(defgrad);
+  memory->destroy(looseflag);
   memory->destroy(wcrit);
   memory->destroy(ratio);
   memory->destroy(mbond);
@@ -466,6 +481,7 @@ bigint FixPeriUnsatFracture::evaluate(int do_break, int all_at_once)
   double ratio_max;
   MPI_Allreduce(&rkeep, &ratio_max, 1, MPI_DOUBLE, MPI_MAX, world);
   max_ratio = ratio_max;
+  if (do_break && loose_tol > 0.0) nb += break_loose();
 
   bigint nball;
   MPI_Allreduce(&nb, &nball, 1, MPI_LMP_BIGINT, MPI_SUM, world);
@@ -480,6 +496,82 @@ bigint FixPeriUnsatFracture::evaluate(int do_break, int all_at_once)
     if ((mask[i] & groupbit) && vint[i] <= 0.0) niso++;
   MPI_Allreduce(&niso, &nisolated, 1, MPI_LMP_BIGINT, MPI_SUM, world);
   return nball;
+}
+
+/* ----------------------------------------------------------------------
+   the loose-point rule: a point whose intact bonds span fewer dimensions
+   than its reference family (a point hanging on a line or a plane of bonds,
+   with no stiffness across them) loses its remaining breakable bonds, in
+   rounds until no point is loose (breaking may leave a partner loose).  The
+   flags are communicated so that both ends of a bond decide alike.
+   Collective; returns the bonds broken on this rank (counted once, by the
+   lower tag).
+------------------------------------------------------------------------- */
+
+bigint FixPeriUnsatFracture::break_loose()
+{
+  if (atom->nmax > nloose) {
+    memory->destroy(looseflag);
+    nloose = atom->nmax;
+    memory->create(looseflag, nloose, "peri/unsat/fracture:loose");
+  }
+  double **x0 = atom->x0;
+  const double *vfrac = atom->vfrac;
+  const int *type = atom->type, *mask = atom->mask;
+  const tagint *tag = atom->tag;
+  const int *npartner = fix_bonds->npartner;
+  tagint **partner = fix_bonds->partner;
+  double **r0 = fix_bonds->r0;
+  double **cut = pair->cut;
+  const int periodic = domain->xperiodic || domain->yperiodic || domain->zperiodic;
+  bigint nb = 0;
+  for (int round = 0; round < 1000; round++) {
+    const int nlocal = atom->nlocal;
+    bigint found = 0;
+    for (int i = 0; i < nlocal; i++) {
+      looseflag[i] = 0.0;
+      if (!(mask[i] & groupbit) || !breakable_type[type[i]]) continue;
+      double Kref[9] = {0.0}, Kint[9] = {0.0};
+      bool left = false;    // an intact breakable bond is left to break
+      for (int k = 0; k < npartner[i]; k++) {
+        const int j = fix_bonds->partner_index(i, k, "fix peri/unsat/fracture");
+        double xi[3] = {x0[j][0] - x0[i][0], x0[j][1] - x0[i][1], x0[j][2] - x0[i][2]};
+        if (periodic) domain->minimum_image(FLERR, xi);
+        const double w =
+            PeriUnsat::influence(pair->influence_kind, r0[i][k], cut[type[i]][type[j]]) * vfrac[j];
+        const bool intact = partner[i][k] > 0;
+        for (int a = 0; a < 3; a++)
+          for (int b = 0; b < 3; b++) {
+            Kref[3 * a + b] += w * xi[a] * xi[b];
+            if (intact) Kint[3 * a + b] += w * xi[a] * xi[b];
+          }
+        if (intact && breakable(type[i], type[j]) && (mask[j] & groupbit)) left = true;
+      }
+      if (left && PeriUnsat::spanned_dimensions(Kint, loose_tol) <
+                      PeriUnsat::spanned_dimensions(Kref, loose_tol)) {
+        looseflag[i] = 1.0;
+        found++;
+      }
+    }
+    bigint all;
+    MPI_Allreduce(&found, &all, 1, MPI_LMP_BIGINT, MPI_SUM, world);
+    if (all == 0) break;
+    commvec = looseflag;
+    comm_what = COMM_SCALAR;
+    comm->forward_comm(this, 1);
+    for (int i = 0; i < nlocal; i++) {
+      if (!(mask[i] & groupbit)) continue;
+      for (int k = 0; k < npartner[i]; k++) {
+        const tagint jtag = partner[i][k];
+        if (jtag <= 0) continue;
+        const int j = fix_bonds->partner_index(i, k, "fix peri/unsat/fracture");
+        if (!(looseflag[i] > 0.0 || looseflag[j] > 0.0)) continue;
+        if (!(mask[j] & groupbit) || !breakable(type[i], type[j])) continue;
+        if (fix_bonds->break_bond(i, k) && tag[i] < jtag) nb++;
+      }
+    }
+  }
+  return nb;
 }
 
 /* ----------------------------------------------------------------------

@@ -72,6 +72,11 @@ class FixPeriUnsatFracture : public Fix, public PeriUnsatBreaking {
   int any_shear;    // 1 if some type pair has a tangential criterion
   std::vector<char> breakable_type;    // per type: some pair of it is breakable (init)
   std::vector<char> shear_type;        // per type: some pair of it has a tangential criterion
+  double loose_tol;   // > 0: a point whose intact bonds span fewer dimensions than its
+                      // reference family (eigenvalues of the shape tensor below loose_tol x
+                      // the largest) loses its remaining breakable bonds; 0 = off
+  double *looseflag;  // per atom (local + ghost): 1 if loose at this evaluation
+  int nloose;
   int nmaxatom;
   bigint nisolated;       // points without an intact bond (held in place)
   double max_ratio;       // max over intact tension bonds of max(w/w_c, s/s_c)
@@ -83,6 +88,11 @@ class FixPeriUnsatFracture : public Fix, public PeriUnsatBreaking {
   void deformation_gradients();
   double tangential_strain(int i, int j, double r0, double pmean) const;
   double scan(int commit);
+  bigint break_loose();    // the loose-point rule; bonds broken here (each counted once)
+  bool breakable(int itype, int jtype) const
+  {
+    return wcrit[itype][jtype] > 0.0 || scrit[itype][jtype] > 0.0 || gcrit[itype][jtype] > 0.0;
+  }
 
  public:
   // strength factor of the bond between atoms with tags ti and tj (type pair

@@ -41,6 +41,42 @@ static inline double suction_stress(double s, double sa, double n, double s1, do
   return s1 * s + (s2 - s1) * std::exp(std::log(s) + log_vg_factor(s, sa, n));
 }
 
+// eigenvalues of a symmetric 3x3 matrix A (row-major), descending: the closed
+// form of Smith (1961), from the trace, the deviator's norm and its determinant
+static inline void sym3_eigenvalues(const double *A, double ev[3])
+{
+  const double p1 = A[1] * A[1] + A[2] * A[2] + A[5] * A[5];
+  const double q = (A[0] + A[4] + A[8]) / 3.0;
+  const double d0 = A[0] - q, d1 = A[4] - q, d2 = A[8] - q;
+  const double p2 = d0 * d0 + d1 * d1 + d2 * d2 + 2.0 * p1;
+  if (!(p2 > 0.0)) {    // a multiple of the identity
+    ev[0] = ev[1] = ev[2] = q;
+    return;
+  }
+  const double p = std::sqrt(p2 / 6.0);
+  const double b0 = d0 / p, b4 = d1 / p, b8 = d2 / p, b1 = A[1] / p, b2 = A[2] / p,
+               b5 = A[5] / p;
+  double r = 0.5 * (b0 * (b4 * b8 - b5 * b5) - b1 * (b1 * b8 - b5 * b2) + b2 * (b1 * b5 - b4 * b2));
+  r = r < -1.0 ? -1.0 : (r > 1.0 ? 1.0 : r);
+  const double phi = std::acos(r) / 3.0;
+  ev[0] = q + 2.0 * p * std::cos(phi);
+  ev[2] = q + 2.0 * p * std::cos(phi + 2.0943951023931957);    // + 2 pi / 3
+  ev[1] = 3.0 * q - ev[0] - ev[2];
+}
+
+// the dimensions a set of bond vectors spans: the eigenvalues of their shape
+// tensor K = sum w xi xi^T above tol times the largest (0 for K = 0)
+static inline int spanned_dimensions(const double *K, double tol)
+{
+  double ev[3];
+  sym3_eigenvalues(K, ev);
+  if (!(ev[0] > 0.0)) return 0;
+  int n = 0;
+  for (double e : ev)
+    if (e > tol * ev[0]) n++;
+  return n;
+}
+
 // omega(r0) for a bond of reference length r0 in a horizon delta
 static inline double influence(int kind, double r0, double delta)
 {

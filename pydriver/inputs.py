@@ -114,7 +114,8 @@ def input_text(scene, geom, data_name: str, dump_dir: str = "dumps", alt_dir: st
         pair += f" frozen {CONTAINER}"
     scatter = any(fr[p]["scatter"] != "none" for p in FRACTURE_PAIRS)
     frac = "fix             crack all peri/unsat/fracture sequential {}{}{} {} pair {c} {c} {}".format(
-        _fmt(fr["sequential"]), " select local" if fr["select"] == "local" else "",
+        _fmt(fr["sequential"]), (" select local" if fr["select"] == "local" else "")
+        + (f" loose {_fmt(fr['loose'])}" if fr["loose"] > 0 else ""),
         f" seed {scene['scene']['seed']}" if scatter else "",
         " ".join(pair_command(p, fr[p]) for p in FRACTURE_PAIRS), pair_off(), c=CONTAINER)
     counter = "f_flow[5]" if scene["flow"]["enabled"] else "f_dry[1]"    # the load step k

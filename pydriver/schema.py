@@ -237,6 +237,10 @@ SCHEMA: dict[str, dict] = {
         "sequential": real(0.01, "share of the critical bonds broken per pass", None, "in (0, 1]"),
         "select": choice(("global", "local"), "global", "which bonds a pass breaks: the worst "
                     "everywhere, or the worst of each neighbourhood"),
+        "loose": real(0.0, "loose points: a point whose intact bonds span fewer dimensions than "
+                      "its reference family (an eigenvalue of its bond shape tensor below this "
+                      "share of the largest) loses its remaining breakable bonds (0 = off)",
+                      None, "in [0, 1)"),
     },
     "container": {
         "bed": flag(True, "a base under the soil"),
