@@ -44,7 +44,7 @@ def test_the_disc_run_directory_size_is_quoted_once():
             sizes.add(m.group(0))
         for m in re.finditer(r"run directory: about (\d+) MB", flat):
             sizes.add(f"{m.group(1)} MB of run directory")
-    assert sizes == {"320 MB of run directory"}, sizes
+    assert sizes == {"450 MB of run directory"}, sizes
 
 
 def test_readme_states_how_long_the_suite_takes():
