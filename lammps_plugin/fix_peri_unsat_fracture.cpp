@@ -499,6 +499,25 @@ bigint FixPeriUnsatFracture::evaluate(int do_break, int all_at_once)
 }
 
 /* ----------------------------------------------------------------------
+   bond k of local atom i in the reference state: its partner's index (local
+   or ghost), the reference vector xi = X_j - X_i (minimum image) and the
+   weight w = omega(r0) V_j of the shape tensor and deformation gradient
+------------------------------------------------------------------------- */
+
+int FixPeriUnsatFracture::reference_bond(int i, int k, double *xi, double &w) const
+{
+  double **x0 = atom->x0;
+  const int j = fix_bonds->partner_index(i, k, "fix peri/unsat/fracture");
+  for (int a = 0; a < 3; a++) xi[a] = x0[j][a] - x0[i][a];
+  if (domain->xperiodic || domain->yperiodic || domain->zperiodic)
+    domain->minimum_image(FLERR, xi);
+  w = PeriUnsat::influence(pair->influence_kind, fix_bonds->r0[i][k],
+                           pair->cut[atom->type[i]][atom->type[j]]) *
+      atom->vfrac[j];
+  return j;
+}
+
+/* ----------------------------------------------------------------------
    the loose-point rule: a point whose intact bonds span fewer dimensions
    than its reference family (a point hanging on a line or a plane of bonds,
    with no stiffness across them) loses its remaining breakable bonds, in
@@ -515,15 +534,10 @@ bigint FixPeriUnsatFracture::break_loose()
     nloose = atom->nmax;
     memory->create(looseflag, nloose, "peri/unsat/fracture:loose");
   }
-  double **x0 = atom->x0;
-  const double *vfrac = atom->vfrac;
   const int *type = atom->type, *mask = atom->mask;
   const tagint *tag = atom->tag;
   const int *npartner = fix_bonds->npartner;
   tagint **partner = fix_bonds->partner;
-  double **r0 = fix_bonds->r0;
-  double **cut = pair->cut;
-  const int periodic = domain->xperiodic || domain->yperiodic || domain->zperiodic;
   bigint nb = 0;
   for (int round = 0; round < 1000; round++) {
     const int nlocal = atom->nlocal;
@@ -534,11 +548,8 @@ bigint FixPeriUnsatFracture::break_loose()
       double Kref[9] = {0.0}, Kint[9] = {0.0};
       bool left = false;    // an intact breakable bond is left to break
       for (int k = 0; k < npartner[i]; k++) {
-        const int j = fix_bonds->partner_index(i, k, "fix peri/unsat/fracture");
-        double xi[3] = {x0[j][0] - x0[i][0], x0[j][1] - x0[i][1], x0[j][2] - x0[i][2]};
-        if (periodic) domain->minimum_image(FLERR, xi);
-        const double w =
-            PeriUnsat::influence(pair->influence_kind, r0[i][k], cut[type[i]][type[j]]) * vfrac[j];
+        double xi[3], w;
+        const int j = reference_bond(i, k, xi, w);
         const bool intact = partner[i][k] > 0;
         for (int a = 0; a < 3; a++)
           for (int b = 0; b < 3; b++) {
@@ -696,26 +707,19 @@ void FixPeriUnsatFracture::deformation_gradients()
     memory->destroy(defgrad);
     memory->create(defgrad, ndefgrad, NDEFGRAD, "peri/unsat/fracture:defgrad");
   }
-  double **x = atom->x, **x0 = atom->x0;
-  const double *vfrac = atom->vfrac;
+  double **x = atom->x;
   const int *type = atom->type;
   const int *npartner = fix_bonds->npartner;
   tagint **partner = fix_bonds->partner;
-  double **r0 = fix_bonds->r0;
-  double **cut = pair->cut;
-  const int periodic = domain->xperiodic || domain->yperiodic || domain->zperiodic;
   for (int i = 0; i < atom->nlocal; i++) {
     defgrad[i][18] = 0.0;
     if (!shear_type[type[i]]) continue;    // no bond of this point has a tangential criterion
     double K[9] = {0.0}, N[9] = {0.0};
     for (int k = 0; k < npartner[i]; k++) {
       if (partner[i][k] <= 0) continue;
-      const int j = fix_bonds->partner_index(i, k, "fix peri/unsat/fracture");
-      double xi[3] = {x0[j][0] - x0[i][0], x0[j][1] - x0[i][1], x0[j][2] - x0[i][2]};
-      if (periodic) domain->minimum_image(FLERR, xi);
+      double xi[3], w;
+      const int j = reference_bond(i, k, xi, w);
       const double eta[3] = {x[j][0] - x[i][0], x[j][1] - x[i][1], x[j][2] - x[i][2]};
-      const double w =
-          PeriUnsat::influence(pair->influence_kind, r0[i][k], cut[type[i]][type[j]]) * vfrac[j];
       for (int a = 0; a < 3; a++)
         for (int b = 0; b < 3; b++) {
           K[3 * a + b] += w * xi[a] * xi[b];

@@ -88,6 +88,7 @@ class FixPeriUnsatFracture : public Fix, public PeriUnsatBreaking {
   void deformation_gradients();
   double tangential_strain(int i, int j, double r0, double pmean) const;
   double scan(int commit);
+  int reference_bond(int i, int k, double *xi, double &w) const;
   bigint break_loose();    // the loose-point rule; bonds broken here (each counted once)
   bool breakable(int itype, int jtype) const
   {
