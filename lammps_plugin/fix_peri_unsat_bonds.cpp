@@ -499,5 +499,8 @@ int FixPeriUnsatBonds::partner_index(int i, int k, const char *who) const
                "{}: bond partner {} of atom {} is neither a local nor a ghost atom on this "
                "rank; enlarge the ghost region with comm_modify cutoff (now {} + skin)",
                who, jtag, atom->tag[i], force->pair ? force->pair->cutforce : 0.0);
+  // without periodic images an atom has one copy on a rank (owned or ghost),
+  // which the map gives; closest_image would walk its (one-entry) chain
+  if (!(domain->xperiodic || domain->yperiodic || domain->zperiodic)) return j;
   return domain->closest_image(i, j);
 }

@@ -65,7 +65,7 @@ FixPeriUnsatFracture::FixPeriUnsatFracture(LAMMPS *lmp, int narg, char **arg) :
     scatter(nullptr),
     spar(nullptr), spoint(nullptr), slaw(nullptr), st0(nullptr), ratio(nullptr),
     nratio_rows(0), nratio_cols(0), sfactor(nullptr), sfpartner(nullptr), sfowner(nullptr),
-    rev(nullptr), rtan(nullptr), rtstamp(nullptr), nscan(0), mbond(nullptr), mnear(nullptr),
+    rev(nullptr), done(nullptr), nscan(0), mbond(nullptr), mnear(nullptr),
     commvec(nullptr),
     defgrad(nullptr), ndefgrad(0), comm_what(COMM_SCALAR), any_shear(0), loose_tol(0.0),
     looseflag(nullptr), nloose(0), nmaxatom(0),
@@ -388,18 +388,27 @@ double FixPeriUnsatFracture::scan(int commit)
   if (any_shear) deformation_gradients();
 
   // pass 1: work of every breakable bond at this state and its criterion
-  // ratio max(w/w_c, s/s_c) (0 for bonds in compression or unbreakable)
+  // ratio max(w/w_c, s/s_c) (0 for bonds in compression or unbreakable).
+  // Every term is symmetric in i and j to the last bit (sums of the ends'
+  // coefficients, squared differences, the same stored work at both slots),
+  // so a bond between two local points is evaluated once, at its lower
+  // index, for both of its slots (stamped with this scan)
   grow_slots();
   nscan++;
   double rmax = 0.0;
-  for (int i = 0; i < nlocal; i++) {
+  for (int i = 0; i < nlocal; i++)
     for (int k = 0; k < npartner[i]; k++) ratio[i][k] = 0.0;
+  for (int i = 0; i < nlocal; i++) {
     if (!(mask[i] & groupbit)) continue;
     const int itype = type[i];
     if (!breakable_type[itype]) continue;    // every bond of this point is unbreakable
     for (int k = 0; k < npartner[i]; k++) {
       const tagint jtag = partner[i][k];
       if (jtag <= 0) continue;
+      if (done[i][k] == nscan) {    // evaluated from its other end
+        rmax = MAX(rmax, ratio[i][k]);
+        continue;
+      }
       const int j = fix_bonds->partner_index(i, k, "fix peri/unsat/fracture");
       if (!(mask[j] & groupbit)) continue;
       const int jtype = type[j];
@@ -430,36 +439,25 @@ double FixPeriUnsatFracture::scan(int commit)
       const double T = PairPeriUnsat::bond_force(om, rr, e, A[i] + A[j], B[i] + B[j]);
       const double em = PairPeriUnsat::mechanical_extension(rr, e, P[i] + P[j]);
       const double w = work[i][k] + 0.5 * (T + tbond[i][k]) * (em - emech[i][k]);
-      if (commit) fix_bonds->accept_state(i, k, w, em, T);
+      // the other slot of a bond between two local points (-1: none)
+      const int kr = (j < nlocal) ? reverse_slot(i, k, j) : -1;
+      if (commit) {
+        fix_bonds->accept_state(i, k, w, em, T);
+        if (kr >= 0) fix_bonds->accept_state(j, kr, w, em, T);
+      }
+      if (kr >= 0) done[j][kr] = nscan;
       // the energy and stretch criteria break bonds in tension only; the
       // tangential one breaks a bond sliding across a crack whatever its
       // normal part (the step faces of a zigzag crack slide under compression)
       const double rw = (wc > 0.0 && em > 0.0) ? w / wc : 0.0;
       const double rs = (sc > 0.0 && em > 0.0) ? em / (rr * sc) : 0.0;
-      double rt = 0.0;
-      if (gc > 0.0) {
-        // the tangential strain is symmetric in i and j to the last bit: a bond
-        // between two local points computes it at its lower index for both slots
-        double gam;
-        if (j < nlocal && j < i && rtstamp[i][k] == nscan) {
-          gam = rtan[i][k];
-        } else {
-          gam = tangential_strain(i, j, rr, 0.5 * (P[i] + P[j]));
-          if (j < nlocal && j > i) {
-            const int kr = reverse_slot(i, k, j);
-            if (kr >= 0) {
-              rtan[j][kr] = gam;
-              rtstamp[j][kr] = nscan;
-            }
-          }
-        }
-        rt = gam / gc;
-      }
+      const double rt = (gc > 0.0) ? tangential_strain(i, j, rr, 0.5 * (P[i] + P[j])) / gc : 0.0;
       // elliptic envelope of the normal and tangential parts (the stretch
       // criterion alone when there is no tangential one)
       const double rmix = (rt > 0.0) ? std::sqrt(rs * rs + rt * rt) : rs;
       if (rw <= 0.0 && rmix <= 0.0) continue;
       ratio[i][k] = MAX(rw, rmix);
+      if (kr >= 0) ratio[j][kr] = ratio[i][k];
       rmax = MAX(rmax, ratio[i][k]);
     }
   }
@@ -481,8 +479,7 @@ void FixPeriUnsatFracture::destroy_slots()
   memory->destroy(sfpartner);
   memory->destroy(sfowner);
   memory->destroy(rev);
-  memory->destroy(rtan);
-  memory->destroy(rtstamp);
+  memory->destroy(done);
 }
 
 void FixPeriUnsatFracture::grow_slots()
@@ -496,13 +493,12 @@ void FixPeriUnsatFracture::grow_slots()
   memory->create(sfpartner, nratio_rows, nratio_cols, "peri/unsat/fracture:sfpartner");
   memory->create(sfowner, nratio_rows, "peri/unsat/fracture:sfowner");
   memory->create(rev, nratio_rows, nratio_cols, "peri/unsat/fracture:rev");
-  memory->create(rtan, nratio_rows, nratio_cols, "peri/unsat/fracture:rtan");
-  memory->create(rtstamp, nratio_rows, nratio_cols, "peri/unsat/fracture:rtstamp");
+  memory->create(done, nratio_rows, nratio_cols, "peri/unsat/fracture:done");
   for (int i = 0; i < nratio_rows; i++) {
     sfowner[i] = 0;    // no atom has tag 0: every slot is drawn afresh
     for (int k = 0; k < nratio_cols; k++) {
       rev[i][k] = -1;
-      rtstamp[i][k] = -1;
+      done[i][k] = -1;
     }
   }
 }

@@ -68,14 +68,13 @@ class FixPeriUnsatFracture : public Fix, public PeriUnsatBreaking {
   // numbers as computing afresh.  The strength factor of the bond, kept with
   // the partner tag it was drawn for (sfowner[i]: the tag of atom i then);
   // the slot of the reverse bond j -> i in j's list (checked on use); the
-  // tangential strain of this scan (stamped with it), which a bond between
-  // two local points computes once for both of its slots
+  // scan that evaluated the slot from its other end (a bond between two
+  // local points is evaluated once for both of its slots)
   double **sfactor;
   tagint **sfpartner;
   tagint *sfowner;
   int **rev;
-  double **rtan;
-  bigint **rtstamp;
+  bigint **done;
   bigint nscan;
   void grow_slots();
   void destroy_slots();

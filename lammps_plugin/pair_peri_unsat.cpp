@@ -630,7 +630,6 @@ void PairPeriUnsat::compute_contact()
   for (int c = 0; c < ncand; c++) {
     {
       const int i = cpair[2 * c], j = cpair[2 * c + 1];
-      if (frozen[atom->type[i]] && frozen[atom->type[j]]) continue;    // acts on held points only
       const double delx = x[i][0] - x[j][0], dely = x[i][1] - x[j][1], delz = x[i][2] - x[j][2];
       const double rsq = delx * delx + dely * dely + delz * delz;
       if (rsq >= dmaxsq) continue;
@@ -671,6 +670,7 @@ void PairPeriUnsat::contact_candidates()
 {
   if (cpair_list == list && cpair_ncalls == neighbor->ncalls && cpair_inum == list->inum) return;
   double **x = atom->x;
+  const int *type = atom->type;
   const double reach = 1.1 * 2.0 * r_sh + 2.0 * neighbor->skin, reachsq = reach * reach;
   cpair.clear();
   for (int ii = 0; ii < list->inum; ii++) {
@@ -678,6 +678,7 @@ void PairPeriUnsat::contact_candidates()
     const int *jlist = list->firstneigh[i];
     for (int jj = 0; jj < list->numneigh[i]; jj++) {
       const int j = jlist[jj] & NEIGHMASK;
+      if (frozen[type[i]] && frozen[type[j]]) continue;    // would act on held points only
       const double dx = x[i][0] - x[j][0], dy = x[i][1] - x[j][1], dz = x[i][2] - x[j][2];
       if (dx * dx + dy * dy + dz * dz >= reachsq) continue;
       cpair.push_back(i);
