@@ -19,6 +19,10 @@ dstress 2 kPa), once per seed and path, through the driver's sweep
   (With the shipped band of 0.05 a pass breaks a few bonds: on this disc the
   load step at 640 kPa hit the cap of 1,000 passes, 55,388 force evaluations,
   and the next one needed more.)
+- a solver preset's name (fast, balanced, accurate): the disc with every
+  solver field the preset sets.  The shipped disc's solver is `fast`'s (the
+  dynamic path above); `accurate` keeps the band of 0.05, so it is the
+  staggered path whose cost the previous item gives.
 
 Prints per run the crack statistics of the speed issue's item 3: the suction
 of the first break (of any bond), the network onset (the first dump whose
@@ -40,7 +44,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 from pydriver import post, sweep  # noqa: E402
-from pydriver.scene import load  # noqa: E402
+from pydriver.scene import PRESETS, load  # noqa: E402
 
 SMALL = {"scene.name": "disc50", "geometry.diameter": 0.05, "geometry.points": 3675,
          "solver.nprocs": 1, "loading.suction_end": 2e6, "loading.steps": 100,
@@ -77,8 +81,13 @@ def main(argv=None):
     ap.add_argument("--figure", default=str(ROOT / "doc" / "figures" / "disc50_paths.png"))
     args = ap.parse_args(argv)
     seeds = [int(s) for s in args.seeds.split(",")]
-    paths = {k: PATHS[k] for k in args.paths.split(",")}
     scene = load(ROOT / "inputs" / "disc.toml").with_params(SMALL)
+    names = args.paths.split(",")
+    unknown = [k for k in names if k not in PATHS and k not in PRESETS]
+    if unknown:
+        raise SystemExit(f"disc50_paths.py: --paths {','.join(unknown)}: each must be a path "
+                         f"({', '.join(PATHS)}) or a preset ({', '.join(PRESETS)})")
+    paths = {k: PATHS[k] if k in PATHS else scene.preset_params(k) for k in names}
     points = [{**p, "scene.seed": s} for p in paths.values() for s in seeds]
     runs = sweep.run_points(scene, points, args.out, jobs=args.jobs)
     table, frames = {}, []

@@ -3,7 +3,10 @@
     .venv/bin/python benchmarks/relax_modes.py [--scene bar|disc50] [--modes dynamic,newton]
                                                [--seeds 1,2,3] [-o DIR] [-j JOBS]
 
-Runs the scene once per mode and seed (1 rank per run, JOBS at a time,
+A name in --modes is a relaxation mode (dynamic, newton, staggered: the scene
+as shipped with that `solver.mode`) or a solver preset (fast, balanced,
+accurate: the scene with every solver field the preset sets).  Runs the
+scene once per name and seed (1 rank per run, JOBS at a time,
 through the driver's sweep: resumable, DIR keeps the runs; delete DIR for
 fresh wall times).  Scenes: `bar` is `inputs/bar.toml` as shipped (2,674
 soil points, 250 load steps); `disc50` is `inputs/disc.toml` shrunk to 50 mm
@@ -28,7 +31,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 from pydriver import sweep  # noqa: E402
-from pydriver.scene import load  # noqa: E402
+from pydriver.scene import PRESETS, load  # noqa: E402
 from pydriver.units import KPA  # noqa: E402
 
 SCENES = {
@@ -42,6 +45,19 @@ SCENES = {
         ("T share", "final_junction_t_share", 1.0),
         ("crack kPa", "suction_first_crack_Pa", KPA)]),
 }
+
+
+MODES = ("dynamic", "newton", "staggered")
+
+
+def path_params(scene, name):
+    """The parameters of one column of runs: a mode or a preset."""
+    if name in MODES:
+        return {"solver.mode": name}
+    if name in PRESETS:
+        return scene.preset_params(name)
+    raise SystemExit(f"relax_modes.py: --modes {name!r} is neither a mode ({', '.join(MODES)}) "
+                     f"nor a preset ({', '.join(PRESETS)})")
 
 
 def quiet_median(run_dir):
@@ -64,17 +80,18 @@ def main(argv=None):
     seeds = [int(s) for s in args.seeds.split(",")]
     out = args.out or str(ROOT / "sweeps" / f"relax_modes_{args.scene}")
     scene = load(ROOT / "inputs" / toml).with_params({"solver.nprocs": 1, **over})
-    points = [{"solver.mode": m, "scene.seed": s} for m in modes for s in seeds]
+    names = [(m, s) for m in modes for s in seeds]
+    points = [{**path_params(scene, m), "scene.seed": s} for m, s in names]
     runs = sweep.run_points(scene, points, out, jobs=args.jobs)
 
     cols = ["fevals", "quiet", "wall s", "broken"] + [m[0] for m in metrics]
     rows = {}
-    for pt, (_sc, res, d) in zip(points, runs):
+    for key, (_sc, res, d) in zip(names, runs):
         vals = [res["force_evaluations"], quiet_median(d), res["wall_time_s"],
                 res["bonds_broken"]]
         vals += [np.nan if res.get(k) in (None, "") else float(res[k]) * f
                  for _, k, f in metrics]
-        rows[pt["solver.mode"], pt["scene.seed"]] = np.array(vals, float)
+        rows[key] = np.array(vals, float)
 
     w = 10
     print(f"{args.scene}: {len(seeds)} seeds, modes {', '.join(modes)} (1 rank per run)")

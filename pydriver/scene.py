@@ -37,8 +37,21 @@ PRESETS = {
     "accurate": {"mode": "staggered", "ftol": 1e-5, "ftol_pass": 0.0, "dstress_sa": 0.05},
 }
 
-BYTES_PER_BOND = 64
-MAX_SCENE_BYTES = 1 << 20      # a scene file is a page of TOML      # partner tag, r0, work, e_m, T and the pair's cache
+BYTES_PER_BOND = 64            # partner tag, r0, work, e_m, T and the pair's cache
+MAX_SCENE_BYTES = 1 << 20      # a scene file is a page of TOML
+
+
+def preset_fields(preset, vg_sa, flow=False):
+    """The solver fields that `preset` sets (dstress in Pa from the soil's vg_sa;
+    none in a flow scene, whose load step is its time step)."""
+    fields = {}
+    for key, value in PRESETS[preset].items():
+        if key == "dstress_sa":
+            if flow:
+                continue
+            key, value = "dstress", value * vg_sa
+        fields[key] = value
+    return fields
 
 
 @dataclass
@@ -74,6 +87,15 @@ class Scene:
                     raise SceneError(f"{key}: {k} is a field, not a table")
             node[keys[-1]] = value
         return validate(raw, source=f"{self.source} with {params}")
+
+    def preset_params(self, preset: str) -> dict:
+        """The dotted parameters that give this scene's solver every field of
+        `preset`, over the scene's own (for with_params or a sweep's points)."""
+        if preset not in PRESETS:
+            raise SceneError(f"solver.preset: {preset!r} is not a preset "
+                             f"(known: {', '.join(PRESETS)})")
+        fields = preset_fields(preset, self["material"]["vg_sa"], self["flow"]["enabled"])
+        return {f"solver.{k}": v for k, v in fields.items()}
 
     # derived quantities --------------------------------------------------
 
@@ -215,11 +237,8 @@ def validate(raw: dict, source: str = "<dict>") -> Scene:
     preset = data["solver"]["preset"]
     if preset != "none":
         given = raw.get("solver", {})
-        for key, value in PRESETS[preset].items():
-            if key == "dstress_sa":
-                if data["flow"]["enabled"]:
-                    continue            # a flow scene's load step is its time step
-                key, value = "dstress", value * data["material"]["vg_sa"]
+        for key, value in preset_fields(preset, data["material"]["vg_sa"],
+                                        data["flow"]["enabled"]).items():
             if key not in given:
                 data["solver"][key] = value
     scene = Scene(data, source, copy.deepcopy(raw))

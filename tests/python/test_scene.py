@@ -100,6 +100,19 @@ def test_presets_fill_only_the_solver_fields_a_scene_leaves_unset():
     assert validate(bar())["solver"]["dstress"] == 0.0
 
 
+def test_preset_params_set_every_field_of_the_preset_over_the_scenes_own():
+    # the scene sets ftol itself; the preset's parameters override it (the
+    # benchmarks compare presets on shipped scenes), with dstress from vg_sa
+    sc = validate(bar(solver={"mode": "staggered", "ftol": 1e-7}, material={"vg_sa": "30 kPa"}))
+    params = sc.preset_params("balanced")
+    assert params == {"solver.mode": "dynamic", "solver.check": 5, "solver.ftol": 1e-6,
+                      "solver.dstress": pytest.approx(1.5e3)}
+    solver = sc.with_params(params)["solver"]
+    assert (solver["mode"], solver["check"], solver["ftol"]) == ("dynamic", 5, 1e-6)
+    with pytest.raises(SceneError, match="'quick' is not a preset"):
+        sc.preset_params("quick")
+
+
 def test_adhesion_horizon_sets_the_reach_of_soil_base_bonds(tmp_path):
     from pydriver import geometry as geo
     sc = validate(bar(container={"adhesion_horizon": "1.5 mm"}))
