@@ -37,6 +37,7 @@
 #include "peri_unsat_keywords.h"
 #include "peri_unsat_math.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -45,6 +46,13 @@ using namespace LAMMPS_NS;
 using namespace FixConst;
 
 static constexpr double MY_PI = 3.14159265358979323846;
+
+// elliptic envelope of the normal and tangential ratios of a bond (the
+// stretch criterion alone when there is no tangential part)
+static inline double mixed_ratio(double rs, double rt)
+{
+  return (rt > 0.0) ? std::sqrt(rs * rs + rt * rt) : rs;
+}
 
 // the per-pair criteria: keyword, and what a message calls its value (positive,
 // or 'off'); the values go to g0, scrit, gcrit in this order
@@ -395,7 +403,8 @@ double FixPeriUnsatFracture::scan(int commit)
   // index, for both of its slots (stamped with this scan)
   grow_slots();
   nscan++;
-  double rmax = 0.0;
+  unresolved.clear();
+  double rmax = 0.0, rbelow = 0.0;
   for (int i = 0; i < nlocal; i++)
     for (int k = 0; k < npartner[i]; k++) ratio[i][k] = 0.0;
   for (int i = 0; i < nlocal; i++) {
@@ -451,13 +460,28 @@ double FixPeriUnsatFracture::scan(int commit)
       // normal part (the step faces of a zigzag crack slide under compression)
       const double rw = (wc > 0.0 && em > 0.0) ? w / wc : 0.0;
       const double rs = (sc > 0.0 && em > 0.0) ? em / (rr * sc) : 0.0;
-      const double rt = (gc > 0.0) ? tangential_strain(i, j, rr, 0.5 * (P[i] + P[j])) / gc : 0.0;
-      // elliptic envelope of the normal and tangential parts (the stretch
-      // criterion alone when there is no tangential one)
-      const double rmix = (rt > 0.0) ? std::sqrt(rs * rs + rt * rt) : rs;
+      const double pmean = 0.5 * (P[i] + P[j]);
+      if (gc > 0.0) {
+        // a bond whose ratio is bounded below 1 does not break: its polar
+        // decomposition is left out (the margin covers the iteration's and
+        // the bound's round-off, about 1e-9 of a ratio)
+        const double tb = tangential_bound(i, j, rr);
+        if (tb >= 0.0) {
+          const double bound = MAX(rw, mixed_ratio(rs, tb / gc));
+          if (bound < 1.0 - 1.0e-6) {
+            // kept for the largest ratio only if it might exceed the exact
+            // ratios below 1 seen so far (those bonds are kept whatever the cutoff)
+            if (bound > rbelow) unresolved.push_back({bound, rw, rs, gc, pmean, rr, i, j});
+            continue;
+          }
+        }
+      }
+      const double rt = (gc > 0.0) ? tangential_strain(i, j, rr, pmean) / gc : 0.0;
+      const double rmix = mixed_ratio(rs, rt);
       if (rw <= 0.0 && rmix <= 0.0) continue;
       ratio[i][k] = MAX(rw, rmix);
       if (kr >= 0) ratio[j][kr] = ratio[i][k];
+      if (ratio[i][k] < 1.0) rbelow = MAX(rbelow, ratio[i][k]);
       rmax = MAX(rmax, ratio[i][k]);
     }
   }
@@ -581,6 +605,17 @@ bigint FixPeriUnsatFracture::evaluate(int do_break, int all_at_once)
         rkeep = MAX(rkeep, ratio[i][k]);
       }
     }
+  // the bonds left unresolved are kept (ratio < 1): the largest ratio needs
+  // the exact values of those whose bound exceeds the largest so far
+  auto last = std::partition(unresolved.begin(), unresolved.end(),
+                             [rkeep](const Unresolved &u) { return u.bound > rkeep; });
+  std::sort(unresolved.begin(), last,
+            [](const Unresolved &a, const Unresolved &b) { return a.bound > b.bound; });
+  for (auto u = unresolved.begin(); u != last; ++u) {
+    if (u->bound <= rkeep) break;
+    const double rmix = mixed_ratio(u->rs, tangential_strain(u->i, u->j, u->rr, u->pmean) / u->gc);
+    if (u->rw > 0.0 || rmix > 0.0) rkeep = MAX(rkeep, MAX(u->rw, rmix));
+  }
   double ratio_max;
   MPI_Allreduce(&rkeep, &ratio_max, 1, MPI_DOUBLE, MPI_MAX, world);
   max_ratio = ratio_max;
@@ -815,7 +850,7 @@ void FixPeriUnsatFracture::deformation_gradients()
   const int *npartner = fix_bonds->npartner;
   tagint **partner = fix_bonds->partner;
   for (int i = 0; i < atom->nlocal; i++) {
-    defgrad[i][18] = 0.0;
+    defgrad[i][18] = defgrad[i][19] = 0.0;
     if (!shear_type[type[i]]) continue;    // no bond of this point has a tangential criterion
     double K[9] = {0.0}, N[9] = {0.0};
     for (int k = 0; k < npartner[i]; k++) {
@@ -852,6 +887,14 @@ void FixPeriUnsatFracture::deformation_gradients()
         F[3 * a + b] = sum;
       }
     if (PeriUnsat::polar_rotation(F, F + 9)) F[18] = 1.0;
+    // sigma_min(F) >= 1 / |F^-1|_2 >= 1 / |F^-1|_F (tangential_bound)
+    double Finv[9];
+    F[19] = 0.0;
+    if (PeriUnsat::inverse3(F, Finv, 1e-300)) {
+      double q = 0.0;
+      for (int c = 0; c < 9; c++) q += Finv[c] * Finv[c];
+      F[19] = 1.0 / std::sqrt(q);
+    }
   }
   comm_what = COMM_DEFGRAD;
   comm->forward_comm(this, NDEFGRAD);
@@ -888,6 +931,45 @@ double FixPeriUnsatFracture::tangential_strain(int i, int j, double rr, double p
   const double dnorm = d[0] * n[0] + d[1] * n[1] + d[2] * n[2];
   const double t[3] = {d[0] - dnorm * n[0], d[1] - dnorm * n[1], d[2] - dnorm * n[2]};
   return std::sqrt(t[0] * t[0] + t[1] * t[1] + t[2] * t[2]) / rr;
+}
+
+/* ----------------------------------------------------------------------
+   an upper bound of tangential_strain(i, j, r0, .) without the polar
+   decomposition of the bond's mean gradient Fm = (F_i + F_j) / 2; i local.
+   With n = xi / r0 and R = polar(Fm), t = (I - n n^T) R^T eta (the free
+   shrinkage (1 - P) xi has no part across n), so with R_i = polar(F_i)
+     |t| <= |(I - n n^T) R_i^T eta| + |R - R_i|_2 |eta|,
+   and by the perturbation bound of the polar factor (Higham, Functions of
+   Matrices, 2008, thm. 8.9) with Weyl's bound sigma_min(Fm) >= s_i - D,
+     |R - R_i|_F <= 2 |Fm - F_i|_F / (sigma_min(Fm) + sigma_min(F_i))
+                 <= 2 D / (2 s_i - D),  D = |F_j - F_i|_F / 2,
+   s_i a lower bound of sigma_min(F_i).  Exact (0) where either end has no
+   F; -1 where the bound does not hold (2 s_i <= 2 D: compute exactly).
+------------------------------------------------------------------------- */
+
+double FixPeriUnsatFracture::tangential_bound(int i, int j, double rr) const
+{
+  const double *Fi = defgrad[i], *Fj = defgrad[j];
+  if (Fi[18] == 0.0 || Fj[18] == 0.0) return 0.0;
+  double dsq = 0.0;
+  for (int c = 0; c < 9; c++) dsq += (Fj[c] - Fi[c]) * (Fj[c] - Fi[c]);
+  const double D = 0.5 * std::sqrt(dsq), si = Fi[19];
+  if (!(si > D)) return -1.0;
+  double **x = atom->x, **x0 = atom->x0;
+  double xi[3] = {x0[j][0] - x0[i][0], x0[j][1] - x0[i][1], x0[j][2] - x0[i][2]};
+  if (domain->xperiodic || domain->yperiodic || domain->zperiodic) domain->minimum_image(FLERR, xi);
+  const double eta[3] = {x[j][0] - x[i][0], x[j][1] - x[i][1], x[j][2] - x[i][2]};
+  const double *Ri = Fi + 9;
+  double d[3], n[3];
+  for (int a = 0; a < 3; a++) {
+    d[a] = Ri[a] * eta[0] + Ri[3 + a] * eta[1] + Ri[6 + a] * eta[2];
+    n[a] = xi[a] / rr;
+  }
+  const double dn = d[0] * n[0] + d[1] * n[1] + d[2] * n[2];
+  const double t[3] = {d[0] - dn * n[0], d[1] - dn * n[1], d[2] - dn * n[2]};
+  const double eabs = std::sqrt(eta[0] * eta[0] + eta[1] * eta[1] + eta[2] * eta[2]);
+  return (std::sqrt(t[0] * t[0] + t[1] * t[1] + t[2] * t[2]) + 2.0 * D / (2.0 * si - D) * eabs) /
+      rr;
 }
 
 /* ---------------------------------------------------------------------- */

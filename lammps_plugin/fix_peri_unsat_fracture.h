@@ -85,7 +85,8 @@ class FixPeriUnsatFracture : public Fix, public PeriUnsatBreaking {
   double *mnear;    // per atom: max of mbond over the atom and its family (local + ghost)
   double *commvec;  // which of the two the forward communication carries
   double **defgrad; // per atom (local + ghost): nonlocal deformation gradient F (row-major),
-                    // its rotation R of F = R U, and [18] = 1 if F was defined
+                    // its rotation R of F = R U, [18] = 1 if F was defined, and [19] a
+                    // lower bound of the smallest singular value of F (1 / |F^-1|_F)
   int ndefgrad;
   int comm_what;    // what the forward communication carries: COMM_SCALAR or COMM_DEFGRAD
   int any_shear;    // 1 if some type pair has a tangential criterion
@@ -106,6 +107,15 @@ class FixPeriUnsatFracture : public Fix, public PeriUnsatBreaking {
   void neighbourhood_max();
   void deformation_gradients();
   double tangential_strain(int i, int j, double r0, double pmean) const;
+  double tangential_bound(int i, int j, double r0) const;
+  // the bonds whose tangential strain a scan left out: an upper bound of
+  // their ratio below 1 decides that they do not break; evaluate() computes
+  // as many of them exactly as the largest ratio of the intact bonds needs
+  struct Unresolved {
+    double bound, rw, rs, gc, pmean, rr;
+    int i, j;
+  };
+  std::vector<Unresolved> unresolved;
   double scan(int commit);
   int reference_bond(int i, int k, double *xi, double &w) const;
   bigint break_loose();    // the loose-point rule; bonds broken here (each counted once)
@@ -123,7 +133,7 @@ class FixPeriUnsatFracture : public Fix, public PeriUnsatBreaking {
   enum { SCATTER_NONE = 0, SCATTER_WEIBULL = 1, SCATTER_NORMAL = 2 };
   enum { STRENGTH_STRETCH = 0, STRENGTH_BISHOP = 1 };
   enum { COMM_SCALAR = 0, COMM_DEFGRAD = 1 };
-  static constexpr int NDEFGRAD = 19;
+  static constexpr int NDEFGRAD = 20;
   bigint count_broken();
 };
 
