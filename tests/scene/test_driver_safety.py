@@ -213,7 +213,10 @@ def test_kill_9_of_the_sweep_leaves_nothing_running_and_resumes(tmp_path, ranks)
     """Two workers running one-rank LAMMPS, or one worker running mpirun -np 2."""
     out = tmp_path / "sw"
     f, proc = start_sweep(tmp_path, out, jobs=2 // ranks, ranks=ranks)
-    wait_for(lambda: len(finished(out)) >= 1 and len(processes_under(out)) >= 2)
+    # a run finished and another one's LAMMPS running: waiting for two at
+    # once could miss every instant of a sweep whose workers spend much of
+    # their time in post-processing (a clean-clone CI run timed out so)
+    wait_for(lambda: len(finished(out)) >= 1 and len(processes_under(out)) >= 1)
     family = descendants(proc.pid)
     assert family
     os.kill(proc.pid, signal.SIGKILL)                             # the main process only
