@@ -99,16 +99,7 @@ def main(argv=None):
         ref, fin = post.frame(files[0]), post.frame(files[max(files)])
         frames.append((name, seed, ref["x"] / 1e6, fin["x"] / 1e6, fin["damage"], res))
     w = 10
-    print(f"{'path':>11} {'seed':>5} " + " ".join(f"{h:>{w}}" for h in COLUMNS))
-    stats = {}
-    for name, rows in table.items():
-        for seed, v in rows:
-            print(f"{name:>11} {seed:>5} " + " ".join(f"{x:>{w}.4g}" for x in v))
-        arr = np.array([v for _, v in rows])
-        mean, spread = np.nanmean(arr, 0), np.nanmax(arr, 0) - np.nanmin(arr, 0)
-        stats[name] = (mean, spread)
-        print(f"{name:>11} {'mean':>5} " + " ".join(f"{x:>{w}.4g}" for x in mean))
-        print(f"{name:>11} {'sprd':>5} " + " ".join(f"{x:>{w}.4g}" for x in spread))
+    stats = post.seed_table(table, COLUMNS, "path", 11, w)
     names = list(stats)
     for a, b in zip(names[:1] * (len(names) - 1), names[1:]):
         (ma, sa), (mb, sb) = stats[a], stats[b]

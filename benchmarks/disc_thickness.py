@@ -75,15 +75,7 @@ def main(argv=None):
         files = post.dump_files(d, sc.name)
         ref, fin = post.frame(files[0]), post.frame(files[max(files)])
         frames.append((t, seed, ref["x"] / 1e6, fin["x"] / 1e6, fin["damage"], res))
-    w = 10
-    print(f"{'mm':>5} {'seed':>5} " + " ".join(f"{h:>{w}}" for h in COLUMNS))
-    for t, rows in table.items():
-        for seed, v in rows:
-            print(f"{t:>5g} {seed:>5} " + " ".join(f"{x:>{w}.4g}" for x in v))
-        arr = np.array([v for _, v in rows])
-        print(f"{t:>5g} {'mean':>5} " + " ".join(f"{x:>{w}.4g}" for x in np.nanmean(arr, 0)))
-        print(f"{t:>5g} {'sprd':>5} "
-              + " ".join(f"{x:>{w}.4g}" for x in np.nanmax(arr, 0) - np.nanmin(arr, 0)))
+    post.seed_table({f"{t:g}": rows for t, rows in table.items()}, COLUMNS, "mm", 5)
     post.disc_grid(args.figure, [(X, Y, dmg, f"{t:g} mm, seed {seed}: {res['final_fragments']} "
                                       f"pieces, {res['final_cells']} cells at 2 MPa")
                                  for t, seed, X, Y, dmg, res in frames],

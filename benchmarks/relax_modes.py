@@ -23,14 +23,13 @@ force evaluations and wall time to the first mode's, seed by seed.
 import argparse
 import csv
 import sys
-import warnings
 from pathlib import Path
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
-from pydriver import sweep  # noqa: E402
+from pydriver import post, sweep  # noqa: E402
 from pydriver.scene import PRESETS, load  # noqa: E402
 from pydriver.units import KPA  # noqa: E402
 
@@ -93,17 +92,8 @@ def main(argv=None):
                  for _, k, f in metrics]
         rows[key] = np.array(vals, float)
 
-    w = 10
     print(f"{args.scene}: {len(seeds)} seeds, modes {', '.join(modes)} (1 rank per run)")
-    print(f"{'mode':>10} {'seed':>5} " + " ".join(f"{c:>{w}}" for c in cols))
-    warnings.simplefilter("ignore", RuntimeWarning)
-    for m in modes:
-        arr = np.array([rows[m, s] for s in seeds])
-        for s, v in zip(seeds, arr):
-            print(f"{m:>10} {s:>5} " + " ".join(f"{x:>{w}.4g}" for x in v))
-        print(f"{m:>10} {'mean':>5} " + " ".join(f"{x:>{w}.4g}" for x in np.nanmean(arr, 0)))
-        print(f"{m:>10} {'sprd':>5} " + " ".join(f"{x:>{w}.4g}"
-                                                for x in np.nanmax(arr, 0) - np.nanmin(arr, 0)))
+    post.seed_table({m: [(s, rows[m, s]) for s in seeds] for m in modes}, cols, "mode", 10)
     base = modes[0]
     for m in modes[1:]:
         fe = [rows[m, s][0] / rows[base, s][0] for s in seeds]

@@ -22,6 +22,7 @@ from .figures import (crack_windows, damage_map, deformed, disc_grid, disc_marke
                       fragment_map, pyplot, strip)
 from .image import T_ANGLE, disc_crack_image, image_metrics, rasterise
 from .settings import CrackSettings
+from .tables import seed_table
 from .vtk import write_vtk
 
 __all__ = ["bond_files", "dump_files", "frame", "read_dump", "read_local",
@@ -30,4 +31,4 @@ __all__ = ["bond_files", "dump_files", "frame", "read_dump", "read_local",
            "MIN_FRAGMENT_POINTS", "bond_metrics", "crack_geometry", "fragment_junctions",
            "intact_components", "crack_windows", "damage_map", "deformed", "disc_grid", "disc_panel",
            "fragment_map", "disc_marker_size", "pyplot", "strip", "T_ANGLE", "disc_crack_image", "image_metrics",
-           "rasterise", "CrackSettings", "write_vtk"]
+           "rasterise", "CrackSettings", "seed_table", "write_vtk"]

@@ -311,3 +311,14 @@ def test_skeleton_length_of_straight_and_diagonal_cracks():
     crack[idx, idx] = True                      # a diagonal one of 50 pixels
     L = post.image_metrics(crack, dom, px)["skeleton_length"]
     assert L == pytest.approx(49 * np.sqrt(2) * px, abs=2 * px)
+
+
+def test_seed_table_gives_each_groups_mean_and_spread_over_its_seeds(capsys):
+    # hand-computed: seeds (1, 3, nan) and (2, 6, 4): means 2 and 4, spreads 2 and 4
+    groups = {"a": [(1, [1.0, 2.0]), (2, [3.0, float("nan")])], "b": [(1, [2.0, 6.0]), (2, [6.0, 2.0])]}
+    stats = post.seed_table(groups, ["x", "y"], "g", 3)
+    assert list(stats["a"][0]) == [2.0, 2.0] and list(stats["a"][1]) == [2.0, 0.0]
+    assert list(stats["b"][0]) == [4.0, 4.0] and list(stats["b"][1]) == [4.0, 4.0]
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].split() == ["g", "seed", "x", "y"] and len(lines) == 1 + 2 * 4
+    assert lines[3].split() == ["a", "mean", "2", "2"]
