@@ -1,4 +1,4 @@
-"""The bar scene over three seeds of its strength scatter: where and when its cracks appear.
+"""The bar scene over seeds of its strength scatter: where and when its cracks appear.
 
     .venv/bin/python benchmarks/bar_calibrated.py [-o DIR] [--seeds 1,2,3] [-j JOBS] [-p FIELD=V ...]
 
@@ -9,7 +9,9 @@ per run: force evaluations, wall time, broken bonds, spans with a primary
 primary cracks (last minus first), the secondary cracks seen before the first
 and before the last primary crack, the primary cracks that started in the
 bottom half, the final through and partial cracks and fragments; then the mean
-and spread (max - min).  The crack history of each run (doc/postprocessing.md)
+and spread (max - min); the openings of the final through cracks; the
+largest displacement of a point that keeps a bond and the points whose bonds
+all broke, with their largest displacement.  The crack history of each run (doc/postprocessing.md)
 is drawn as x along the bar against the suction at which each crack first
 showed and at which it went through, notches shaded, to
 doc/figures/bar_history.png.
@@ -101,6 +103,20 @@ def main(argv=None):
                 parts.append(f"{c['x_mm']:.0f} mm: {np.median(jump[near]) * 1e6:.1f} / "
                              f"{np.percentile(jump[near], 90) * 1e6:.1f}")
         print(f"  seed {seed}: " + "; ".join(parts))
+
+    # do the pieces stay on the base?  The largest displacement of a point
+    # that keeps an intact bond, and the points whose bonds all broke
+    # (damage 1) with their largest displacement, at the last load step
+    print("\ndisplacements at the last load step (um): largest of a point with bonds; "
+          "points without bonds / their largest")
+    for seed, (sc, _res, d) in zip(seeds, runs):
+        files = post.dump_files(d, sc.name)
+        ref, fin = post.frame(files[0]), post.frame(files[max(files)])
+        order = np.searchsorted(fin["id"], ref["id"])
+        u = np.linalg.norm(fin["x"][order] - ref["x"], axis=1)
+        loose = fin["damage"][order] >= 1.0 - 1e-9
+        free = f"{u[loose].max():.0f}" if loose.any() else "0"
+        print(f"  seed {seed}: {u[~loose].max():.0f}; {int(loose.sum())} / {free}")
 
     plt = post.pyplot()
     fig, axes = plt.subplots(len(seeds), 1, figsize=(12, 2.4 * len(seeds) + 0.6), dpi=100,

@@ -1,11 +1,12 @@
 """Relaxation modes side by side on the shipped bar and a 50 mm disc: cost and crack statistics.
 
     .venv/bin/python benchmarks/relax_modes.py [--scene bar|disc50] [--modes dynamic,newton]
-                                               [--seeds 1,2,3] [-o DIR] [-j JOBS]
+                                               [--seeds 1,2,3] [-o DIR] [-j JOBS] [-p FIELD=V ...]
 
 A name in --modes is a relaxation mode (dynamic, newton, staggered: the scene
 as shipped with that `solver.mode`) or a solver preset (fast, balanced,
-accurate: the scene with every solver field the preset sets).  Runs the
+accurate: the scene with every solver field the preset sets), over the
+scene with any `-p` overrides (e.g. `-p solver.ftol=1e-6`).  Runs the
 scene once per name and seed (1 rank per run, JOBS at a time,
 through the driver's sweep: resumable, DIR keeps the runs; delete DIR for
 fresh wall times).  Scenes: `bar` is `inputs/bar.toml` as shipped (2,674
@@ -31,6 +32,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 from pydriver import post, sweep  # noqa: E402
 from pydriver.scene import PRESETS, load  # noqa: E402
+from pydriver.sweep import parse_values  # noqa: E402
 from pydriver.units import KPA  # noqa: E402
 
 SCENES = {
@@ -73,8 +75,13 @@ def main(argv=None):
     ap.add_argument("--seeds", default="1,2,3")
     ap.add_argument("-o", "--out", default=None)
     ap.add_argument("-j", "--jobs", type=int, default=1)
+    ap.add_argument("-p", "--param", action="append", default=[], metavar="FIELD=V")
     args = ap.parse_args(argv)
     toml, over, metrics = SCENES[args.scene]
+    over = dict(over)
+    for item in args.param:
+        field, _, value = item.partition("=")
+        (over[field],) = parse_values(value, field)
     modes = args.modes.split(",")
     seeds = [int(s) for s in args.seeds.split(",")]
     out = args.out or str(ROOT / "sweeps" / f"relax_modes_{args.scene}")

@@ -1,7 +1,8 @@
 """A shipped input on one core, on two threads and on two MPI ranks: wall time and result.
 
     .venv/bin/python benchmarks/scene_parallel.py [--input inputs/bar.in] [--steps N]
-                                                  [--mode MODE] [--ways serial,omp 2,2 ranks]
+                                                  [--mode MODE] [--ftol F]
+                                                  [--ways serial,omp 2,2 ranks]
                                                   [--repeat 2] [--plugin-dirs A,B]
 
 Runs `lmp -in INPUT` in a scratch copy of inputs/ in three ways, in turn
@@ -9,7 +10,8 @@ Runs `lmp -in INPUT` in a scratch copy of inputs/ in three ways, in turn
 with the pair's bond loops on two threads (`-sf omp -pk omp 2`: `omp 2`), and
 two MPI ranks (`2 ranks`); `--ways` picks some of them.  `--steps N` cuts
 the relax command to its first N load steps, `--mode MODE` sets its mode
-(the input's other relax keywords must suit that mode).  `--plugin-dirs A,B`
+(the input's other relax keywords must suit that mode), `--ftol F` its force
+tolerance.  `--plugin-dirs A,B`
 runs every way with each plugin build (a directory holding
 peri_unsatplugin.so, e.g. one built from an older commit) and adds the ratio
 of each build's wall time to the first's.  Prints per way
@@ -63,6 +65,7 @@ def main(argv=None):
     ap.add_argument("--input", default="inputs/bar.in")
     ap.add_argument("--steps", type=int, default=None)
     ap.add_argument("--mode", default=None, help="the relax command's mode (e.g. newton)")
+    ap.add_argument("--ftol", type=float, default=None, help="the relax command's ftol")
     ap.add_argument("--ways", default=",".join(WAYS), help="comma-separated, of: " + ", ".join(WAYS))
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--plugin-dirs", default="", help="comma-separated plugin build directories")
@@ -87,6 +90,13 @@ def main(argv=None):
                               text, flags=re.M)
             if n != 1:
                 raise SystemExit(f"scene_parallel: no 'peri/unsat/relax N mode ...' line in {src}")
+        if args.ftol is not None:
+            if not args.ftol > 0:
+                raise SystemExit(f"scene_parallel: --ftol {args.ftol}: must be > 0")
+            text, n = re.subn(r"^(peri/unsat/relax\s.*?\sftol\s+)\S+", rf"\g<1>{args.ftol:g}",
+                              text, flags=re.M)
+            if n != 1:
+                raise SystemExit(f"scene_parallel: no 'peri/unsat/relax ... ftol F' line in {src}")
         (work / src.name).write_text(text)
         for rep in range(args.repeat):
             for b in builds:
@@ -102,6 +112,7 @@ def main(argv=None):
     t_first = float(np.median([r[0] for r in res[first]]))
     steps = f", first {args.steps} load steps" if args.steps else ""
     steps += f", mode {args.mode}" if args.mode else ""
+    steps += f", ftol {args.ftol:g}" if args.ftol is not None else ""
     print(f"{args.input}{steps}: median of {args.repeat} runs per row, rows in turn "
           f"(OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS', '1')} outside the omp rows)")
     print(f"{'way':<8} {'build':<40} {'wall s':>8} {'fevals':>8} {'broken':>7} {'speed':>6}")

@@ -79,5 +79,15 @@ def test_bar_validation_script_smoke(tmp_path):
         assert isinstance(h["crack_history"], list) and "through_spans" in h
         # the through cracks of the history are those the summary counts
         assert h["through_spans"] <= sum(c["through_Pa"] is not None for c in h["crack_history"])
+    # the displacements: every point without bonds (damage 1, from the plugin's
+    # compute) is isolated in the intact soil-soil bond graph of the summary
+    k = lines.index("displacements at the last load step (um): largest of a point with "
+                    "bonds; points without bonds / their largest")
+    disp = dict(re.fullmatch(r"\s*seed (\d+): (\d+); (\d+) / (\d+)", ln).group(1, 3)
+                for ln in lines[k + 1:k + 3])
+    isolated = {str(json.loads(r.read_text())["seed"]): json.loads(r.read_text())
+                ["final_isolated_points"] for r in results}
+    assert set(disp) == {"1", "2"}
+    assert all(int(disp[s]) <= isolated[s] for s in disp), (disp, isolated)
     printed = {(rows[s][0], rows[s][2]) for s in ("1", "2")}    # printed with 4 digits
     assert printed == {tuple(f"{v:.4g}" for v in plugin_totals(r.parent)) for r in results}
