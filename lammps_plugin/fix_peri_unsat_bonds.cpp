@@ -57,6 +57,7 @@ FixPeriUnsatBonds::FixPeriUnsatBonds(LAMMPS *lmp, int narg, char **arg) :
   restored = 0;
   natoms_built = 0;
   bond_version = 0;
+  breaks_from = -1;
   nmax = 0;
 
   grow_arrays(atom->nmax);
@@ -312,6 +313,7 @@ void FixPeriUnsatBonds::build_families()
   natoms_built = atom->natoms;
   pair->families_built = 1;
   bond_version++;
+  breaks_from = -1;
 
   bigint nb = 0, nball;
   int most = 0, mostall;
@@ -369,6 +371,7 @@ void FixPeriUnsatBonds::grow_arrays(int n)
 
 void FixPeriUnsatBonds::copy_arrays(int i, int j, int)
 {
+  breaks_from = -1;    // local indices change: the break log no longer applies
   npartner[j] = npartner[i];
   wvolume[j] = wvolume[i];
   vref[j] = vref[i];
@@ -437,6 +440,7 @@ void FixPeriUnsatBonds::restart(char *buf)
   built = static_cast<int>(list[0]);
   grow_partner_width(static_cast<int>(list[1]));
   bond_version = static_cast<bigint>(list[2]) + 1;
+  breaks_from = -1;
   natoms_built = static_cast<bigint>(list[3]);
   restored = 1;
 }
@@ -487,7 +491,21 @@ int FixPeriUnsatBonds::break_bond(int i, int k)
   if (p <= 0) return 0;
   partner[i][k] = -p;
   bond_version++;
+  if (breaks_from >= 0) breaks.push_back({i, k});
   return 1;
+}
+
+const std::vector<std::array<int, 2>> *FixPeriUnsatBonds::break_log() const
+{
+  // every change of bond_version since the log began must be a logged break
+  if (breaks_from < 0 || bond_version - breaks_from != (bigint) breaks.size()) return nullptr;
+  return &breaks;
+}
+
+void FixPeriUnsatBonds::clear_break_log()
+{
+  breaks.clear();
+  breaks_from = bond_version;
 }
 
 int FixPeriUnsatBonds::partner_index(int i, int k, const char *who) const

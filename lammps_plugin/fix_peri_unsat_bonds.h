@@ -12,7 +12,9 @@
 
 #include "fix.h"
 
+#include <array>
 #include <functional>
+#include <vector>
 
 namespace LAMMPS_NS {
 
@@ -48,6 +50,13 @@ class FixPeriUnsatBonds : public Fix {
   // rank's bond_version bumped, so the pair rebuilds its cache); 1 if it was
   // intact
   int break_bond(int i, int k);
+  // the bonds broken since clear_break_log(), as (local atom, slot) in the
+  // order they broke, or nullptr where that history does not describe the
+  // current bond state and indices (a local atom moved to another index, or
+  // the families were built or read since): the pair's bond cache follows
+  // the breaks by it instead of being rebuilt
+  const std::vector<std::array<int, 2>> *break_log() const;
+  void clear_break_log();
   // the history of bond k of local atom i at an accepted state: its work w,
   // mechanical extension em and bond force density T
   void accept_state(int i, int k, double w, double em, double T)
@@ -81,6 +90,8 @@ class FixPeriUnsatBonds : public Fix {
   class PairPeriUnsat *pair;
   int nmax;
   void grow_partner_width(int);
+  std::vector<std::array<int, 2>> breaks;    // the break log (break_log())
+  bigint breaks_from;                        // bond_version at its start; -1: no log
   tagint first_atom_where(const std::function<bool(int)> &);
 };
 

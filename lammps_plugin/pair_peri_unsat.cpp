@@ -111,7 +111,7 @@ PairPeriUnsat::PairPeriUnsat(LAMMPS *lmp) : Pair(lmp)
   cache_nlocal = -1;
   cache_version = -1;
   ncache = maxcache = maxstart = 0;
-  bstart = bj = nullptr;
+  bstart = bj = bk = nullptr;
   br0 = bwv = be = brinv = nullptr;
 }
 
@@ -147,6 +147,7 @@ PairPeriUnsat::~PairPeriUnsat()
   memory->destroy(devsum);
   memory->destroy(bstart);
   memory->destroy(bj);
+  memory->destroy(bk);
   memory->destroy(br0);
   memory->destroy(bwv);
   memory->destroy(be);
@@ -253,17 +254,16 @@ void PairPeriUnsat::grow_peratom()
 
 /* ----------------------------------------------------------------------
    flatten the intact bonds of local atoms into CSR arrays with resolved
-   partner indices; valid until the next reneighbor or bond breakage.
-   A bond between two local atoms is stored once, at its lower index, and
-   acts on both ends; a bond to a ghost is stored on the local side only
-   (the rank owning the ghost handles the other end).
+   partner indices; valid until the next reneighbor (breaks are followed by
+   refresh_cache).  A bond between two local atoms is stored once, at its
+   lower index, and acts on both ends; a bond to a ghost is stored on the
+   local side only (the rank owning the ghost handles the other end).
 ------------------------------------------------------------------------- */
 
 void PairPeriUnsat::build_cache()
 {
   const int nlocal = atom->nlocal;
   const int *type = atom->type;
-  const double *vfrac = atom->vfrac;
   const int *npartner = fix_bonds->npartner;
   tagint **partner = fix_bonds->partner;
   double **r0 = fix_bonds->r0;
@@ -280,11 +280,13 @@ void PairPeriUnsat::build_cache()
   if (n > maxcache) {
     maxcache = n + n / 8 + 16;
     memory->destroy(bj);
+    memory->destroy(bk);
     memory->destroy(br0);
     memory->destroy(bwv);
     memory->destroy(be);
     memory->destroy(brinv);
     memory->create(bj, maxcache, "peri/unsat:bj");
+    memory->create(bk, maxcache, "peri/unsat:bk");
     memory->create(br0, maxcache, "peri/unsat:br0");
     memory->create(bwv, maxcache, "peri/unsat:bwv");
     memory->create(be, maxcache, "peri/unsat:be");
@@ -295,42 +297,100 @@ void PairPeriUnsat::build_cache()
   for (int i = 0; i < nlocal; i++) {
     bstart[i] = n;
     const int itype = type[i];
-    double msum = 0.0, vsum = 0.0, mff = 0.0, gff = 0.0;
     for (int k = 0; k < npartner[i]; k++) {
-      const tagint jtag = partner[i][k];
-      if (jtag <= 0) continue;
+      if (partner[i][k] <= 0) continue;
       const int j = fix_bonds->partner_index(i, k, "pair_style peri/unsat");
+      // a bond between two frozen points never stretches: family_sums keeps
+      // its share of the deviatoric energy
+      if (frozen[itype] && frozen[type[j]]) continue;
+      if (j < nlocal && j < i) continue;    // stored at the other end
       const double delta = cut[itype][type[j]];
       const double r0b = r0[i][k];
-      const double wn =
-          influence(influence_kind, r0b, delta) * partial_volume(r0b, delta, lc_partial);
-      msum += wn * vfrac[j] * r0b * r0b;
-      vsum += vfrac[j];
-      // a bond between two frozen points never stretches (e = 0): it adds
-      // nothing to theta, and its force acts on held points only; its
-      // deviatoric energy, omega V_j (theta_i r0 / 3)^2, comes from mfrozen
-      if (frozen[itype] && frozen[type[j]]) {
-        mff += wn * vfrac[j] * r0b * r0b;
-        gff += wn * r0b * vfrac[j];
-        continue;
-      }
-      if (j < nlocal && j < i) continue;    // stored at the other end
       bj[n] = j;
+      bk[n] = k;
       br0[n] = r0b;
-      bwv[n] = wn;
+      bwv[n] = influence(influence_kind, r0b, delta) * partial_volume(r0b, delta, lc_partial);
       n++;
     }
-    mintact[i] = msum;
-    vintact[i] = vsum;
-    mfrozen[i] = mff;
-    gfrozen[i] = gff;
-    const double vref = fix_bonds->vref[i];
-    damage[i] = (vref > 0.0) ? 1.0 - vsum / vref : 0.0;
+    family_sums(i);
   }
   bstart[nlocal] = n;
   ncache = n;
   cache_nlocal = nlocal;
   cache_version = fix_bonds->bond_version;
+  fix_bonds->clear_break_log();
+}
+
+/* ----------------------------------------------------------------------
+   the sums over the intact family of local atom i: the weighted volume of
+   its intact bonds, their partners' volume (and the damage from it), and
+   the share of its bonds to frozen points if it is frozen itself (e = 0:
+   they add nothing to theta and their force acts on held points only; their
+   deviatoric energy, omega V_j (theta_i r0 / 3)^2, comes from mfrozen)
+------------------------------------------------------------------------- */
+
+void PairPeriUnsat::family_sums(int i)
+{
+  const int *type = atom->type;
+  const double *vfrac = atom->vfrac;
+  const int *npartner = fix_bonds->npartner;
+  tagint **partner = fix_bonds->partner;
+  double **r0 = fix_bonds->r0;
+  const int itype = type[i];
+  double msum = 0.0, vsum = 0.0, mff = 0.0, gff = 0.0;
+  for (int k = 0; k < npartner[i]; k++) {
+    if (partner[i][k] <= 0) continue;
+    const int j = fix_bonds->partner_index(i, k, "pair_style peri/unsat");
+    const double delta = cut[itype][type[j]];
+    const double r0b = r0[i][k];
+    const double wn =
+        influence(influence_kind, r0b, delta) * partial_volume(r0b, delta, lc_partial);
+    msum += wn * vfrac[j] * r0b * r0b;
+    vsum += vfrac[j];
+    if (frozen[itype] && frozen[type[j]]) {
+      mff += wn * vfrac[j] * r0b * r0b;
+      gff += wn * r0b * vfrac[j];
+    }
+  }
+  mintact[i] = msum;
+  vintact[i] = vsum;
+  mfrozen[i] = mff;
+  gfrozen[i] = gff;
+  const double vref = fix_bonds->vref[i];
+  damage[i] = (vref > 0.0) ? 1.0 - vsum / vref : 0.0;
+}
+
+/* ----------------------------------------------------------------------
+   follow the bonds broken since the cache was built, given as (local atom,
+   slot): the entry of each keeps its place with weight 0 and slot -1, so the
+   sums over the cache (dilatation, forces, energy, virial, stiffness bound)
+   add exact zeros for it and give the numbers of a rebuilt cache (with
+   threads, to round-off: the split of the atoms stays that of the build);
+   bond_springs leaves it out.  The family sums of the broken bonds' local
+   ends are taken again.  An entry stored at the other end (a local partner
+   of lower index) is reached from that end's slot, which breaks in the same
+   evaluation.
+------------------------------------------------------------------------- */
+
+void PairPeriUnsat::refresh_cache(const std::vector<std::array<int, 2>> &broken)
+{
+  for (const auto &ik : broken) {
+    const int i = ik[0], k = ik[1];
+    for (int b = bstart[i]; b < bstart[i + 1]; b++)
+      if (bk[b] == k) {
+        bwv[b] = 0.0;
+        bk[b] = -1;
+        break;
+      }
+  }
+  std::vector<int> ends;
+  ends.reserve(broken.size());
+  for (const auto &ik : broken) ends.push_back(ik[0]);
+  std::sort(ends.begin(), ends.end());
+  ends.erase(std::unique(ends.begin(), ends.end()), ends.end());
+  for (const int i : ends) family_sums(i);
+  cache_version = fix_bonds->bond_version;
+  fix_bonds->clear_break_log();
 }
 
 /* ---------------------------------------------------------------------- */
@@ -346,8 +406,13 @@ void PairPeriUnsat::compute_state()
   const double *suction = fix_suction->suction;
 
   grow_peratom();
-  if (neighbor->ago == 0 || cache_nlocal != nlocal || cache_version != fix_bonds->bond_version)
+  if (neighbor->ago == 0 || cache_nlocal != nlocal) {
     build_cache();
+  } else if (cache_version != fix_bonds->bond_version) {
+    const auto *broken = fix_bonds->break_log();
+    if (broken) refresh_cache(*broken);
+    else build_cache();
+  }
 
   // pass 1: extensions and dilatation theta_i = (3/m) sum omega r0 e nu V_j
 
@@ -1394,7 +1459,7 @@ double PairPeriUnsat::memory_usage()
 {
   double bytes = Pair::memory_usage();
   bytes += 7.0 * nmax * sizeof(double);
-  bytes += (double) maxcache * (sizeof(int) + 4 * sizeof(double));
+  bytes += (double) maxcache * (2 * sizeof(int) + 4 * sizeof(double));
   bytes += (double) maxstart * sizeof(int);
   return bytes;
 }

@@ -12,6 +12,7 @@
 #include "atom.h"
 #include "pair.h"
 
+#include <array>
 #include <vector>
 
 #include <string>
@@ -175,8 +176,10 @@ class PairPeriUnsat : public Pair {
   int sig_valid = 0;
   int maxdev;
 
-  // bond cache in CSR form over local atoms, rebuilt on reneighbor or breakage;
-  // local-local bonds once (at the lower index), local-ghost bonds on the local side
+  // bond cache in CSR form over local atoms, rebuilt on reneighbor; local-local
+  // bonds once (at the lower index), local-ghost bonds on the local side.  A bond
+  // that breaks between rebuilds keeps its entry with weight 0 and slot -1
+  // (refresh_cache): every sum over the cache then adds exact zeros for it
   int cache_nlocal;       // nlocal when the cache was built
   bigint cache_version;   // fix_bonds->bond_version when built
   int ncache, maxcache;   // bonds cached / allocated
@@ -186,6 +189,7 @@ class PairPeriUnsat : public Pair {
   double *bwv;            // omega * nu (symmetric in i, j)
   double *be;             // extension e = r - r0 of the current state
   double *brinv;          // 1/r of the current state (0 if r == 0)
+  int *bk;                // the bond's slot in the family of atom i; -1 once broken
   int maxstart;
 
   // threads of the bond loops: 1 here, package omp's count in peri/unsat/omp.
@@ -223,6 +227,8 @@ class PairPeriUnsat : public Pair {
   void grow_peratom();
   void destroy_peratom();
   void build_cache();
+  void refresh_cache(const std::vector<std::array<int, 2>> &broken);
+  void family_sums(int i);    // mintact, vintact, mfrozen, gfrozen, damage of local atom i
   double *be_dev_scratch();
 };
 

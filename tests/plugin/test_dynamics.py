@@ -231,3 +231,26 @@ def test_dynamic_stops_at_the_timer_timeout(rundir):
     rows = relax_table(p.stdout)
     assert len(rows) == 1 and not rows[0]["converged"] and rows[0]["reason"] == "timeout", rows
     assert time.time() - t0 < 60
+
+
+
+@pytest.mark.parametrize("nprocs", [1, pytest.param(2, marks=pytest.mark.mpi)])
+def test_bonds_broken_inside_a_run_act_no_more(rundir, nprocs):
+    """Mode dynamic breaks bonds between the force evaluations of one run, and
+    the pair follows them without rebuilding its bond cache.  The forces of
+    the last evaluation of the notched bar (its settled state, after bonds
+    broke in the same load step) are those that `run 0` computes at the same
+    positions and suction with a cache built afresh (the ramp is removed
+    first: its setup would advance the load), to the last bit."""
+    dump = "write_dump all custom {} id fx fy fz modify format float %.17g\n"
+    text = dynamic_bar(relax_steps=4, extra_after=dump.format("last.dump") + "unfix dry\nrun 0\n"
+                       + dump.format("fresh.dump"))
+    p = run_lmp(text, rundir, nprocs=nprocs)
+    assert p.returncode == 0, p.stdout[-2000:]
+    rows = relax_table(p.stdout)
+    assert rows[-1]["broken"] > 0, rows           # the last load step broke bonds
+    last, fresh = read_dump(rundir / "last.dump"), read_dump(rundir / "fresh.dump")
+    f_last = np.c_[last["fx"], last["fy"], last["fz"]]
+    f_fresh = np.c_[fresh["fx"], fresh["fy"], fresh["fz"]]
+    assert np.abs(f_fresh).max() > 0
+    np.testing.assert_array_equal(f_last, f_fresh)
