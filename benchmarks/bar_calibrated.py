@@ -30,7 +30,6 @@ sys.path.insert(0, str(ROOT))
 from pydriver import post, sweep  # noqa: E402
 from pydriver.geometry import bar_notch_centres  # noqa: E402
 from pydriver.scene import load  # noqa: E402
-from pydriver.sweep import parse_values  # noqa: E402
 from pydriver.units import KPA, MM  # noqa: E402
 
 COLUMNS = ("fevals", "wall s", "broken", "spans", "first kPa", "window", "sec<1st", "sec<last",
@@ -63,10 +62,8 @@ def main(argv=None):
                          "suite's smoke run)")
     args = ap.parse_args(argv)
     seeds = [int(s) for s in args.seeds.split(",")]
-    over = {"solver.nprocs": 1, **(SMOKE if args.smoke else {})}
-    for item in args.param:
-        field, _, value = item.partition("=")
-        (over[field],) = parse_values(value, field)
+    over = {"solver.nprocs": 1, **(SMOKE if args.smoke else {}),
+            **sweep.parse_overrides(args.param)}
     scene = load(ROOT / "inputs" / "bar.toml").with_params(over)
     runs = sweep.run_points(scene, [{"scene.seed": s} for s in seeds], args.out, jobs=args.jobs)
     table = [(seed, row_of(d)) for seed, (_sc, _res, d) in zip(seeds, runs)]

@@ -72,9 +72,7 @@ def main(argv=None):
     if args.smoke:
         small.update({"geometry.diameter": 0.02, "geometry.points": 400, "loading.steps": 40,
                       "output.map_steps": [40]})
-    for item in args.param:
-        key, _, val = item.partition("=")
-        small[key] = sweep.parse_values(val, key)[0]
+    small.update(sweep.parse_overrides(args.param))
     scene = load(ROOT / "inputs" / "disc.toml").with_params(small)
     points = [{**b, "scene.seed": s} for b in bases.values() for s in seeds]
     runs = sweep.run_points(scene, points, args.out, jobs=args.jobs)

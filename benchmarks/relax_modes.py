@@ -32,7 +32,6 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 from pydriver import post, sweep  # noqa: E402
 from pydriver.scene import PRESETS, load  # noqa: E402
-from pydriver.sweep import parse_values  # noqa: E402
 from pydriver.units import KPA  # noqa: E402
 
 SCENES = {
@@ -78,10 +77,7 @@ def main(argv=None):
     ap.add_argument("-p", "--param", action="append", default=[], metavar="FIELD=V")
     args = ap.parse_args(argv)
     toml, over, metrics = SCENES[args.scene]
-    over = dict(over)
-    for item in args.param:
-        field, _, value = item.partition("=")
-        (over[field],) = parse_values(value, field)
+    over = {**over, **sweep.parse_overrides(args.param)}
     modes = args.modes.split(",")
     seeds = [int(s) for s in args.seeds.split(",")]
     out = args.out or str(ROOT / "sweeps" / f"relax_modes_{args.scene}")

@@ -105,22 +105,6 @@ def _parser():
     return ap
 
 
-def _sweep_params(items):
-    from . import sweep
-
-    params = {}
-    for item in items:
-        key, sep, vals = item.partition("=")
-        key = key.strip()
-        if not sep or not key or not vals.strip():
-            raise SceneError(f"--param {item!r}: expected FIELD=V1,V2,...")
-        if key in params:
-            raise SceneError(f"--param {key}: given twice; list all its values in one "
-                             f"-p {key}=V1,V2,...")
-        params[key] = sweep.parse_values(vals, key)
-    return params
-
-
 def _run_scene(rundir: Path, scene_arg: str | None) -> Scene:
     """The scene a finished run was made from; SCENE, if given, must be it."""
     if not rundir.is_dir() or read_marker(rundir) is None:
@@ -230,7 +214,7 @@ def main(argv=None):
                 if not args.allow_unconverged:
                     return EXIT_UNCONVERGED
         elif args.cmd == "sweep":
-            params = _sweep_params(args.param)
+            params = sweep.parse_params(args.param)
             out = writable_path(args.out if args.out is not None else Path("sweeps") / scene.name,
                                 "sweep directory")
             rows = sweep.run_sweep(scene, params, out, jobs=args.jobs, nprocs=args.nprocs,

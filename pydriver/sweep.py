@@ -61,6 +61,34 @@ def parse_values(text: str, field: str):
     return [schema.parse(field, w) for w in text.split(",")]
 
 
+def parse_params(items) -> dict:
+    """{field: [values]} of the `-p FIELD=V1,V2,...` items of a command line
+    (the driver's sweep, the benchmarks' overrides); a SceneError names an
+    item without a field or a value, and a field given twice."""
+    params = {}
+    for item in items:
+        key, sep, vals = item.partition("=")
+        key = key.strip()
+        if not sep or not key or not vals.strip():
+            raise schema.SceneError(f"--param {item!r}: expected FIELD=V1,V2,...")
+        if key in params:
+            raise schema.SceneError(f"--param {key}: given twice; list all its values in one "
+                                    f"-p {key}=V1,V2,...")
+        params[key] = parse_values(vals, key)
+    return params
+
+
+def parse_overrides(items) -> dict:
+    """{field: value} of `-p FIELD=V` items that set one value each (a
+    benchmark's changes to its scene); more than one value is a SceneError."""
+    out = {}
+    for key, vals in parse_params(items).items():
+        if len(vals) != 1:
+            raise schema.SceneError(f"--param {key}: one value here, not {len(vals)}")
+        out[key] = vals[0]
+    return out
+
+
 def resolve(scene: Scene, points: list[dict], nprocs: int | None = None):
     """[(parameters, resolved scene)] with equal state points merged (first kept);
     every point is validated before anything runs."""

@@ -411,3 +411,17 @@ def test_per_pair_fracture_fields_reach_their_pair_of_the_fix():
         validate(bar(fracture={"adhesion": {"scatter": "weibull", "scatter_value": 0.5}}))
     with pytest.raises(SceneError, match="fracture.scatter: renamed fracture.soil.scatter"):
         validate(bar(fracture={"scatter": "normal"}))
+
+
+def test_benchmark_overrides_take_one_typed_value_per_field():
+    """`-p FIELD=V` of a benchmark: one value per field, typed by the field's
+    declaration; two values, a missing value or a field given twice are
+    refused by name."""
+    from pydriver.sweep import parse_overrides
+    assert parse_overrides(["solver.ftol=1e-6", "loading.steps=3"]) == {
+        "solver.ftol": 1e-6, "loading.steps": 3}
+    for items, msg in ((["solver.ftol=1e-6,1e-5"], "one value here, not 2"),
+                       (["solver.ftol"], "expected FIELD=V1,V2"),
+                       (["loading.steps=2", "loading.steps=3"], "given twice")):
+        with pytest.raises(SceneError, match=msg):
+            parse_overrides(items)
