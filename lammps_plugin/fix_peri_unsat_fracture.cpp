@@ -644,15 +644,20 @@ bigint FixPeriUnsatFracture::evaluate(int do_break, int all_at_once)
 
 int FixPeriUnsatFracture::reference_bond(int i, int k, double *xi, double &w) const
 {
-  double **x0 = atom->x0;
   const int j = fix_bonds->partner_index(i, k, "fix peri/unsat/fracture");
-  for (int a = 0; a < 3; a++) xi[a] = x0[j][a] - x0[i][a];
-  if (domain->xperiodic || domain->yperiodic || domain->zperiodic)
-    domain->minimum_image(FLERR, xi);
+  reference_vector(i, j, xi);
   w = PeriUnsat::influence(pair->influence_kind, fix_bonds->r0[i][k],
                            pair->cut[atom->type[i]][atom->type[j]]) *
       atom->vfrac[j];
   return j;
+}
+
+// the reference vector xi = X_j - X_i of the bond i-j (minimum image)
+void FixPeriUnsatFracture::reference_vector(int i, int j, double *xi) const
+{
+  double **x0 = atom->x0;
+  for (int a = 0; a < 3; a++) xi[a] = x0[j][a] - x0[i][a];
+  if (domain->xperiodic || domain->yperiodic || domain->zperiodic) domain->minimum_image(FLERR, xi);
 }
 
 /* ----------------------------------------------------------------------
@@ -919,9 +924,9 @@ double FixPeriUnsatFracture::tangential_strain(int i, int j, double rr, double p
   double Fm[9], R[9];
   for (int c = 0; c < 9; c++) Fm[c] = 0.5 * (Fi[c] + Fj[c]);
   if (!PeriUnsat::polar_rotation(Fm, R)) return 0.0;
-  double **x = atom->x, **x0 = atom->x0;
-  double xi[3] = {x0[j][0] - x0[i][0], x0[j][1] - x0[i][1], x0[j][2] - x0[i][2]};
-  if (domain->xperiodic || domain->yperiodic || domain->zperiodic) domain->minimum_image(FLERR, xi);
+  double **x = atom->x;
+  double xi[3];
+  reference_vector(i, j, xi);
   const double eta[3] = {x[j][0] - x[i][0], x[j][1] - x[i][1], x[j][2] - x[i][2]};
   double d[3], n[3];
   for (int a = 0; a < 3; a++) {
@@ -955,9 +960,9 @@ double FixPeriUnsatFracture::tangential_bound(int i, int j, double rr) const
   for (int c = 0; c < 9; c++) dsq += (Fj[c] - Fi[c]) * (Fj[c] - Fi[c]);
   const double D = 0.5 * std::sqrt(dsq), si = Fi[19];
   if (!(si > D)) return -1.0;
-  double **x = atom->x, **x0 = atom->x0;
-  double xi[3] = {x0[j][0] - x0[i][0], x0[j][1] - x0[i][1], x0[j][2] - x0[i][2]};
-  if (domain->xperiodic || domain->yperiodic || domain->zperiodic) domain->minimum_image(FLERR, xi);
+  double **x = atom->x;
+  double xi[3];
+  reference_vector(i, j, xi);
   const double eta[3] = {x[j][0] - x[i][0], x[j][1] - x[i][1], x[j][2] - x[i][2]};
   const double *Ri = Fi + 9;
   double d[3], n[3];

@@ -118,6 +118,7 @@ class FixPeriUnsatFracture : public Fix, public PeriUnsatBreaking {
   std::vector<Unresolved> unresolved;
   double scan(int commit);
   int reference_bond(int i, int k, double *xi, double &w) const;
+  void reference_vector(int i, int j, double *xi) const;
   bigint break_loose();    // the loose-point rule; bonds broken here (each counted once)
   bool breakable(int itype, int jtype) const
   {
