@@ -33,6 +33,7 @@
 #include "force.h"
 #include "memory.h"
 #include "modify.h"
+#include "neighbor.h"
 #include "pair_peri_unsat.h"
 #include "peri_unsat_keywords.h"
 #include "peri_unsat_math.h"
@@ -73,7 +74,7 @@ FixPeriUnsatFracture::FixPeriUnsatFracture(LAMMPS *lmp, int narg, char **arg) :
     scatter(nullptr),
     spar(nullptr), spoint(nullptr), slaw(nullptr), st0(nullptr), ratio(nullptr),
     nratio_rows(0), nratio_cols(0), sfactor(nullptr), sfpartner(nullptr), sfowner(nullptr),
-    rev(nullptr), done(nullptr), nscan(0), mbond(nullptr), mnear(nullptr),
+    plan_ncalls(-1), plan_nlocal(-1), plan_nghost(-1), mbond(nullptr), mnear(nullptr),
     commvec(nullptr),
     defgrad(nullptr), ndefgrad(0), comm_what(COMM_SCALAR), any_shear(0), loose_tol(0.0),
     looseflag(nullptr), nloose(0), nmaxatom(0),
@@ -290,6 +291,7 @@ void FixPeriUnsatFracture::init()
       if (gcrit[i][j] > 0.0) shear_type[i] = 1;
     }
   if (fix_bonds->built) nbroken_total = count_broken();
+  plan_ncalls = -1;    // the criteria may have changed
 
   // isolated points are held by zeroing their force after every force call;
   // a fix that adds forces later would undo that
@@ -383,8 +385,6 @@ double FixPeriUnsatFracture::scan(int commit)
   const double *Fs = pair->coef_F();
   const double *Ss = pair->coef_S();
   double **x = atom->x;
-  const int *type = atom->type;
-  const int *mask = atom->mask;
   const int nlocal = atom->nlocal;
   int *npartner = fix_bonds->npartner;
   tagint **partner = fix_bonds->partner;
@@ -392,104 +392,166 @@ double FixPeriUnsatFracture::scan(int commit)
   const double *const *work = fix_bonds->work;
   const double *const *emech = fix_bonds->emech;
   const double *const *tbond = fix_bonds->tbond;
-  double **cut = pair->cut;
+  update_plan();
   if (any_shear) deformation_gradients();
 
   // pass 1: work of every breakable bond at this state and its criterion
   // ratio max(w/w_c, s/s_c) (0 for bonds in compression or unbreakable).
   // Every term is symmetric in i and j to the last bit (sums of the ends'
   // coefficients, squared differences, the same stored work at both slots),
-  // so a bond between two local points is evaluated once, at its lower
-  // index, for both of its slots (stamped with this scan)
+  // so a bond between two local points is evaluated once for both of its
+  // slots (the plan lists it once)
   grow_slots();
-  nscan++;
   unresolved.clear();
   double rmax = 0.0, rbelow = 0.0;
   for (int i = 0; i < nlocal; i++)
     for (int k = 0; k < npartner[i]; k++) ratio[i][k] = 0.0;
-  for (int i = 0; i < nlocal; i++) {
-    if (!(mask[i] & groupbit)) continue;
-    const int itype = type[i];
-    if (!breakable_type[itype]) continue;    // every bond of this point is unbreakable
-    for (int k = 0; k < npartner[i]; k++) {
-      const tagint jtag = partner[i][k];
-      if (jtag <= 0) continue;
-      if (done[i][k] == nscan) {    // evaluated from its other end
-        rmax = MAX(rmax, ratio[i][k]);
-        continue;
-      }
-      const int j = fix_bonds->partner_index(i, k, "fix peri/unsat/fracture");
-      if (!(mask[j] & groupbit)) continue;
-      const int jtype = type[j];
-      double wc = wcrit[itype][jtype], sc = scrit[itype][jtype], gc = gcrit[itype][jtype];
-      if (wc <= 0.0 && sc <= 0.0 && gc <= 0.0) continue;    // unbreakable
-      if (scatter[itype][jtype] != SCATTER_NONE) {
-        const double f = bond_strength_factor(i, k, itype, jtype);
-        wc *= f;
-        sc *= f;
-        gc *= f;
-      }
-      if (slaw[itype][jtype] == STRENGTH_BISHOP) {
-        // tensile strength sigma_t0 + S_r s (Bishop's effective stress, chi = S_r)
-        // over the stiffness: the critical stretch and tangential strain go
-        // as sigma_t / E, the fracture energy as sigma_t^2 / E
-        const double ft = 1.0 + 0.5 * (Ss[i] + Ss[j]) / st0[itype][jtype];
-        const double fe = 0.5 * (Fs[i] + Fs[j]);
-        sc *= ft / fe;
-        gc *= ft / fe;
-        wc *= ft * ft / fe;
-      }
+  for (const PlanBond &b : plan) {
+    const int i = b.i, k = b.k, j = b.j, kr = b.kr;
+    if (partner[i][k] <= 0) continue;    // broken since planned
+    double wc = b.wc, sc = b.sc, gc = b.gc;
+    if (b.st0 > 0.0) {
+      // tensile strength sigma_t0 + S_r s (Bishop's effective stress, chi = S_r)
+      // over the stiffness: the critical stretch and tangential strain go
+      // as sigma_t / E, the fracture energy as sigma_t^2 / E
+      const double ft = 1.0 + 0.5 * (Ss[i] + Ss[j]) / b.st0;
+      const double fe = 0.5 * (Fs[i] + Fs[j]);
+      sc *= ft / fe;
+      gc *= ft / fe;
+      wc *= ft * ft / fe;
+    }
 
-      const double dx = x[j][0] - x[i][0], dy = x[j][1] - x[i][1], dz = x[j][2] - x[i][2];
-      const double r = std::sqrt(dx * dx + dy * dy + dz * dz);
-      const double rr = r0[i][k];
-      const double e = r - rr;
-      const double om = PeriUnsat::influence(pair->influence_kind, rr, cut[itype][jtype]);
-      const double T = PairPeriUnsat::bond_force(om, rr, e, A[i] + A[j], B[i] + B[j]);
-      const double em = PairPeriUnsat::mechanical_extension(rr, e, P[i] + P[j]);
-      const double w = work[i][k] + 0.5 * (T + tbond[i][k]) * (em - emech[i][k]);
-      // the other slot of a bond between two local points (-1: none)
-      const int kr = (j < nlocal) ? reverse_slot(i, k, j) : -1;
-      if (commit) {
-        fix_bonds->accept_state(i, k, w, em, T);
-        if (kr >= 0) fix_bonds->accept_state(j, kr, w, em, T);
-      }
-      if (kr >= 0) done[j][kr] = nscan;
-      // the energy and stretch criteria break bonds in tension only; the
-      // tangential one breaks a bond sliding across a crack whatever its
-      // normal part (the step faces of a zigzag crack slide under compression)
-      const double rw = (wc > 0.0 && em > 0.0) ? w / wc : 0.0;
-      const double rs = (sc > 0.0 && em > 0.0) ? em / (rr * sc) : 0.0;
-      const double pmean = 0.5 * (P[i] + P[j]);
-      if (gc > 0.0) {
-        // a bond whose ratio is bounded below 1 does not break: its polar
-        // decomposition is left out (the margin covers the iteration's and
-        // the bound's round-off, about 1e-9 of a ratio)
-        const double tb = tangential_bound(i, j, rr);
-        if (tb >= 0.0) {
-          const double bound = MAX(rw, mixed_ratio(rs, tb / gc));
-          if (bound < 1.0 - 1.0e-6) {
-            // kept for the largest ratio only if it might exceed the exact
-            // ratios below 1 seen so far (those bonds are kept whatever the cutoff)
-            if (bound > rbelow) unresolved.push_back({bound, rw, rs, gc, pmean, rr, i, j});
-            continue;
-          }
+    const double dx = x[j][0] - x[i][0], dy = x[j][1] - x[i][1], dz = x[j][2] - x[i][2];
+    const double r = std::sqrt(dx * dx + dy * dy + dz * dz);
+    const double rr = r0[i][k];
+    const double e = r - rr;
+    const double T = PairPeriUnsat::bond_force(b.om, rr, e, A[i] + A[j], B[i] + B[j]);
+    const double em = PairPeriUnsat::mechanical_extension(rr, e, P[i] + P[j]);
+    const double w = work[i][k] + 0.5 * (T + tbond[i][k]) * (em - emech[i][k]);
+    if (commit) {
+      fix_bonds->accept_state(i, k, w, em, T);
+      if (kr >= 0) fix_bonds->accept_state(j, kr, w, em, T);
+    }
+    // the energy and stretch criteria break bonds in tension only; the
+    // tangential one breaks a bond sliding across a crack whatever its
+    // normal part (the step faces of a zigzag crack slide under compression)
+    const double rw = (wc > 0.0 && em > 0.0) ? w / wc : 0.0;
+    const double rs = (sc > 0.0 && em > 0.0) ? em / (rr * sc) : 0.0;
+    const double pmean = 0.5 * (P[i] + P[j]);
+    if (gc > 0.0) {
+      // a bond whose ratio is bounded below 1 does not break: its polar
+      // decomposition is left out (the margin covers the iteration's and
+      // the bound's round-off, about 1e-9 of a ratio)
+      const double tb = tangential_bound(i, j, rr, slots[b.s].xi);
+      if (tb >= 0.0) {
+        const double bound = MAX(rw, mixed_ratio(rs, tb / gc));
+        if (bound < 1.0 - 1.0e-6) {
+          // kept for the largest ratio only if it might exceed the exact
+          // ratios below 1 seen so far (those bonds are kept whatever the cutoff)
+          if (bound > rbelow) unresolved.push_back({bound, rw, rs, gc, pmean, rr, i, j});
+          continue;
         }
       }
-      const double rt = (gc > 0.0) ? tangential_strain(i, j, rr, pmean) / gc : 0.0;
-      const double rmix = mixed_ratio(rs, rt);
-      if (rw <= 0.0 && rmix <= 0.0) continue;
-      ratio[i][k] = MAX(rw, rmix);
-      if (kr >= 0) ratio[j][kr] = ratio[i][k];
-      if (ratio[i][k] < 1.0) rbelow = MAX(rbelow, ratio[i][k]);
-      rmax = MAX(rmax, ratio[i][k]);
     }
+    const double rt = (gc > 0.0) ? tangential_strain(i, j, rr, pmean) / gc : 0.0;
+    const double rmix = mixed_ratio(rs, rt);
+    if (rw <= 0.0 && rmix <= 0.0) continue;
+    ratio[i][k] = MAX(rw, rmix);
+    if (kr >= 0) ratio[j][kr] = ratio[i][k];
+    if (ratio[i][k] < 1.0) rbelow = MAX(rbelow, ratio[i][k]);
+    rmax = MAX(rmax, ratio[i][k]);
   }
   double rmax_all;
   MPI_Allreduce(&rmax, &rmax_all, 1, MPI_DOUBLE, MPI_MAX, world);
   return rmax_all;
 }
 
+
+/* ----------------------------------------------------------------------
+   the scan's plan (see the header), made anew after a neighbour build (the
+   atoms may have new indices), a change of the atom counts, or init()
+------------------------------------------------------------------------- */
+
+void FixPeriUnsatFracture::update_plan()
+{
+  const int nlocal = atom->nlocal;
+  if (plan_ncalls == neighbor->ncalls && plan_nlocal == nlocal && plan_nghost == atom->nghost)
+    return;
+  grow_slots();
+  const int *type = atom->type;
+  const int *mask = atom->mask;
+  const tagint *tag = atom->tag;
+  const int *npartner = fix_bonds->npartner;
+  tagint **partner = fix_bonds->partner;
+  double **r0 = fix_bonds->r0;
+  double **cut = pair->cut;
+
+  // the slots of the points with a tangential criterion
+  slot_start.assign(nlocal + 1, 0);
+  int n = 0;
+  for (int i = 0; i < nlocal; i++) {
+    slot_start[i] = n;
+    if (shear_type[type[i]]) n += npartner[i];
+  }
+  slot_start[nlocal] = n;
+  slots.resize(n);
+  for (int i = 0; i < nlocal; i++) {
+    if (!shear_type[type[i]]) continue;
+    for (int k = 0; k < npartner[i]; k++) {
+      PlanSlot &ps = slots[slot_start[i] + k];
+      ps.j = -1;
+      if (partner[i][k] <= 0) continue;
+      ps.j = reference_bond(i, k, ps.xi, ps.w);
+    }
+  }
+
+  // the breakable bonds; seen marks the slot of a local-local bond's other
+  // end, which the scan does not visit again
+  std::vector<int> seen_start(nlocal + 1, 0);
+  for (int i = 0; i < nlocal; i++) seen_start[i + 1] = seen_start[i] + npartner[i];
+  std::vector<char> seen(seen_start[nlocal], 0);
+  plan.clear();
+  for (int i = 0; i < nlocal; i++) {
+    if (!(mask[i] & groupbit)) continue;
+    const int itype = type[i];
+    if (!breakable_type[itype]) continue;    // every bond of this point is unbreakable
+    for (int k = 0; k < npartner[i]; k++) {
+      if (partner[i][k] <= 0 || seen[seen_start[i] + k]) continue;
+      const int j = fix_bonds->partner_index(i, k, "fix peri/unsat/fracture");
+      if (!(mask[j] & groupbit)) continue;
+      const int jtype = type[j];
+      PlanBond b;
+      b.wc = wcrit[itype][jtype];
+      b.sc = scrit[itype][jtype];
+      b.gc = gcrit[itype][jtype];
+      if (b.wc <= 0.0 && b.sc <= 0.0 && b.gc <= 0.0) continue;    // unbreakable
+      if (scatter[itype][jtype] != SCATTER_NONE) {
+        const double f = bond_strength_factor(i, k, itype, jtype);
+        b.wc *= f;
+        b.sc *= f;
+        b.gc *= f;
+      }
+      b.st0 = (slaw[itype][jtype] == STRENGTH_BISHOP) ? st0[itype][jtype] : 0.0;
+      b.i = i;
+      b.k = k;
+      b.j = j;
+      b.kr = -1;
+      if (j < nlocal)
+        for (int c = 0; c < npartner[j]; c++)
+          if (std::abs(partner[j][c]) == tag[i]) {
+            b.kr = c;
+            seen[seen_start[j] + c] = 1;
+            break;
+          }
+      b.s = shear_type[itype] ? slot_start[i] + k : -1;
+      b.om = PeriUnsat::influence(pair->influence_kind, r0[i][k], cut[itype][jtype]);
+      plan.push_back(b);
+    }
+  }
+  plan_ncalls = neighbor->ncalls;
+  plan_nlocal = nlocal;
+  plan_nghost = atom->nghost;
+}
 
 /* ----------------------------------------------------------------------
    the per-slot arrays at the size of the atoms and families; new rows hold
@@ -502,8 +564,6 @@ void FixPeriUnsatFracture::destroy_slots()
   memory->destroy(sfactor);
   memory->destroy(sfpartner);
   memory->destroy(sfowner);
-  memory->destroy(rev);
-  memory->destroy(done);
 }
 
 void FixPeriUnsatFracture::grow_slots()
@@ -516,15 +576,7 @@ void FixPeriUnsatFracture::grow_slots()
   memory->create(sfactor, nratio_rows, nratio_cols, "peri/unsat/fracture:sfactor");
   memory->create(sfpartner, nratio_rows, nratio_cols, "peri/unsat/fracture:sfpartner");
   memory->create(sfowner, nratio_rows, "peri/unsat/fracture:sfowner");
-  memory->create(rev, nratio_rows, nratio_cols, "peri/unsat/fracture:rev");
-  memory->create(done, nratio_rows, nratio_cols, "peri/unsat/fracture:done");
-  for (int i = 0; i < nratio_rows; i++) {
-    sfowner[i] = 0;    // no atom has tag 0: every slot is drawn afresh
-    for (int k = 0; k < nratio_cols; k++) {
-      rev[i][k] = -1;
-      done[i][k] = -1;
-    }
-  }
+  for (int i = 0; i < nratio_rows; i++) sfowner[i] = 0;    // no atom has tag 0: drawn afresh
 }
 
 // the strength factor of bond k of local atom i: drawn once per bond and kept
@@ -542,25 +594,6 @@ double FixPeriUnsatFracture::bond_strength_factor(int i, int k, int itype, int j
     sfpartner[i][k] = tj;
   }
   return sfactor[i][k];
-}
-
-// the slot of i in the family of its local partner j (bond k of i), or -1;
-// kept in rev[i][k] and checked on every use
-int FixPeriUnsatFracture::reverse_slot(int i, int k, int j)
-{
-  const tagint ti = atom->tag[i];
-  const int *npartner = fix_bonds->npartner;
-  tagint **partner = fix_bonds->partner;
-  int kr = rev[i][k];
-  if (kr >= 0 && kr < npartner[j] && std::abs(partner[j][kr]) == ti) return kr;
-  kr = -1;
-  for (int c = 0; c < npartner[j]; c++)
-    if (std::abs(partner[j][c]) == ti) {
-      kr = c;
-      break;
-    }
-  rev[i][k] = kr;
-  return kr;
 }
 
 /* ---------------------------------------------------------------------- */
@@ -858,10 +891,12 @@ void FixPeriUnsatFracture::deformation_gradients()
     defgrad[i][18] = defgrad[i][19] = 0.0;
     if (!shear_type[type[i]]) continue;    // no bond of this point has a tangential criterion
     double K[9] = {0.0}, N[9] = {0.0};
+    const PlanSlot *ps = slots.data() + slot_start[i];
     for (int k = 0; k < npartner[i]; k++) {
       if (partner[i][k] <= 0) continue;
-      double xi[3], w;
-      const int j = reference_bond(i, k, xi, w);
+      const double *xi = ps[k].xi;
+      const double w = ps[k].w;
+      const int j = ps[k].j;
       const double eta[3] = {x[j][0] - x[i][0], x[j][1] - x[i][1], x[j][2] - x[i][2]};
       for (int a = 0; a < 3; a++)
         for (int b = 0; b < 3; b++) {
@@ -952,7 +987,7 @@ double FixPeriUnsatFracture::tangential_strain(int i, int j, double rr, double p
    F; -1 where the bound does not hold (2 s_i <= 2 D: compute exactly).
 ------------------------------------------------------------------------- */
 
-double FixPeriUnsatFracture::tangential_bound(int i, int j, double rr) const
+double FixPeriUnsatFracture::tangential_bound(int i, int j, double rr, const double *xi) const
 {
   const double *Fi = defgrad[i], *Fj = defgrad[j];
   if (Fi[18] == 0.0 || Fj[18] == 0.0) return 0.0;
@@ -961,8 +996,6 @@ double FixPeriUnsatFracture::tangential_bound(int i, int j, double rr) const
   const double D = 0.5 * std::sqrt(dsq), si = Fi[19];
   if (!(si > D)) return -1.0;
   double **x = atom->x;
-  double xi[3];
-  reference_vector(i, j, xi);
   const double eta[3] = {x[j][0] - x[i][0], x[j][1] - x[i][1], x[j][2] - x[i][2]};
   const double *Ri = Fi + 9;
   double d[3], n[3];

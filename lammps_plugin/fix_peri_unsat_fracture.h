@@ -64,22 +64,43 @@ class FixPeriUnsatFracture : public Fix, public PeriUnsatBreaking {
   double band;      // break bonds with ratio >= max(1, (1 - band) * max ratio); 1 = all
   double **ratio;   // scratch: criterion ratio of each bond at this evaluation
   int nratio_rows, nratio_cols;
-  // per bond slot (i, k), the same shape as ratio: caches that give the same
-  // numbers as computing afresh.  The strength factor of the bond, kept with
-  // the partner tag it was drawn for (sfowner[i]: the tag of atom i then);
-  // the slot of the reverse bond j -> i in j's list (checked on use); the
-  // scan that evaluated the slot from its other end (a bond between two
-  // local points is evaluated once for both of its slots)
+  // per bond slot (i, k), the same shape as ratio: the strength factor of
+  // the bond, kept with the partner tag it was drawn for (sfowner[i]: the
+  // tag of atom i then), which gives the same number as drawing afresh
   double **sfactor;
   tagint **sfpartner;
   tagint *sfowner;
-  int **rev;
-  bigint **done;
-  bigint nscan;
   void grow_slots();
   void destroy_slots();
   double bond_strength_factor(int i, int k, int itype, int jtype);
-  int reverse_slot(int i, int k, int j);
+
+  // the scan's plan: what a scan looks up per bond and what does not change
+  // while the atoms keep their indices (until the next neighbour build, or
+  // init), so every scan computes the same numbers as looking them up
+  // afresh.  Per slot (i, k) of a local atom of a type with a tangential
+  // criterion, at slot_start[i] + k: the partner's index j (local or ghost,
+  // -1 if the bond was broken when planned), the reference vector xi = X_j -
+  // X_i and the weight omega V_j of the deformation gradient.  The breakable
+  // bonds in the order the scan evaluates them: ascending local atom and
+  // slot, a bond between two local atoms once, at the end met first, with
+  // the slot kr of the other end (-1 for a ghost partner), omega(r0), and
+  // its criteria (the strength factor applied; st0 > 0: the Bishop law's
+  // sigma_t0, applied at each scan)
+  struct PlanSlot {
+    int j;
+    double w;
+    double xi[3];
+  };
+  struct PlanBond {
+    int i, k, j, kr, s;    // s: the slot's index in slots, -1 if not kept
+    double om, wc, sc, gc, st0;
+  };
+  std::vector<int> slot_start;
+  std::vector<PlanSlot> slots;
+  std::vector<PlanBond> plan;
+  bigint plan_ncalls;    // neighbor->ncalls when planned; -1 = plan anew
+  int plan_nlocal, plan_nghost;
+  void update_plan();
   int local;        // 1: the max ratio is that of the bond's neighbourhood, not the system's
   double *mbond;    // per atom: max ratio of its bonds (local + ghost)
   double *mnear;    // per atom: max of mbond over the atom and its family (local + ghost)
@@ -107,7 +128,7 @@ class FixPeriUnsatFracture : public Fix, public PeriUnsatBreaking {
   void neighbourhood_max();
   void deformation_gradients();
   double tangential_strain(int i, int j, double r0, double pmean) const;
-  double tangential_bound(int i, int j, double r0) const;
+  double tangential_bound(int i, int j, double r0, const double *xi) const;
   // the bonds whose tangential strain a scan left out: an upper bound of
   // their ratio below 1 decides that they do not break; evaluate() computes
   // as many of them exactly as the largest ratio of the intact bonds needs
