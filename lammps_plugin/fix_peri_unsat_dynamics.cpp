@@ -120,7 +120,6 @@ void FixPeriUnsatDynamics::update_mass(int changed)
     memory->create(mass, nmax, "PERI_UNSAT_DYNAMICS:mass");
     memory->create(kbound, nmax, "PERI_UNSAT_DYNAMICS:kbound");
   }
-  if (changed) pair->compute_state();    // bonds broke: the pair's bond cache is rebuilt
   pair->stiffness_bound(kbound);
   for (auto *f : modify->get_fix_by_style("^peri/unsat/friction$"))
     dynamic_cast<FixPeriUnsatFriction *>(f)->add_stiffness(kbound);

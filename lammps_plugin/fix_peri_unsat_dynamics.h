@@ -33,9 +33,11 @@ class FixPeriUnsatDynamics : public Fix {
 
   // physical 1: M = rho V; 0: fictitious masses with dt = 1.  safety in (0, 1]
   void configure(int physical, double safety);
-  // masses and time step from the stiffness bound of the current state; after
-  // bonds broke, call with changed = 1 (the next damping estimate is skipped,
-  // as the force jump is not a stiffness).  Collective.
+  // masses and time step from the stiffness bound of the current state (the
+  // pair's state must be that of the current positions and bonds, as a
+  // force evaluation or the breakers' evaluate() leave it); after bonds
+  // broke, call with changed = 1 (the next damping estimate is skipped, as
+  // the force jump is not a stiffness).  Collective.
   void update_mass(int changed = 0);
   // largest |F| the current motion would carry at its turning point,
   // max_i M_i omega |v_i| (force units, comparable with the force tolerance).

@@ -33,7 +33,6 @@
 #include "force.h"
 #include "memory.h"
 #include "modify.h"
-#include "neighbor.h"
 #include "pair_peri_unsat.h"
 #include "peri_unsat_keywords.h"
 #include "peri_unsat_math.h"
@@ -74,7 +73,7 @@ FixPeriUnsatFracture::FixPeriUnsatFracture(LAMMPS *lmp, int narg, char **arg) :
     scatter(nullptr),
     spar(nullptr), spoint(nullptr), slaw(nullptr), st0(nullptr), ratio(nullptr),
     nratio_rows(0), nratio_cols(0), sfactor(nullptr), sfpartner(nullptr), sfowner(nullptr),
-    plan_ncalls(-1), plan_nlocal(-1), plan_nghost(-1), mbond(nullptr), mnear(nullptr),
+    plan_builds(-1), plan_nlocal(-1), plan_nghost(-1), mbond(nullptr), mnear(nullptr),
     commvec(nullptr),
     defgrad(nullptr), ndefgrad(0), comm_what(COMM_SCALAR), any_shear(0), loose_tol(0.0),
     looseflag(nullptr), nloose(0), nmaxatom(0),
@@ -291,7 +290,7 @@ void FixPeriUnsatFracture::init()
       if (gcrit[i][j] > 0.0) shear_type[i] = 1;
     }
   if (fix_bonds->built) nbroken_total = count_broken();
-  plan_ncalls = -1;    // the criteria may have changed
+  plan_builds = -1;    // the criteria may have changed
 
   // isolated points are held by zeroing their force after every force call;
   // a fix that adds forces later would undo that
@@ -468,14 +467,15 @@ double FixPeriUnsatFracture::scan(int commit)
 
 
 /* ----------------------------------------------------------------------
-   the scan's plan (see the header), made anew after a neighbour build (the
-   atoms may have new indices), a change of the atom counts, or init()
+   the scan's plan (see the header), made anew after the pair built its bond
+   cache (at a neighbour build: the atoms may have new indices), a change of
+   the atom counts, or init()
 ------------------------------------------------------------------------- */
 
 void FixPeriUnsatFracture::update_plan()
 {
   const int nlocal = atom->nlocal;
-  if (plan_ncalls == neighbor->ncalls && plan_nlocal == nlocal && plan_nghost == atom->nghost)
+  if (plan_builds == pair->cache_builds() && plan_nlocal == nlocal && plan_nghost == atom->nghost)
     return;
   grow_slots();
   const int *type = atom->type;
@@ -548,7 +548,7 @@ void FixPeriUnsatFracture::update_plan()
       plan.push_back(b);
     }
   }
-  plan_ncalls = neighbor->ncalls;
+  plan_builds = pair->cache_builds();
   plan_nlocal = nlocal;
   plan_nghost = atom->nghost;
 }

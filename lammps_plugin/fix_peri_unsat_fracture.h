@@ -75,8 +75,8 @@ class FixPeriUnsatFracture : public Fix, public PeriUnsatBreaking {
   double bond_strength_factor(int i, int k, int itype, int jtype);
 
   // the scan's plan: what a scan looks up per bond and what does not change
-  // while the atoms keep their indices (until the next neighbour build, or
-  // init), so every scan computes the same numbers as looking them up
+  // while the atoms keep their indices (until the pair builds its bond cache
+  // again, at the next neighbour build, or init), so every scan computes the same numbers as looking them up
   // afresh.  Per slot (i, k) of a local atom of a type with a tangential
   // criterion, at slot_start[i] + k: the partner's index j (local or ghost,
   // -1 if the bond was broken when planned), the reference vector xi = X_j -
@@ -98,7 +98,7 @@ class FixPeriUnsatFracture : public Fix, public PeriUnsatBreaking {
   std::vector<int> slot_start;
   std::vector<PlanSlot> slots;
   std::vector<PlanBond> plan;
-  bigint plan_ncalls;    // neighbor->ncalls when planned; -1 = plan anew
+  bigint plan_builds;    // the pair's cache_builds() when planned; -1 = plan anew
   int plan_nlocal, plan_nghost;
   void update_plan();
   int local;        // 1: the max ratio is that of the bond's neighbourhood, not the system's

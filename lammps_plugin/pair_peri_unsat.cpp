@@ -318,6 +318,7 @@ void PairPeriUnsat::build_cache()
   ncache = n;
   cache_nlocal = nlocal;
   cache_version = fix_bonds->bond_version;
+  ncache_builds++;
   fix_bonds->clear_break_log();
 }
 
@@ -679,7 +680,6 @@ void PairPeriUnsat::compute(int eflag, int vflag)
 void PairPeriUnsat::compute_contact()
 {
   double **x = atom->x;
-  double **x0 = atom->x0;
   double **f = atom->f;
   const double *vfrac = atom->vfrac;
   const tagint *tag = atom->tag;
@@ -687,8 +687,6 @@ void PairPeriUnsat::compute_contact()
   const int newton_pair = force->newton_pair;
   const int *npartner = fix_bonds->npartner;
   tagint **partner = fix_bonds->partner;
-  const int periodic = domain->xperiodic || domain->yperiodic || domain->zperiodic;
-  const double dmax = 2.0 * r_sh, dmaxsq = dmax * dmax;
 
   contact_candidates();
   const int ncand = static_cast<int>(cpair.size() / 2);
@@ -697,10 +695,7 @@ void PairPeriUnsat::compute_contact()
       const int i = cpair[2 * c], j = cpair[2 * c + 1];
       const double delx = x[i][0] - x[j][0], dely = x[i][1] - x[j][1], delz = x[i][2] - x[j][2];
       const double rsq = delx * delx + dely * dely + delz * delz;
-      if (rsq >= dmaxsq) continue;
-      double d0[3] = {x0[i][0] - x0[j][0], x0[i][1] - x0[j][1], x0[i][2] - x0[j][2]};
-      if (periodic) domain->minimum_image(FLERR, d0);
-      const double d = MIN(0.9 * std::sqrt(d0[0] * d0[0] + d0[1] * d0[1] + d0[2] * d0[2]), dmax);
+      const double d = cdist[c];
       if (rsq >= d * d) continue;
       bool bonded = false;
       for (int k = 0; k < npartner[i] && !bonded; k++) bonded = (partner[i][k] == tag[j]);
@@ -733,11 +728,14 @@ void PairPeriUnsat::compute_contact()
 
 void PairPeriUnsat::contact_candidates()
 {
-  if (cpair_list == list && cpair_ncalls == neighbor->ncalls && cpair_inum == list->inum) return;
-  double **x = atom->x;
+  if (cpair_list == list && cpair_builds == ncache_builds && cpair_inum == list->inum) return;
+  double **x = atom->x, **x0 = atom->x0;
   const int *type = atom->type;
+  const int periodic = domain->xperiodic || domain->yperiodic || domain->zperiodic;
+  const double dmax = 2.0 * r_sh;
   const double reach = 1.1 * 2.0 * r_sh + 2.0 * neighbor->skin, reachsq = reach * reach;
   cpair.clear();
+  cdist.clear();
   for (int ii = 0; ii < list->inum; ii++) {
     const int i = list->ilist[ii];
     const int *jlist = list->firstneigh[i];
@@ -746,12 +744,15 @@ void PairPeriUnsat::contact_candidates()
       if (frozen[type[i]] && frozen[type[j]]) continue;    // would act on held points only
       const double dx = x[i][0] - x[j][0], dy = x[i][1] - x[j][1], dz = x[i][2] - x[j][2];
       if (dx * dx + dy * dy + dz * dz >= reachsq) continue;
+      double d0[3] = {x0[i][0] - x0[j][0], x0[i][1] - x0[j][1], x0[i][2] - x0[j][2]};
+      if (periodic) domain->minimum_image(FLERR, d0);
       cpair.push_back(i);
       cpair.push_back(j);
+      cdist.push_back(MIN(0.9 * std::sqrt(d0[0] * d0[0] + d0[1] * d0[1] + d0[2] * d0[2]), dmax));
     }
   }
   cpair_list = list;
-  cpair_ncalls = neighbor->ncalls;
+  cpair_builds = ncache_builds;
   cpair_inum = list->inum;
 }
 
@@ -1399,13 +1400,11 @@ void PairPeriUnsat::stiffness_bound(double *kout)
   }
 
   if (contact_on) {
-    double **x = atom->x, **x0 = atom->x0;
+    double **x = atom->x;
     const tagint *tag = atom->tag;
     const int newton_pair = force->newton_pair;
     const int *npartner = fix_bonds->npartner;
     tagint **partner = fix_bonds->partner;
-    const int periodic = domain->xperiodic || domain->yperiodic || domain->zperiodic;
-    const double dmax = 2.0 * r_sh;
     contact_candidates();
     const int ncand = static_cast<int>(cpair.size() / 2);
     for (int c = 0; c < ncand; c++) {
@@ -1413,10 +1412,7 @@ void PairPeriUnsat::stiffness_bound(double *kout)
         const int i = cpair[2 * c], j = cpair[2 * c + 1];
         const double dx = x[i][0] - x[j][0], dy = x[i][1] - x[j][1], dz = x[i][2] - x[j][2];
         const double rsq = dx * dx + dy * dy + dz * dz;
-        if (rsq >= 1.21 * dmax * dmax) continue;
-        double d0[3] = {x0[i][0] - x0[j][0], x0[i][1] - x0[j][1], x0[i][2] - x0[j][2]};
-        if (periodic) domain->minimum_image(FLERR, d0);
-        const double d = MIN(0.9 * std::sqrt(d0[0] * d0[0] + d0[1] * d0[1] + d0[2] * d0[2]), dmax);
+        const double d = cdist[c];
         if (!(d > 0.0) || rsq >= 1.21 * d * d) continue;
         bool bonded = false;
         for (int k = 0; k < npartner[i] && !bonded; k++) bonded = (partner[i][k] == tag[j]);

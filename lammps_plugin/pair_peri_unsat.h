@@ -77,6 +77,12 @@ class PairPeriUnsat : public Pair {
   int suction_created;    // 1 once its suction fix exists (unfix of it is then refused)
   int creating_fix;       // 1 while the pair itself creates one of its internal fixes
   bigint neval;           // number of force evaluations so far (compute() calls)
+  // how often the bond cache was built from the families: it is built at
+  // every neighbour build (and whenever the break log does not describe the
+  // current indices), so what another style keeps by atom index is valid
+  // while this count stays.  LAMMPS' neighbor->ncalls is no such key: it
+  // starts again from 0 at every run's set-up, whose build may re-sort atoms
+  bigint cache_builds() const { return ncache_builds; }
 
   // recompute extensions, dilatations and the per-atom coefficients A, B, P of
   // the current positions (ghost positions must be current); no forces
@@ -181,6 +187,7 @@ class PairPeriUnsat : public Pair {
   // that breaks between rebuilds keeps its entry with weight 0 and slot -1
   // (refresh_cache): every sum over the cache then adds exact zeros for it
   int cache_nlocal;       // nlocal when the cache was built
+  bigint ncache_builds = 0;    // build_cache() calls (cache_builds())
   bigint cache_version;   // fix_bonds->bond_version when built
   int ncache, maxcache;   // bonds cached / allocated
   int *bstart;            // first cached bond of local atom i (size nlocal+1)
@@ -215,9 +222,12 @@ class PairPeriUnsat : public Pair {
 
   // contact candidates: the pairs of the neighbour list within 1.1 x 2 r_sh +
   // 2 skin after its last build (no pair can come closer than the contact reach
-  // before the next build), as flat (i, j) indices, in the list's order
+  // before the next build), as flat (i, j) indices, in the list's order, with
+  // the contact distance d = min(0.9 |X_i - X_j|, 2 r_sh) of each (the
+  // reference positions do not move)
   std::vector<int> cpair;
-  bigint cpair_ncalls = -1;
+  std::vector<double> cdist;
+  bigint cpair_builds = -1;    // cache_builds() when made
   int cpair_inum = -1;
   const class NeighList *cpair_list = nullptr;
   void contact_candidates();

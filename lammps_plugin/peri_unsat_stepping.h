@@ -50,7 +50,8 @@ class PeriUnsatBreaking {
  public:
   // accumulate the bond history of the current (accepted) state and, if
   // do_break, break the bonds past their criterion (all of them, or a band
-  // of the most critical if not all_at_once); the number broken
+  // of the most critical if not all_at_once); the number broken.  It leaves
+  // the pair's state (compute_state) that of the current positions and bonds
   virtual bigint evaluate(int do_break, int all_at_once) = 0;
   // the largest criterion ratio of the intact bonds, without accepting
   virtual double peek() = 0;

@@ -134,3 +134,34 @@ def test_contact_one_vs_two_ranks_and_newton(rundir, newton):
     assert np.abs(F[1] - F0).max() > 1e-3 * np.abs(F0).max()
     assert np.abs(F[1] - F[2]).max() <= 1e-12 * np.abs(F[1]).max()
     assert np.abs(F[1].sum(0)).max() <= 1e-9 * np.abs(F[1]).max()
+
+
+def test_contact_after_a_set_up_re_sorts_the_atoms():
+    """Every `run` starts again from neighbour build 0, and its set-up may
+    re-sort the atoms: the contact pairs found for one run must not be taken
+    for the next.  The four points above and a bonded pair of type 1 far off
+    (x = -6000), which sorts first; after runs at the reference, point 3
+    (type 2, bonded to 4 only) moves to 800 below point 1, so sorting puts it
+    first, in a slot of the far pair: the run there gives points 1 and 3 the
+    hand contact force (d = 900) on top of the forces without contact."""
+    Xs = np.vstack([X, [[-6000, 0, 0], [-6000, 1000, 0.0]]])
+    Y = Xs.copy()
+    Y[2] = [0.0, 0.0, -800.0]
+    out = []
+    for contact in (True, False):
+        style = f"peri/unsat contact {CSH} {RSH}" if contact else "peri/unsat"
+        ps = PeriSystem(Xs, [V] * 6, pair_style=style, coeffs=COEFFS, types=TYPES + [1, 1],
+                        ntypes=2, units="micro", margin=3000.0)
+        ps.command("atom_modify sort 1 100.0")
+        ps.evaluate()
+        ps.evaluate()    # a run whose neighbour lists are those of the next
+        order0 = ps.idx.copy()
+        ps.set_positions(Y)
+        out.append(ps.evaluate()[1])
+        assert ps.idx[0] == 2 and order0[0] == 4    # the set-up re-sorted
+        ps.close()
+    f_hand = CSH * V * V * (1.0 - 800.0 / (0.9 * 1000.0))
+    np.testing.assert_allclose(out[0][0] - out[1][0], [0.0, 0.0, f_hand],
+                               rtol=1e-9, atol=1e-9 * f_hand)
+    np.testing.assert_allclose(out[0][2] - out[1][2], [0.0, 0.0, -f_hand],
+                               rtol=1e-9, atol=1e-9 * f_hand)
