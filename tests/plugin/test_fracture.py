@@ -280,3 +280,36 @@ def test_warns_when_a_force_fix_follows_the_fracture_fix(rundir):
     assert "fix late (addforce) is defined after it" in p.stdout
     p = run_lmp(text, rundir, name="in.ok")
     assert "is defined after it" not in p.stdout
+
+
+def test_bond_checks_after_a_set_up_re_sorts_the_atoms():
+    """The fracture fix keeps per bond what does not change while the atoms
+    keep their indices; every `run` starts again from neighbour build 0 and
+    its set-up may re-sort the atoms.  Two bonded pairs of type 1 and one of
+    type 2 (ids 3-4), held; after two bond checks at the reference, point 3
+    moves to 800 below point 1, so sorting puts it first: the check there
+    breaks bond 3-4 (stretch 0.625 > 0.05) and no other."""
+    X = np.array([[0, 0, 0], [0, 1000, 0], [1000, 0, 0], [1000, 1000, 0],
+                  [-6000, 0, 0], [-6000, 1000, 0.0]])
+    ps = PeriSystem(X, [1.0e9] * 6, pair_style="peri/unsat",
+                    coeffs=("1 1 4.9e4 1.88e4 1500.0", "2 2 4.9e4 1.88e4 1500.0", "1 2 0.0"),
+                    types=[1, 1, 2, 2, 1, 1], ntypes=2, units="micro", margin=3000.0)
+    ps.command("atom_modify sort 1 100.0", "fix hold all setforce 0 0 0",
+               "fix crack all peri/unsat/fracture pair * * stretch 0.05",
+               "compute dmg all peri/unsat/atom")
+    for _ in range(2):
+        ps.command("peri/unsat/relax 0 mode single")
+    ps._order()
+    order0 = ps.idx.copy()
+    Y = X.copy()
+    Y[2] = [0.0, 0.0, -800.0]
+    ps.set_positions(Y)
+    ps.command("peri/unsat/relax 0 mode single")
+    ps._order()
+    assert ps.idx[0] == 2 and order0[0] == 4    # the set-up re-sorted
+    assert ps.lmp.extract_fix("crack", 0, 1, 0) == 1
+    ps.command("run 0")
+    damage = np.empty(6)
+    damage[ps.idx] = ps.lmp.numpy.extract_compute("dmg", 1, 2)[:6, 4]
+    np.testing.assert_array_equal(damage, [0, 0, 1, 1, 0, 0])
+    ps.close()
