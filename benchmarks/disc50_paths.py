@@ -10,6 +10,7 @@ dstress 2 kPa), once per seed and path, through the driver's sweep
 
 - dynamic: the shipped solver (damped dynamics, bonds checked every 10 steps
   during the relaxation, all past their criterion at once);
+- block: the shipped solver with block masses (`solver.mass = "block"`);
 - newton1: an equilibrium path: mode newton with `fracture.sequential = 1`,
   each load step relaxed to equilibrium (Newton-Krylov), then every bond past
   its criterion broken at once and the state relaxed again, until an
@@ -50,6 +51,7 @@ SMALL = {"scene.name": "disc50", "geometry.diameter": 0.05, "geometry.points": 3
          "solver.nprocs": 1, "loading.suction_end": 2e6, "loading.steps": 100,
          "output.map_steps": [25, 50, 75, 100]}
 PATHS = {"dynamic": {},
+         "block": {"solver.mass": "block"},
          "newton1": {"solver.mode": "newton", "fracture.sequential": 1.0},
          "staggered1": {"solver.mode": "staggered", "fracture.sequential": 1.0}}
 AT_MPA = (1.0, 1.5, 2.0)

@@ -17,7 +17,7 @@
 
 using namespace LAMMPS_NS;
 
-static constexpr int NCOL = 7;
+static constexpr int NCOL = 13;
 
 ComputePeriUnsatAtom::ComputePeriUnsatAtom(LAMMPS *lmp, int narg, char **arg) :
     Compute(lmp, narg, arg), nmax(0), values(nullptr), nkb(0), kb(nullptr), pair(nullptr)
@@ -75,15 +75,19 @@ void ComputePeriUnsatAtom::compute_peratom()
     if (nmax > nkb) {
       memory->destroy(kb);
       nkb = nmax;
-      memory->create(kb, nkb, "peri/unsat/atom:kb");
+      memory->create(kb, 7 * nkb, "peri/unsat/atom:kb");
     }
-    pair->stiffness_bound(kb);
+    // columns 8-13: the block-diagonal bound D_i (xx yy zz xy xz yz)
+    pair->stiffness_bound(kb, kb + nkb);
     for (int i = 0; i < nlocal; i++)
-      if (mask[i] & groupbit) values[i][6] = kb[i];
+      if (mask[i] & groupbit) {
+        values[i][6] = kb[i];
+        for (int c = 0; c < 6; c++) values[i][7 + c] = kb[nkb + 6 * i + c];
+      }
   }
 }
 
 double ComputePeriUnsatAtom::memory_usage()
 {
-  return (double) nmax * NCOL * sizeof(double);
+  return (double) nmax * NCOL * sizeof(double) + 7.0 * nkb * sizeof(double);
 }

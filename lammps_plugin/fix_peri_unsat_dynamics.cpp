@@ -25,7 +25,8 @@ int FixPeriUnsatDynamics::creating = 0;
 /* ---------------------------------------------------------------------- */
 
 FixPeriUnsatDynamics::FixPeriUnsatDynamics(LAMMPS *lmp, int narg, char **arg) :
-    Fix(lmp, narg, arg), mass(nullptr), kbound(nullptr), nmax(0), pair(nullptr)
+    Fix(lmp, narg, arg), mass(nullptr), kbound(nullptr), mblock(nullptr), minv(nullptr), nmax(0),
+    pair(nullptr)
 {
   if (!creating || narg != 3 || strcmp(id, "PERI_UNSAT_DYNAMICS") != 0)
     error->all(FLERR,
@@ -33,7 +34,7 @@ FixPeriUnsatDynamics::FixPeriUnsatDynamics(LAMMPS *lmp, int narg, char **arg) :
                "dynamic), which creates it; do not define it in an input",
                id, style);
   time_integrate = 1;
-  physical = 0;
+  kind = ADR;
   safety = 0.9;
   dt = 1.0;
   omega = 0.0;
@@ -46,6 +47,8 @@ FixPeriUnsatDynamics::~FixPeriUnsatDynamics()
 {
   memory->destroy(mass);
   memory->destroy(kbound);
+  memory->destroy(mblock);
+  memory->destroy(minv);
 }
 
 int FixPeriUnsatDynamics::setmask()
@@ -53,9 +56,9 @@ int FixPeriUnsatDynamics::setmask()
   return INITIAL_INTEGRATE | FINAL_INTEGRATE;
 }
 
-void FixPeriUnsatDynamics::configure(int phys, double s)
+void FixPeriUnsatDynamics::configure(int mass_kind, double s)
 {
-  physical = phys;
+  kind = mass_kind;
   safety = s;
 }
 
@@ -95,6 +98,21 @@ void FixPeriUnsatDynamics::velocity_update(double c1, double c2)
   double ab[2] = {0.0, 0.0}, all[2];
   for (int i = 0; i < atom->nlocal; i++) {
     if (!(mask[i] & groupbit)) continue;
+    if (kind == BLOCK) {
+      const double *w = minv + 6 * i, *m = mblock + 6 * i, *fi = f[i];
+      const double a[3] = {w[0] * fi[0] + w[3] * fi[1] + w[4] * fi[2],
+                           w[3] * fi[0] + w[1] * fi[1] + w[5] * fi[2],
+                           w[4] * fi[0] + w[5] * fi[1] + w[2] * fi[2]};
+      double du[3];
+      for (int k = 0; k < 3; k++) {
+        v[i][k] = c1 * v[i][k] + c2 * a[k];
+        du[k] = dt * v[i][k];
+        ab[0] += du[k] * fi[k];
+      }
+      ab[1] += m[0] * du[0] * du[0] + m[1] * du[1] * du[1] + m[2] * du[2] * du[2] +
+          2.0 * (m[3] * du[0] * du[1] + m[4] * du[0] * du[2] + m[5] * du[1] * du[2]);
+      continue;
+    }
     const double im = c2 / mass[i];
     for (int k = 0; k < 3; k++) {
       v[i][k] = c1 * v[i][k] + im * f[i][k];
@@ -119,10 +137,21 @@ void FixPeriUnsatDynamics::update_mass(int changed)
     memory->destroy(kbound);
     memory->create(mass, nmax, "PERI_UNSAT_DYNAMICS:mass");
     memory->create(kbound, nmax, "PERI_UNSAT_DYNAMICS:kbound");
+    memory->destroy(mblock);
+    memory->destroy(minv);
+    if (kind == BLOCK) {
+      memory->create(mblock, 6 * nmax, "PERI_UNSAT_DYNAMICS:mblock");
+      memory->create(minv, 6 * nmax, "PERI_UNSAT_DYNAMICS:minv");
+    }
   }
-  pair->stiffness_bound(kbound);
+  pair->stiffness_bound(kbound, (kind == BLOCK) ? mblock : nullptr);
+  if (kind == BLOCK)    // the base's springs, isotropic: what they add to k_i
+    for (int i = 0; i < nlocal; i++) mass[i] = kbound[i];
   for (auto *f : modify->get_fix_by_style("^peri/unsat/friction$"))
     dynamic_cast<FixPeriUnsatFriction *>(f)->add_stiffness(kbound);
+  if (kind == BLOCK)
+    for (int i = 0; i < nlocal; i++)
+      for (int c = 0; c < 3; c++) mblock[6 * i + c] += kbound[i] - mass[i];
   if (changed) {
     // points left without an intact bond are held in place: stop them
     const double *vint = pair->intact_volume();
@@ -131,7 +160,7 @@ void FixPeriUnsatDynamics::update_mass(int changed)
       if (vint && vint[i] <= 0.0) v[i][0] = v[i][1] = v[i][2] = 0.0;
   }
   const double *rho = atom->rmass, *vfrac = atom->vfrac;
-  if (physical) {
+  if (kind == PHYSICAL) {
     // dt = safety x 2 min sqrt(rho V / k)
     double q = INFINITY, qall;
     for (int i = 0; i < nlocal; i++) {
@@ -161,8 +190,47 @@ void FixPeriUnsatDynamics::update_mass(int changed)
     dt = 1.0;
     for (int i = 0; i < nlocal; i++)
       mass[i] = ((kbound[i] > 0.0) ? kbound[i] : kmean) / (4.0 * safety * safety);
+    if (kind == BLOCK) block_masses(kmean);
   }
   if (changed) skip = 1;
+}
+
+/* ----------------------------------------------------------------------
+   M_i = D_i / (4 safety^2) from the block bound in mblock, and M_i^-1.  A
+   direction the bonds of a point do not stiffen keeps the isotropic rest of
+   the bound; a floor of 1e-9 of the trace keeps the inverse finite (a
+   heavier mass is as stable).  An atom without stiffness gets the mean
+   scalar mass (it carries no force).
+------------------------------------------------------------------------- */
+
+void FixPeriUnsatDynamics::block_masses(double kmean)
+{
+  const double scale = 1.0 / (4.0 * safety * safety);
+  for (int i = 0; i < atom->nlocal; i++) {
+    double *m = mblock + 6 * i, *w = minv + 6 * i;
+    if (!(kbound[i] > 0.0)) {
+      m[0] = m[1] = m[2] = kmean;
+      m[3] = m[4] = m[5] = 0.0;
+    }
+    const double floor = 1.0e-9 * (m[0] + m[1] + m[2]);
+    for (int c = 0; c < 6; c++) m[c] *= scale;
+    for (int c = 0; c < 3; c++) m[c] += floor * scale;
+    // symmetric 3x3 inverse by cofactors
+    const double a = m[0], b = m[1], c = m[2], d = m[3], e = m[4], f = m[5];
+    const double A = b * c - f * f, B = a * c - e * e, C = a * b - d * d;
+    const double D = e * f - d * c, E = d * f - b * e, F = d * e - a * f;
+    const double det = a * A + d * D + e * E;
+    if (!(det > 0.0))
+      error->one(FLERR, "fix {}: the block mass of atom {} is not positive definite (determinant "
+                 "{}); mode dynamic mass block needs a stiffness bound of full rank",
+                 id, atom->tag[i], det);
+    w[0] = A / det;
+    w[1] = B / det;
+    w[2] = C / det;
+    w[3] = D / det;
+    w[4] = E / det;
+    w[5] = F / det;
+  }
 }
 
 /* ---------------------------------------------------------------------- */
@@ -216,8 +284,16 @@ double FixPeriUnsatDynamics::motion_force()
   double m = 0.0, all;
   for (int i = 0; i < atom->nlocal; i++)
     if (mask[i] & groupbit) {
-      const double v2 = v[i][0] * v[i][0] + v[i][1] * v[i][1] + v[i][2] * v[i][2];
-      m = MAX(m, mass[i] * std::sqrt(v2));
+      if (kind == BLOCK) {
+        const double *q = mblock + 6 * i, *vi = v[i];
+        const double p[3] = {q[0] * vi[0] + q[3] * vi[1] + q[4] * vi[2],
+                             q[3] * vi[0] + q[1] * vi[1] + q[5] * vi[2],
+                             q[4] * vi[0] + q[5] * vi[1] + q[2] * vi[2]};
+        m = MAX(m, std::sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]));
+      } else {
+        const double v2 = v[i][0] * v[i][0] + v[i][1] * v[i][1] + v[i][2] * v[i][2];
+        m = MAX(m, mass[i] * std::sqrt(v2));
+      }
     }
   MPI_Allreduce(&m, &all, 1, MPI_DOUBLE, MPI_MAX, world);
   // a motion not yet measured counts at the highest frequency the bound allows
@@ -227,5 +303,5 @@ double FixPeriUnsatDynamics::motion_force()
 
 double FixPeriUnsatDynamics::memory_usage()
 {
-  return 2.0 * nmax * sizeof(double);
+  return ((kind == BLOCK) ? 14.0 : 2.0) * nmax * sizeof(double);
 }

@@ -10,7 +10,11 @@
    and the masses M_i either physical (rho_i V_i, dt from the stability
    bound) or fictitious (dt = 1, M_i from the stability bound, ADR).  The
    stability bound is the pair style's stiffness row bound k_i (block
-   Gershgorin): dt = safety x 2 min_i sqrt(M_i / k_i).  Not for users' inputs.
+   Gershgorin): dt = safety x 2 min_i sqrt(M_i / k_i).  With block masses
+   (dt = 1) M_i is the 3x3 matrix D_i / (4 safety^2) of the pair's
+   block-diagonal bound K <= diag(D_i), so 4 M - K is positive definite
+   (stable) and a point is light in the directions its bonds do not
+   stiffen.  Not for users' inputs.
 ------------------------------------------------------------------------- */
 
 #ifndef PERI_UNSAT_FIX_DYNAMICS_H
@@ -31,8 +35,10 @@ class FixPeriUnsatDynamics : public Fix {
   void final_integrate() override;
   double memory_usage() override;
 
-  // physical 1: M = rho V; 0: fictitious masses with dt = 1.  safety in (0, 1]
-  void configure(int physical, double safety);
+  enum Mass { ADR = 0, PHYSICAL, BLOCK };
+  // masses: ADR (scalar, dt = 1), PHYSICAL (rho V) or BLOCK (3x3, dt = 1);
+  // safety in (0, 1]
+  void configure(int mass_kind, double safety);
   // masses and time step from the stiffness bound of the current state (the
   // pair's state must be that of the current positions and bonds, as a
   // force evaluation or the breakers' evaluate() leave it); after bonds
@@ -50,15 +56,17 @@ class FixPeriUnsatDynamics : public Fix {
   double omega;       // last positive frequency estimate of the damped motion
 
  private:
-  int physical;
+  int kind;
   double safety;
   double *mass, *kbound;
+  double *mblock, *minv;    // BLOCK: M_i and M_i^-1 (6 per atom: xx yy zz xy xz yz)
   int nmax;
   int skip;            // 1: the next step keeps the current damping
   double c;            // damping coefficient
   double a_prev, b_prev;    // du . F^{n-1} and du . M du of the last step
   class PairPeriUnsat *pair;
   void start_motion();
+  void block_masses(double kmean);
   void velocity_update(double c1, double c2);
 };
 

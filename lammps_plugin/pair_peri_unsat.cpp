@@ -1335,7 +1335,7 @@ void PairPeriUnsat::unpack_reverse_comm(int n, int *list, double *buf)
    Each term is counted on both ends.  See doc/peri_unsat_relax.md.
 ------------------------------------------------------------------------- */
 
-void PairPeriUnsat::stiffness_bound(double *kout)
+void PairPeriUnsat::stiffness_bound(double *kout, double *blocks)
 {
   const int nlocal = atom->nlocal, nall = nlocal + atom->nghost;
   if (atom->nmax > nmax_stiff) {
@@ -1371,6 +1371,8 @@ void PairPeriUnsat::stiffness_bound(double *kout)
 
   for (int i = 0; i < nall; i++) kstiff[i] = 0.0;
   for (int i = 0; i < 3 * nlocal; i++) sstiff[i] = 0.0;
+  if (blocks)
+    for (int i = 0; i < 6 * nlocal; i++) blocks[i] = 0.0;
   for (int i = 0; i < nlocal; i++) {
     const double xi = xx[3 * i], yi = xx[3 * i + 1], zi = xx[3 * i + 2];
     const double Vi = vfrac[i];
@@ -1383,6 +1385,18 @@ void PairPeriUnsat::stiffness_bound(double *kout)
       const double nx = (xx[3 * j] - xi) * sr, ny = (xx[3 * j + 1] - yi) * sr,
                    nz = (xx[3 * j + 2] - zi) * sr;
       kstiff[i] += 2.0 * (kk + wVV * r0b * gstiff[j]);
+      if (blocks) {
+        // 2 |A| less the 2 kk I of the row bound (added back with k_i below)
+        const double ka = wVV * (coefB[i] + coefB[j]), g = std::fabs(T) * brinv[b];
+        const double ux = (xx[3 * j] - xi) * brinv[b], uy = (xx[3 * j + 1] - yi) * brinv[b],
+                     uz = (xx[3 * j + 2] - zi) * brinv[b];
+        const double kd = 2.0 * (ka - g);
+        const double q[6] = {kd * ux * ux - 2.0 * ka, kd * uy * uy - 2.0 * ka,
+                             kd * uz * uz - 2.0 * ka, kd * ux * uy, kd * ux * uz, kd * uy * uz};
+        for (int c = 0; c < 6; c++) blocks[6 * i + c] += q[c];
+        if (j < nlocal)
+          for (int c = 0; c < 6; c++) blocks[6 * j + c] += q[c];
+      }
       sstiff[3 * i] += nx;
       sstiff[3 * i + 1] += ny;
       sstiff[3 * i + 2] += nz;
@@ -1427,6 +1441,9 @@ void PairPeriUnsat::stiffness_bound(double *kout)
     if (newton_pair) comm->reverse_comm(this, 1);
   }
   for (int i = 0; i < nlocal; i++) kout[i] = kstiff[i];
+  if (blocks)
+    for (int i = 0; i < nlocal; i++)
+      for (int c = 0; c < 3; c++) blocks[6 * i + c] += kstiff[i];
 }
 
 /* ---------------------------------------------------------------------- */

@@ -155,8 +155,14 @@ class PairPeriUnsat : public Pair {
   // per local atom i, an upper bound k_i on the sum of the norms of the 3x3
   // blocks of row i of the stiffness matrix at the current state (needs a
   // compute_state() of the current positions).  By block Gershgorin every
-  // eigenvalue of M^-1 K lies below max_i k_i / M_i.  Collective.
-  void stiffness_bound(double *k);
+  // eigenvalue of M^-1 K lies below max_i k_i / M_i.  With blocks (6 per
+  // local atom: xx yy zz xy xz yz) also a block-diagonal bound K <= diag(D_i)
+  // (D - K positive semi-definite): each bond's spring block A = k n n^T +
+  // (T/r)(I - n n^T) enters the diagonal of both ends as 2 |A| (the 6x6 bond
+  // matrix [A -A; -A A] lies below [2|A| 0; 0 2|A|]), the rest of the row
+  // bound (dilatation coupling, contact) as (k_i - sum 2 (k + |T|/r)) I.
+  // Collective.
+  void stiffness_bound(double *k, double *blocks = nullptr);
   int pack_reverse_comm(int, int, double *) override;
   void unpack_reverse_comm(int, int *, double *) override;
 

@@ -339,8 +339,11 @@ class Newton : public QuasiStatic {
 /* ----------------------------------------------------------------------
    mode dynamic: damped explicit dynamics (internal fix PERI_UNSAT_DYNAMICS)
      check N              steps between bond checks (10)
-     mass adr | physical  fictitious masses with dt = 1 (adaptive dynamic
-                          relaxation) or rho V with the stable time step
+     mass adr | block | physical
+                          fictitious masses with dt = 1 (adaptive dynamic
+                          relaxation): scalar, or 3x3 blocks of the
+                          block-diagonal stiffness bound; or rho V with the
+                          stable time step
      safety s             fraction of the stable time step (0.9)
 ------------------------------------------------------------------------- */
 
@@ -359,9 +362,10 @@ class Dynamic : public RelaxMode {
       check_every = utils::inumeric(FLERR, val, false, lmp);
       if (check_every < 1) error->all(FLERR, "peri/unsat/relax: check {} must be >= 1", check_every);
     } else if (key == "mass") {
-      if (strcmp(val, "adr") == 0) physical_mass = 0;
-      else if (strcmp(val, "physical") == 0) physical_mass = 1;
-      else error->all(FLERR, "peri/unsat/relax: mass '{}' must be adr or physical", val);
+      if (strcmp(val, "adr") == 0) mass_kind = FixPeriUnsatDynamics::ADR;
+      else if (strcmp(val, "block") == 0) mass_kind = FixPeriUnsatDynamics::BLOCK;
+      else if (strcmp(val, "physical") == 0) mass_kind = FixPeriUnsatDynamics::PHYSICAL;
+      else error->all(FLERR, "peri/unsat/relax: mass '{}' must be adr, block or physical", val);
     } else {
       safety = utils::numeric(FLERR, val, false, lmp);
       if (!(safety > 0.0 && safety <= 1.0))
@@ -374,13 +378,13 @@ class Dynamic : public RelaxMode {
   void setup() override
   {
     dyn = own_integrator<FixPeriUnsatDynamics>(lmp, "PERI_UNSAT_DYNAMICS", "dynamic integrates");
-    dyn->configure(physical_mass, safety);
+    dyn->configure(mass_kind, safety);
   }
 
   std::string header() const override
   {
     return fmt::format("mode dynamic (bond checks every {} steps, mass {}, safety {:g}), at most",
-                       check_every, physical_mass ? "physical" : "adr", safety);
+                       check_every, MASS_NAMES[mass_kind], safety);
   }
 
   void load_step(Step &sp) override
@@ -396,8 +400,9 @@ class Dynamic : public RelaxMode {
   }
 
  private:
+  static constexpr const char *MASS_NAMES[] = {"adr", "physical", "block"};    // by Mass
   int check_every = 10;
-  int physical_mass = 0;
+  int mass_kind = FixPeriUnsatDynamics::ADR;
   double safety = 0.9;
   FixPeriUnsatDynamics *dyn = nullptr;
 

@@ -359,8 +359,9 @@ SCHEMA: dict[str, dict] = {
                   "Newton-Krylov"),
         "check": integer(10, "dynamics steps between bond checks", ">= 1", applies=DYNAMIC,
                    keyword="check"),
-        "mass": choice(("adr", "physical"), "adr", "fictitious masses (adaptive dynamic "
-                  "relaxation) or rho V", applies=DYNAMIC, keyword="mass"),
+        "mass": choice(("adr", "block", "physical"), "adr", "fictitious masses (adaptive "
+                  "dynamic relaxation): scalar or 3x3 blocks of the stiffness bound; or rho V",
+                  applies=DYNAMIC, keyword="mass"),
         "eta": real(0.1, "relative tolerance of a Newton iteration's linear solve", None,
                  "in (0, 1)", applies=NEWTON, keyword="eta"),
         "refactor": integer(20, "CG iterations of a Newton iteration that call for a new "

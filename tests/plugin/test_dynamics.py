@@ -73,7 +73,62 @@ def test_stiffness_bound_covers_every_row_of_the_fd_stiffness(s, broken):
     assert lam <= kb.max() < 10.0 * lam, (kb.max(), lam)
 
 
-@pytest.mark.parametrize("mass", ["adr", "physical"])
+def block_diagonal(cols):
+    """The 3n x 3n block-diagonal matrix of per-atom (xx yy zz xy xz yz)."""
+    n = len(cols)
+    D = np.zeros((3 * n, 3 * n))
+    for i, (xx, yy, zz, xy, xz, yz) in enumerate(cols):
+        D[3 * i:3 * i + 3, 3 * i:3 * i + 3] = [[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]]
+    return D
+
+
+@pytest.mark.parametrize("s,broken", [(0.0, False), (30e3, False), (30e3, True)])
+def test_block_bound_lies_above_the_fd_stiffness(s, broken):
+    """Columns 8-13 of compute peri/unsat/atom, the block-diagonal bound D of
+    mode dynamic's `mass block`: D - K is positive semi-definite for the
+    finite-difference stiffness K of a deformed cloud (so 4 M - K > 0 with
+    M = D / (4 safety^2): a stable step), with suction and broken bonds; and
+    D is tighter than the scalar row bound (the largest eigenvalue of
+    D^-1/2 K D^-1/2 is nearer 1 than that of diag(k)^-1 K)."""
+    X, V = irregular_cloud(n_side=4, spacing=1e-3, jitter=0.25, seed=3)
+    sysm = PeriSystem(X, V, coeffs=(f"* * {K} {G} 2.6e-3",))
+    try:
+        sysm.command("compute pa all peri/unsat/atom")
+        sysm.evaluate()
+        if broken:
+            sysm.command("fix crack all peri/unsat/fracture pair 1 1 stretch 1.0e-3")
+        rng = np.random.default_rng(1)
+        Y = X + rng.normal(0.0, 2e-6, X.shape)
+        sysm.set_positions(Y)
+        sysm.set_suction(s)
+        if broken:
+            Yb = Y.copy()
+            Yb[0] += [1.5e-5, 0.0, 0.0]
+            sysm.set_positions(Yb)
+            sysm.command("fix hold all setforce 0.0 0.0 0.0", "peri/unsat/relax 0 mode single",
+                         "unfix hold")
+            sysm.set_positions(Y)
+        sysm.evaluate()
+        sysm._order()
+        cols = np.empty((sysm.n, 7))
+        cols[sysm.idx] = sysm.lmp.numpy.extract_compute("pa", 1, 2)[: sysm.n, 6:13]
+        Kmat = fd_stiffness(sysm, Y)
+    finally:
+        sysm.close()
+    Ks = 0.5 * (Kmat + Kmat.T)
+    D = block_diagonal(cols[:, 1:])
+    gap = np.linalg.eigvalsh(D - Ks).min()
+    assert gap >= -1e-6 * np.abs(D).max(), gap / np.abs(D).max()
+    w, U = np.linalg.eigh(D)
+    assert w.min() > 0
+    Dm = U @ np.diag(w ** -0.5) @ U.T
+    lam_block = np.linalg.eigvalsh(Dm @ Ks @ Dm).max()
+    kd = np.repeat(cols[:, 0], 3) ** -0.5
+    lam_scalar = np.linalg.eigvalsh(kd[:, None] * Ks * kd[None, :]).max()
+    assert lam_scalar < lam_block <= 1.0 + 1e-6, (lam_scalar, lam_block)
+
+
+@pytest.mark.parametrize("mass", ["adr", "block", "physical"])
 def test_dynamic_free_body_settles_to_the_closed_form_shrinkage(mass):
     """Irregular free body, uniform suction: the settled state is the uniform
     contraction eps = -S_r s / (3K) (the same closed form as the minimiser's
@@ -88,37 +143,48 @@ def test_dynamic_free_body_settles_to_the_closed_form_shrinkage(mass):
     finally:
         sysm.close()
     eps = -van_genuchten(s, sa=20.0) * s / (3.0 * Km)
-    u = (Y - Y.mean(0)) - (X - X.mean(0))
-    R = np.linalg.norm(X - X.mean(0), axis=1).max()
-    err = np.linalg.norm(u - eps * (X - X.mean(0)), axis=1) / (abs(eps) * R)
+    Xc, Yc = X - X.mean(0), Y - Y.mean(0)
+    if mass == "block":
+        # anisotropic masses do not conserve the angular momentum of the
+        # fictitious motion (v x M v != 0): a free body may settle rotated
+        # (a rigid motion, as much an equilibrium); undo the best rotation
+        U, _, Wt = np.linalg.svd(Yc.T @ Xc)
+        Rot = U @ np.diag([1.0, 1.0, np.linalg.det(U @ Wt)]) @ Wt
+        Yc = Yc @ Rot
+    u = Yc - Xc
+    R = np.linalg.norm(Xc, axis=1).max()
+    err = np.linalg.norm(u - eps * Xc, axis=1) / (abs(eps) * R)
     assert err.max() < 1e-5, err.max()
 
 
 def test_dynamic_reaches_the_minimisers_equilibrium(rundir):
-    """Block pinned at its base, no breaking: mode dynamic (both masses)
+    """Block pinned at its base, no breaking: mode dynamic (every mass)
     settles where CG does, to 1e-5 of the largest displacement; load steps
     after the first start warm and cost a few tens of force evaluations."""
-    res, umax = relaxed_blocks(rundir, ("staggered", "dynamic", "dynamic mass physical"))
+    dyn = ("dynamic", "dynamic mass block", "dynamic mass physical")
+    res, umax = relaxed_blocks(rundir, ("staggered",) + dyn)
     xs = res["staggered"][0]
-    for mode in ("dynamic", "dynamic mass physical"):
+    for mode in dyn:
         x, rows = res[mode]
         assert np.abs(x - xs).max() < 1e-5 * umax, (mode, np.abs(x - xs).max() / umax)
         assert max(r["fevals"] for r in rows[2:]) <= 50, rows
 
 
-def dynamic_bar(relax_steps=20, **kw):
+def dynamic_bar(relax_steps=20, mass="adr", **kw):
     """The notched bar of test_fracture in mode dynamic."""
     text = notched_bar_input(relax_steps=relax_steps, **kw)
     old = f"peri/unsat/relax {relax_steps}\n"
     assert old in text
-    return text.replace(old, f"peri/unsat/relax {relax_steps} mode dynamic check 5\n")
+    return text.replace(old, f"peri/unsat/relax {relax_steps} mode dynamic check 5 mass {mass}\n")
 
 
 @pytest.mark.mpi
-def test_dynamic_cracks_on_one_and_two_ranks_and_across_a_restart(rundir):
-    ranks_and_restart_agree(rundir, dynamic_bar,
-                            notched_bar_continuation("peri/unsat/relax 16 mode dynamic check 5"),
-                            mode_text="mode dynamic")
+@pytest.mark.parametrize("mass", ["adr", "block"])
+def test_dynamic_cracks_on_one_and_two_ranks_and_across_a_restart(rundir, mass):
+    ranks_and_restart_agree(
+        rundir, lambda **kw: dynamic_bar(mass=mass, **kw),
+        notched_bar_continuation(f"peri/unsat/relax 16 mode dynamic check 5 mass {mass}"),
+        mode_text=f"mass {mass}")
 
 
 def test_dstress_sub_steps_by_hand(rundir):
@@ -143,7 +209,7 @@ def test_dstress_sub_steps_by_hand(rundir):
     ("mode dynamic adapt 0.1", "keyword adapt applies to the quasi-static modes"),
     ("mode dynamic ftol/pass 1e-4", "keyword ftol/pass applies to the quasi-static modes"),
     ("mode dynamic safety 1.5", "safety 1.5 must be in (0, 1]"),
-    ("mode dynamic mass heavy", "mass 'heavy' must be adr or physical"),
+    ("mode dynamic mass heavy", "mass 'heavy' must be adr, block or physical"),
     ("dstress -1", "dstress -1 must be positive"),
     ("dstress 2 adapt 0.1", "dstress and adapt both sub-step the load"),
     ("mode wobbly", "must be staggered, single, dynamic or newton"),
