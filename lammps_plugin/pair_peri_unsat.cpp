@@ -1360,6 +1360,11 @@ void PairPeriUnsat::stiffness_bound(double *kout, double *blocks)
       gstiff[i] += t * vfrac[j];
       if (j < nlocal) gstiff[j] += t * vfrac[i];
     }
+  // blocks: V_i sum_j omega nu r0 V_j, the scale of |sstiff_i| (the
+  // triangle inequality bounds their ratio by 1)
+  std::vector<double> hsum;
+  if (blocks)
+    for (int i = 0; i < nlocal; i++) hsum.push_back(gstiff[i] * vfrac[i]);
   for (int i = 0; i < nlocal; i++) {
     const double m = wvolume[i], K = bulk[type[i]] * coefF[i], G = shear[type[i]] * coefF[i];
     const double a = (3.0 * K - 5.0 * G * (2.0 * m - mintact[i]) / m) / m;
@@ -1371,8 +1376,6 @@ void PairPeriUnsat::stiffness_bound(double *kout, double *blocks)
 
   for (int i = 0; i < nall; i++) kstiff[i] = 0.0;
   for (int i = 0; i < 3 * nlocal; i++) sstiff[i] = 0.0;
-  if (blocks)
-    for (int i = 0; i < 6 * nlocal; i++) blocks[i] = 0.0;
   for (int i = 0; i < nlocal; i++) {
     const double xi = xx[3 * i], yi = xx[3 * i + 1], zi = xx[3 * i + 2];
     const double Vi = vfrac[i];
@@ -1385,18 +1388,6 @@ void PairPeriUnsat::stiffness_bound(double *kout, double *blocks)
       const double nx = (xx[3 * j] - xi) * sr, ny = (xx[3 * j + 1] - yi) * sr,
                    nz = (xx[3 * j + 2] - zi) * sr;
       kstiff[i] += 2.0 * (kk + wVV * r0b * gstiff[j]);
-      if (blocks) {
-        // 2 |A| less the 2 kk I of the row bound (added back with k_i below)
-        const double ka = wVV * (coefB[i] + coefB[j]), g = std::fabs(T) * brinv[b];
-        const double ux = (xx[3 * j] - xi) * brinv[b], uy = (xx[3 * j + 1] - yi) * brinv[b],
-                     uz = (xx[3 * j + 2] - zi) * brinv[b];
-        const double kd = 2.0 * (ka - g);
-        const double q[6] = {kd * ux * ux - 2.0 * ka, kd * uy * uy - 2.0 * ka,
-                             kd * uz * uz - 2.0 * ka, kd * ux * uy, kd * ux * uz, kd * uy * uz};
-        for (int c = 0; c < 6; c++) blocks[6 * i + c] += q[c];
-        if (j < nlocal)
-          for (int c = 0; c < 6; c++) blocks[6 * j + c] += q[c];
-      }
       sstiff[3 * i] += nx;
       sstiff[3 * i + 1] += ny;
       sstiff[3 * i + 2] += nz;
@@ -1411,6 +1402,10 @@ void PairPeriUnsat::stiffness_bound(double *kout, double *blocks)
   for (int i = 0; i < nlocal; i++) {
     const double *S = sstiff + 3 * i;
     kstiff[i] += 2.0 * std::sqrt(S[0] * S[0] + S[1] * S[1] + S[2] * S[2]) * gstiff[i];
+  }
+  if (blocks) {
+    stiffness_blocks(blocks, hsum);
+    for (int i = 0; i < nlocal; i++) kout[i] = kstiff[i];    // before contact
   }
 
   if (contact_on) {
@@ -1440,10 +1435,79 @@ void PairPeriUnsat::stiffness_bound(double *kout, double *blocks)
     }
     if (newton_pair) comm->reverse_comm(this, 1);
   }
-  for (int i = 0; i < nlocal; i++) kout[i] = kstiff[i];
-  if (blocks)
+  if (blocks)    // contact, isotropic
     for (int i = 0; i < nlocal; i++)
-      for (int c = 0; c < 3; c++) blocks[6 * i + c] += kstiff[i];
+      for (int c = 0; c < 3; c++) blocks[6 * i + c] += kstiff[i] - kout[i];
+  for (int i = 0; i < nlocal; i++) kout[i] = kstiff[i];
+}
+
+/* ----------------------------------------------------------------------
+   the block-diagonal bound without contact (stiffness_bound's blocks).  The
+   stiffness is the bonds' spring blocks plus, per family i, the rank-one
+   term alpha_i g_i g_i^T of its dilatation (g_i = d theta_i / dx, with the
+   block gamma_ij n_ij at each partner j and -S_i at i, S_i = sum_j gamma_ij
+   n_ij).  By Cauchy-Schwarz with the weights |g_i|'s blocks,
+     (g_i . x)^2 <= (Gamma_i + |S_i|) (sum_j gamma_ij (n_ij . x_j)^2
+                                       + |S_i| (s_i . x_i)^2),
+   Gamma_i = sum_j gamma_ij, s_i = S_i / |S_i|: the row bound takes 2 Gamma_i
+   for Gamma_i + |S_i| and I for the projectors n n^T, s s^T.  Needs the row
+   bound's gstiff (|alpha_i| Gamma_i in its units, ghosts current) and sstiff;
+   leaves gstiff scaled by (1 + |S_i| / Gamma_i) / 1, ghosts included.
+------------------------------------------------------------------------- */
+
+void PairPeriUnsat::stiffness_blocks(double *blocks, const std::vector<double> &hsum)
+{
+  const int nlocal = atom->nlocal;
+  const double *vfrac = atom->vfrac;
+  const double *xx = atom->x[0];
+  for (int i = 0; i < 6 * nlocal; i++) blocks[i] = 0.0;
+  for (int i = 0; i < nlocal; i++) {
+    const double *S = sstiff + 3 * i;
+    const double sn = std::sqrt(S[0] * S[0] + S[1] * S[1] + S[2] * S[2]);
+    // frozen-frozen bonds are not in sstiff: there only the bound 1 holds
+    const double rho = (gfrozen[i] > 0.0 || !(hsum[i] > 0.0)) ? 1.0 : MIN(1.0, sn / hsum[i]);
+    if (sn > 0.0) {
+      const double c = (1.0 + rho) * gstiff[i] / sn;
+      double *q = blocks + 6 * i;
+      q[0] += c * S[0] * S[0];
+      q[1] += c * S[1] * S[1];
+      q[2] += c * S[2] * S[2];
+      q[3] += c * S[0] * S[1];
+      q[4] += c * S[0] * S[2];
+      q[5] += c * S[1] * S[2];
+    }
+    gstiff[i] *= 1.0 + rho;
+  }
+  comm_mode = COMM_STIFF;
+  comm->forward_comm(this, 1);
+  comm_mode = COMM_COEF;
+
+  for (int i = 0; i < nlocal; i++) {
+    const double xi = xx[3 * i], yi = xx[3 * i + 1], zi = xx[3 * i + 2];
+    const double Vi = vfrac[i];
+    for (int b = bstart[i]; b < bstart[i + 1]; b++) {
+      const int j = bj[b];
+      const double wVV = bwv[b] * Vi * vfrac[j], r0b = br0[b], ri = brinv[b];
+      const double T = bond_force(wVV, r0b, be[b], coefA[i] + coefA[j], coefB[i] + coefB[j]);
+      const double ka = wVV * (coefB[i] + coefB[j]), g = std::fabs(T) * ri;
+      const double u[3] = {(xx[3 * j] - xi) * ri, (xx[3 * j + 1] - yi) * ri,
+                           (xx[3 * j + 2] - zi) * ri};
+      // the spring block 2 |A| = 2 ka n n^T + 2 g (I - n n^T), and the
+      // dilatation terms of the families of the other end along n
+      const double ends[2] = {2.0 * (ka - g) + wVV * r0b * gstiff[j],
+                              2.0 * (ka - g) + wVV * r0b * gstiff[i]};
+      for (int e = 0; e < ((j < nlocal) ? 2 : 1); e++) {
+        double *q = blocks + 6 * ((e == 0) ? i : j);
+        const double kd = ends[e];
+        q[0] += kd * u[0] * u[0] + 2.0 * g;
+        q[1] += kd * u[1] * u[1] + 2.0 * g;
+        q[2] += kd * u[2] * u[2] + 2.0 * g;
+        q[3] += kd * u[0] * u[1];
+        q[4] += kd * u[0] * u[2];
+        q[5] += kd * u[1] * u[2];
+      }
+    }
+  }
 }
 
 /* ---------------------------------------------------------------------- */

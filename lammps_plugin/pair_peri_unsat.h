@@ -160,8 +160,8 @@ class PairPeriUnsat : public Pair {
   // (D - K positive semi-definite): each bond's spring block A = k n n^T +
   // (T/r)(I - n n^T) enters the diagonal of both ends as 2 |A| (the 6x6 bond
   // matrix [A -A; -A A] lies below [2|A| 0; 0 2|A|]), the rest of the row
-  // bound (dilatation coupling, contact) as (k_i - sum 2 (k + |T|/r)) I.
-  // Collective.
+  // bound's dilatation coupling along the bonds and S_i (see
+  // stiffness_blocks), contact as its row bound times I.  Collective.
   void stiffness_bound(double *k, double *blocks = nullptr);
   int pack_reverse_comm(int, int, double *) override;
   void unpack_reverse_comm(int, int *, double *) override;
@@ -244,6 +244,7 @@ class PairPeriUnsat : public Pair {
   void destroy_peratom();
   void build_cache();
   void refresh_cache(const std::vector<std::array<int, 2>> &broken);
+  void stiffness_blocks(double *blocks, const std::vector<double> &hsum);
   void family_sums(int i);    // mintact, vintact, mfrozen, gfrozen, damage of local atom i
   double *be_dev_scratch();
 };

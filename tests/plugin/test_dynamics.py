@@ -82,16 +82,19 @@ def block_diagonal(cols):
     return D
 
 
-@pytest.mark.parametrize("s,broken", [(0.0, False), (30e3, False), (30e3, True)])
-def test_block_bound_lies_above_the_fd_stiffness(s, broken):
+@pytest.mark.parametrize("s,broken,Kb", [(0.0, False, K), (30e3, False, K), (30e3, True, K),
+                                         (30e3, True, 10 * K)])
+def test_block_bound_lies_above_the_fd_stiffness(s, broken, Kb):
     """Columns 8-13 of compute peri/unsat/atom, the block-diagonal bound D of
     mode dynamic's `mass block`: D - K is positive semi-definite for the
     finite-difference stiffness K of a deformed cloud (so 4 M - K > 0 with
     M = D / (4 safety^2): a stable step), with suction and broken bonds; and
     D is tighter than the scalar row bound (the largest eigenvalue of
-    D^-1/2 K D^-1/2 is nearer 1 than that of diag(k)^-1 K)."""
+    D^-1/2 K D^-1/2 is nearer 1 than that of diag(k)^-1 K).  The last case
+    (bulk modulus 10 K, Poisson's ratio 0.49) makes the dilatation coupling
+    the larger part."""
     X, V = irregular_cloud(n_side=4, spacing=1e-3, jitter=0.25, seed=3)
-    sysm = PeriSystem(X, V, coeffs=(f"* * {K} {G} 2.6e-3",))
+    sysm = PeriSystem(X, V, coeffs=(f"* * {Kb} {G} 2.6e-3",))
     try:
         sysm.command("compute pa all peri/unsat/atom")
         sysm.evaluate()
