@@ -2,6 +2,7 @@
 
     .venv/bin/python benchmarks/scene_parallel.py [--input inputs/bar.in] [--steps N]
                                                   [--mode MODE] [--ftol F]
+                                                  [--masses adr,block]
                                                   [--ways serial,omp 2,2 ranks]
                                                   [--repeat 2] [--plugin-dirs A,B]
 
@@ -11,7 +12,9 @@ with the pair's bond loops on two threads (`-sf omp -pk omp 2`: `omp 2`), and
 two MPI ranks (`2 ranks`); `--ways` picks some of them.  `--steps N` cuts
 the relax command to its first N load steps, `--mode MODE` sets its mode
 (the input's other relax keywords must suit that mode), `--ftol F` its force
-tolerance.  `--plugin-dirs A,B`
+tolerance; `--masses adr,block` runs every way with each `mass` of mode
+dynamic (the relax command in mode dynamic) and adds the ratio of each
+row's wall time to the first's.  `--plugin-dirs A,B`
 runs every way with each plugin build (a directory holding
 peri_unsatplugin.so, e.g. one built from an older commit) and adds the ratio
 of each build's wall time to the first's.  Prints per way
@@ -69,6 +72,7 @@ def main(argv=None):
     ap.add_argument("--ways", default=",".join(WAYS), help="comma-separated, of: " + ", ".join(WAYS))
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--plugin-dirs", default="", help="comma-separated plugin build directories")
+    ap.add_argument("--masses", default="", help="comma-separated masses of mode dynamic")
     args = ap.parse_args(argv)
     src = (ROOT / args.input).resolve()
     builds = [Path(d).resolve() for d in args.plugin_dirs.split(",") if d] or [None]
@@ -97,15 +101,30 @@ def main(argv=None):
                               text, flags=re.M)
             if n != 1:
                 raise SystemExit(f"scene_parallel: no 'peri/unsat/relax ... ftol F' line in {src}")
-        (work / src.name).write_text(text)
+        names = {"": src.name}
+        for mass in (m for m in args.masses.split(",") if m):
+            if not re.search(r"^peri/unsat/relax\s+\d+\s+mode\s+dynamic\b", text, flags=re.M):
+                raise SystemExit(f"scene_parallel: --masses needs 'peri/unsat/relax N mode dynamic' "
+                                 f"in {src} (or --mode dynamic)")
+            if re.search(r"^peri/unsat/relax\s.*\smass\s", text, flags=re.M):
+                raise SystemExit(f"scene_parallel: --masses: the relax command of {src} sets mass")
+            names[mass] = f"{src.stem}.{mass}{src.suffix}"
+            (work / names[mass]).write_text(re.sub(r"^(peri/unsat/relax\s+\d+\s+mode\s+dynamic)",
+                                                   rf"\g<1> mass {mass}", text, flags=re.M))
+        if len(names) > 1:
+            del names[""]
+        else:
+            (work / src.name).write_text(text)
         for rep in range(args.repeat):
             for b in builds:
-                for way, (nprocs, extra) in ways.items():
-                    tag = (way, str(b) if b else "this build")
-                    print(f"\rrun {rep + 1}/{args.repeat}: {way:<8} {tag[1][-40:]:<40}", end="",
-                          file=sys.stderr, flush=True)
-                    shutil.rmtree(work / "dumps", ignore_errors=True)
-                    res.setdefault(tag, []).append(run_once(work, src.name, nprocs, extra, b))
+                for mass, name in names.items():
+                    for way, (nprocs, extra) in ways.items():
+                        build = str(b) if b else "this build"
+                        tag = (way, build + (f", mass {mass}" if mass else ""))
+                        print(f"\rrun {rep + 1}/{args.repeat}: {way:<8} {tag[1][-40:]:<40}", end="",
+                              file=sys.stderr, flush=True)
+                        shutil.rmtree(work / "dumps", ignore_errors=True)
+                        res.setdefault(tag, []).append(run_once(work, name, nprocs, extra, b))
         print(file=sys.stderr)
 
     first = next(iter(res))

@@ -197,10 +197,15 @@ void FixPeriUnsatDynamics::update_mass(int changed)
 
 /* ----------------------------------------------------------------------
    M_i = D_i / (4 safety^2) from the block bound in mblock, and M_i^-1.  A
-   direction the bonds of a point do not stiffen keeps the isotropic rest of
-   the bound; a floor of 1e-9 of the trace keeps the inverse finite (a
-   heavier mass is as stable).  An atom without stiffness gets the mean
-   scalar mass (it carries no force).
+   direction the bonds of a point do not stiffen gets a floor of 1e-3 of the
+   trace (a heavier mass is as stable).  The bound holds at the state it was
+   computed for; a point whose bonds lie in a plane has almost no stiffness
+   across it there, but gains k (u / r)^2 as it moves across it by u, so a
+   mass without the floor would let it fly off before the next update (seen
+   on the 50 mm disc with 1e-9: an atom far out of the box); with it, u may
+   reach about 3 % of r.  It also keeps the inverse by cofactors accurate (a
+   block of rank one has a determinant of round-off).  An atom without
+   stiffness gets the mean scalar mass (it carries no force).
 ------------------------------------------------------------------------- */
 
 void FixPeriUnsatDynamics::block_masses(double kmean)
@@ -212,7 +217,7 @@ void FixPeriUnsatDynamics::block_masses(double kmean)
       m[0] = m[1] = m[2] = kmean;
       m[3] = m[4] = m[5] = 0.0;
     }
-    const double floor = 1.0e-9 * (m[0] + m[1] + m[2]);
+    const double floor = 1.0e-3 * (m[0] + m[1] + m[2]);
     for (int c = 0; c < 6; c++) m[c] *= scale;
     for (int c = 0; c < 3; c++) m[c] += floor * scale;
     // symmetric 3x3 inverse by cofactors

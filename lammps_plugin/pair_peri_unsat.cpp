@@ -81,7 +81,7 @@ PairPeriUnsat::PairPeriUnsat(LAMMPS *lmp) : Pair(lmp)
   no_virial_fdotr_compute = 1;
   centroidstressflag = CENTROID_NOTAVAIL;
   comm_forward = 5;    // A_i, B_i, sigma_i/3K_i, stiffness factor, S_r s of ghost partners
-  comm_reverse = 1;    // contact stiffness bound of ghost atoms (stiffness_bound)
+  comm_reverse = 6;    // contact stiffness bounds of ghost atoms (stiffness_bound)
   comm_mode = COMM_COEF;
   nmax_stiff = 0;
   gstiff = kstiff = sstiff = nullptr;
@@ -1311,12 +1311,22 @@ void PairPeriUnsat::unpack_forward_comm(int n, int first, double *buf)
 int PairPeriUnsat::pack_reverse_comm(int n, int first, double *buf)
 {
   int m = 0;
+  if (comm_mode == COMM_BLOCK) {
+    for (int i = first; i < first + n; i++)
+      for (int c = 0; c < 6; c++) buf[m++] = cblock[6 * (size_t) i + c];
+    return m;
+  }
   for (int i = first; i < first + n; i++) buf[m++] = kstiff[i];
   return m;
 }
 
 void PairPeriUnsat::unpack_reverse_comm(int n, int *list, double *buf)
 {
+  if (comm_mode == COMM_BLOCK) {
+    for (int k = 0, m = 0; k < n; k++)
+      for (int c = 0; c < 6; c++) cblock[6 * (size_t) list[k] + c] += buf[m++];
+    return;
+  }
   for (int k = 0; k < n; k++) kstiff[list[k]] += buf[k];
 }
 
@@ -1331,7 +1341,8 @@ void PairPeriUnsat::unpack_reverse_comm(int n, int *list, double *buf)
                plus 2 |S_i| g_i, with g_i = |a_i| (3/m_i) sum omega nu r0 V_k
                and S_i = sum_j omega nu V_i V_j r0 n_ij;
      contact:  c_sh V_i V_j (1/d + max(0, 1/r - 1/d)) for every unbonded pair
-               within 1.1 d (so a pair closing in between two updates counts).
+               within 1.1 d (so a pair closing in between two updates counts);
+               in the blocks 2 c_sh V_i V_j / d along the pair, the rest across.
    Each term is counted on both ends.  See doc/peri_unsat_relax.md.
 ------------------------------------------------------------------------- */
 
@@ -1405,7 +1416,7 @@ void PairPeriUnsat::stiffness_bound(double *kout, double *blocks)
   }
   if (blocks) {
     stiffness_blocks(blocks, hsum);
-    for (int i = 0; i < nlocal; i++) kout[i] = kstiff[i];    // before contact
+    if (contact_on) cblock.assign(6 * (size_t) nall, 0.0);
   }
 
   if (contact_on) {
@@ -1431,13 +1442,30 @@ void PairPeriUnsat::stiffness_bound(double *kout, double *blocks)
             (1.0 / d + ((r > 0.0) ? MAX(0.0, 1.0 / r - 1.0 / d) : 1.0e3 / d));
         kstiff[i] += kc;
         if (newton_pair || j < nlocal) kstiff[j] += kc;
+        if (blocks) {
+          // the pair as a spring, 2 |A| at both ends: 2 c V V / d along n,
+          // 2 |F| / r across it (isotropic where r = 0)
+          const double ka = 2.0 * c_sh * vfrac[i] * vfrac[j] / d;
+          const double g = (r > 0.0) ? kc - ka : kc;
+          const double kd = (r > 0.0) ? (ka - g) / rsq : 0.0;
+          const double q[6] = {kd * dx * dx + g, kd * dy * dy + g, kd * dz * dz + g,
+                               kd * dx * dy, kd * dx * dz, kd * dy * dz};
+          for (int e = 0; e < ((newton_pair || j < nlocal) ? 2 : 1); e++)
+            for (int k = 0; k < 6; k++) cblock[6 * ((e == 0) ? i : j) + k] += q[k];
+        }
       }
     }
-    if (newton_pair) comm->reverse_comm(this, 1);
+    if (newton_pair) {
+      comm->reverse_comm(this, 1);
+      if (blocks) {
+        comm_mode = COMM_BLOCK;
+        comm->reverse_comm(this, 6);
+        comm_mode = COMM_COEF;
+      }
+    }
+    if (blocks)
+      for (int i = 0; i < 6 * nlocal; i++) blocks[i] += cblock[i];
   }
-  if (blocks)    // contact, isotropic
-    for (int i = 0; i < nlocal; i++)
-      for (int c = 0; c < 3; c++) blocks[6 * i + c] += kstiff[i] - kout[i];
   for (int i = 0; i < nlocal; i++) kout[i] = kstiff[i];
 }
 

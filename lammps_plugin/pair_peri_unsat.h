@@ -161,7 +161,7 @@ class PairPeriUnsat : public Pair {
   // (T/r)(I - n n^T) enters the diagonal of both ends as 2 |A| (the 6x6 bond
   // matrix [A -A; -A A] lies below [2|A| 0; 0 2|A|]), the rest of the row
   // bound's dilatation coupling along the bonds and S_i (see
-  // stiffness_blocks), contact as its row bound times I.  Collective.
+  // stiffness_blocks), each contact pair as a spring like a bond.  Collective.
   void stiffness_bound(double *k, double *blocks = nullptr);
   int pack_reverse_comm(int, int, double *) override;
   void unpack_reverse_comm(int, int *, double *) override;
@@ -219,12 +219,13 @@ class PairPeriUnsat : public Pair {
   void force_range(int lo, int hi, int eflag, int vflag, double *fo, double *dev, double *va,
                    double *v);
 
-  enum { COMM_COEF = 0, COMM_STIFF = 1 };
+  enum { COMM_COEF = 0, COMM_STIFF = 1, COMM_BLOCK = 2 };
   int comm_mode;          // what the forward/reverse communication carries (COMM_*)
   int nmax_stiff;         // allocated length of the stiffness-bound scratch
   double *gstiff;         // per atom: |dA_i/dtheta_i| (3/m_i) sum omega nu r0 V_j
   double *kstiff;         // per atom: row bound being accumulated (local + ghost)
   double *sstiff;         // per atom: sum_j omega nu V_i V_j r0 n_ij (3 per atom)
+  std::vector<double> cblock;    // blocks: contact bounds being accumulated (local + ghost)
 
   // contact candidates: the pairs of the neighbour list within 1.1 x 2 r_sh +
   // 2 skin after its last build (no pair can come closer than the contact reach
