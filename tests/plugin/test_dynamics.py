@@ -82,9 +82,10 @@ def block_diagonal(cols):
     return D
 
 
-@pytest.mark.parametrize("s,broken,Kb", [(0.0, False, K), (30e3, False, K), (30e3, True, K),
-                                         (30e3, True, 10 * K)])
-def test_block_bound_lies_above_the_fd_stiffness(s, broken, Kb):
+@pytest.mark.parametrize("s,broken,Kb,contact", [(0.0, False, K, False), (30e3, False, K, False),
+                                                 (30e3, True, K, False), (30e3, True, 10 * K, False),
+                                                 (30e3, True, K, True)])
+def test_block_bound_lies_above_the_fd_stiffness(s, broken, Kb, contact):
     """Columns 8-13 of compute peri/unsat/atom, the block-diagonal bound D of
     mode dynamic's `mass block`: D - K is positive semi-definite for the
     finite-difference stiffness K of a deformed cloud (so 4 M - K > 0 with
@@ -92,9 +93,13 @@ def test_block_bound_lies_above_the_fd_stiffness(s, broken, Kb):
     D is tighter than the scalar row bound (the largest eigenvalue of
     D^-1/2 K D^-1/2 is nearer 1 than that of diag(k)^-1 K).  The last case
     (bulk modulus 10 K, Poisson's ratio 0.49) makes the dilatation coupling
-    the larger part."""
+    the larger part; the contact case breaks the bonds of the middle point
+    instead and pushes it 0.15 mm back, into contact with a former partner
+    (c_sh 2.5e21 N/m^6, 100 times the shipped inputs' value, so that the
+    contact is the stiffest term)."""
     X, V = irregular_cloud(n_side=4, spacing=1e-3, jitter=0.25, seed=3)
-    sysm = PeriSystem(X, V, coeffs=(f"* * {Kb} {G} 2.6e-3",))
+    style = "peri/unsat contact 2.5e21 1e-3" if contact else "peri/unsat"
+    sysm = PeriSystem(X, V, pair_style=style, coeffs=(f"* * {Kb} {G} 2.6e-3",))
     try:
         sysm.command("compute pa all peri/unsat/atom")
         sysm.evaluate()
@@ -104,14 +109,22 @@ def test_block_bound_lies_above_the_fd_stiffness(s, broken, Kb):
         Y = X + rng.normal(0.0, 2e-6, X.shape)
         sysm.set_positions(Y)
         sysm.set_suction(s)
+        p = np.argmin(np.linalg.norm(X - X.mean(0), axis=1)) if contact else 0
         if broken:
             Yb = Y.copy()
-            Yb[0] += [1.5e-5, 0.0, 0.0]
+            Yb[p] += [1.5e-5, 0.0, 0.0]
             sysm.set_positions(Yb)
             sysm.command("fix hold all setforce 0.0 0.0 0.0", "peri/unsat/relax 0 mode single",
                          "unfix hold")
+            if contact:
+                Y = Y.copy()
+                Y[p] -= [1.5e-4, 0.0, 0.0]
             sysm.set_positions(Y)
         sysm.evaluate()
+        if contact:   # some former partners of point p are within their contact distance
+            r0 = np.linalg.norm(X - X[p], axis=1)
+            r = np.linalg.norm(Y - Y[p], axis=1)
+            assert np.any((r0 > 0) & (r0 < 2.6e-3) & (r < 0.9 * r0))
         sysm._order()
         cols = np.empty((sysm.n, 7))
         cols[sysm.idx] = sysm.lmp.numpy.extract_compute("pa", 1, 2)[: sysm.n, 6:13]
