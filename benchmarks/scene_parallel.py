@@ -138,10 +138,13 @@ def main(argv=None):
     for (way, build), rs in res.items():
         t = float(np.median([r[0] for r in rs]))
         print(f"{way:<8} {build[-40:]:<40} {t:8.1f} {rs[0][1]:8d} {rs[0][2]:7d} {t_first / t:6.2f}")
-    broken = {rs[0][2] for rs in res.values()}
-    if len(broken) > 1:
-        print(f"warning: the ways broke different numbers of bonds: {sorted(broken)} (round-off "
-              "can decide a bond at its criterion; compare the crack sets)")
+    for mass in names:    # each mass takes its own path; the ways of one must agree
+        broken = {rs[0][2] for (way, build), rs in res.items()
+                  if not mass or build.endswith(f", mass {mass}")}
+        if len(broken) > 1:
+            print(f"warning: the ways broke different numbers of bonds{f' (mass {mass})' if mass else ''}: "
+                  f"{sorted(broken)} (round-off can decide a bond at its criterion; compare the "
+                  "crack sets)")
 
 
 if __name__ == "__main__":

@@ -13,6 +13,7 @@
 #include "modify.h"
 #include "neighbor.h"
 #include "pair_peri_unsat.h"
+#include "peri_unsat_math.h"
 
 #include <cmath>
 #include <cstring>
@@ -99,16 +100,14 @@ void FixPeriUnsatDynamics::velocity_update(double c1, double c2)
   for (int i = 0; i < atom->nlocal; i++) {
     if (!(mask[i] & groupbit)) continue;
     if (kind == BLOCK) {
-      const double *w = minv + 6 * i, *m = mblock + 6 * i, *fi = f[i];
-      const double a[3] = {w[0] * fi[0] + w[3] * fi[1] + w[4] * fi[2],
-                           w[3] * fi[0] + w[1] * fi[1] + w[5] * fi[2],
-                           w[4] * fi[0] + w[5] * fi[1] + w[2] * fi[2]};
-      double du[3];
+      double a[3], du[3];
+      PeriUnsat::sym6_times(minv + 6 * i, f[i], a);
       for (int k = 0; k < 3; k++) {
         v[i][k] = c1 * v[i][k] + c2 * a[k];
         du[k] = dt * v[i][k];
-        ab[0] += du[k] * fi[k];
+        ab[0] += du[k] * f[i][k];
       }
+      const double *m = mblock + 6 * i;
       ab[1] += m[0] * du[0] * du[0] + m[1] * du[1] * du[1] + m[2] * du[2] * du[2] +
           2.0 * (m[3] * du[0] * du[1] + m[4] * du[0] * du[2] + m[5] * du[1] * du[2]);
       continue;
@@ -201,9 +200,9 @@ void FixPeriUnsatDynamics::update_mass(int changed)
    trace (a heavier mass is as stable).  The bound holds at the state it was
    computed for; a point whose bonds lie in a plane has almost no stiffness
    across it there, but gains k (u / r)^2 as it moves across it by u, so a
-   mass without the floor would let it fly off before the next update (seen
-   on the 50 mm disc with 1e-9: an atom far out of the box); with it, u may
-   reach about 3 % of r.  It also keeps the inverse by cofactors accurate (a
+   mass without the floor could let it fly off before the next update (a
+   version with 1e-9 blew up on the 50 mm disc); with it, u may reach about
+   3 % of r.  It also keeps the inverse by cofactors accurate (a
    block of rank one has a determinant of round-off).  An atom without
    stiffness gets the mean scalar mass (it carries no force).
 ------------------------------------------------------------------------- */
@@ -220,21 +219,11 @@ void FixPeriUnsatDynamics::block_masses(double kmean)
     const double floor = 1.0e-3 * (m[0] + m[1] + m[2]);
     for (int c = 0; c < 6; c++) m[c] *= scale;
     for (int c = 0; c < 3; c++) m[c] += floor * scale;
-    // symmetric 3x3 inverse by cofactors
-    const double a = m[0], b = m[1], c = m[2], d = m[3], e = m[4], f = m[5];
-    const double A = b * c - f * f, B = a * c - e * e, C = a * b - d * d;
-    const double D = e * f - d * c, E = d * f - b * e, F = d * e - a * f;
-    const double det = a * A + d * D + e * E;
+    const double det = PeriUnsat::sym6_inverse(m, w);
     if (!(det > 0.0))
       error->one(FLERR, "fix {}: the block mass of atom {} is not positive definite (determinant "
                  "{}); mode dynamic mass block needs a stiffness bound of full rank",
                  id, atom->tag[i], det);
-    w[0] = A / det;
-    w[1] = B / det;
-    w[2] = C / det;
-    w[3] = D / det;
-    w[4] = E / det;
-    w[5] = F / det;
   }
 }
 
@@ -290,10 +279,8 @@ double FixPeriUnsatDynamics::motion_force()
   for (int i = 0; i < atom->nlocal; i++)
     if (mask[i] & groupbit) {
       if (kind == BLOCK) {
-        const double *q = mblock + 6 * i, *vi = v[i];
-        const double p[3] = {q[0] * vi[0] + q[3] * vi[1] + q[4] * vi[2],
-                             q[3] * vi[0] + q[1] * vi[1] + q[5] * vi[2],
-                             q[4] * vi[0] + q[5] * vi[1] + q[2] * vi[2]};
+        double p[3];
+        PeriUnsat::sym6_times(mblock + 6 * i, v[i], p);
         m = MAX(m, std::sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]));
       } else {
         const double v2 = v[i][0] * v[i][0] + v[i][1] * v[i][1] + v[i][2] * v[i][2];

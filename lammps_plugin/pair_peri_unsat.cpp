@@ -1447,11 +1447,10 @@ void PairPeriUnsat::stiffness_bound(double *kout, double *blocks)
           // 2 |F| / r across it (isotropic where r = 0)
           const double ka = 2.0 * c_sh * vfrac[i] * vfrac[j] / d;
           const double g = (r > 0.0) ? kc - ka : kc;
+          const double del[3] = {dx, dy, dz};
           const double kd = (r > 0.0) ? (ka - g) / rsq : 0.0;
-          const double q[6] = {kd * dx * dx + g, kd * dy * dy + g, kd * dz * dz + g,
-                               kd * dx * dy, kd * dx * dz, kd * dy * dz};
           for (int e = 0; e < ((newton_pair || j < nlocal) ? 2 : 1); e++)
-            for (int k = 0; k < 6; k++) cblock[6 * ((e == 0) ? i : j) + k] += q[k];
+            PeriUnsat::sym6_add(cblock.data() + 6 * ((e == 0) ? i : j), kd, del, g);
         }
       }
     }
@@ -1494,16 +1493,7 @@ void PairPeriUnsat::stiffness_blocks(double *blocks, const std::vector<double> &
     const double sn = std::sqrt(S[0] * S[0] + S[1] * S[1] + S[2] * S[2]);
     // frozen-frozen bonds are not in sstiff: there only the bound 1 holds
     const double rho = (gfrozen[i] > 0.0 || !(hsum[i] > 0.0)) ? 1.0 : MIN(1.0, sn / hsum[i]);
-    if (sn > 0.0) {
-      const double c = (1.0 + rho) * gstiff[i] / sn;
-      double *q = blocks + 6 * i;
-      q[0] += c * S[0] * S[0];
-      q[1] += c * S[1] * S[1];
-      q[2] += c * S[2] * S[2];
-      q[3] += c * S[0] * S[1];
-      q[4] += c * S[0] * S[2];
-      q[5] += c * S[1] * S[2];
-    }
+    if (sn > 0.0) PeriUnsat::sym6_add(blocks + 6 * i, (1.0 + rho) * gstiff[i] / sn, S, 0.0);
     gstiff[i] *= 1.0 + rho;
   }
   comm_mode = COMM_STIFF;
@@ -1524,16 +1514,8 @@ void PairPeriUnsat::stiffness_blocks(double *blocks, const std::vector<double> &
       // dilatation terms of the families of the other end along n
       const double ends[2] = {2.0 * (ka - g) + wVV * r0b * gstiff[j],
                               2.0 * (ka - g) + wVV * r0b * gstiff[i]};
-      for (int e = 0; e < ((j < nlocal) ? 2 : 1); e++) {
-        double *q = blocks + 6 * ((e == 0) ? i : j);
-        const double kd = ends[e];
-        q[0] += kd * u[0] * u[0] + 2.0 * g;
-        q[1] += kd * u[1] * u[1] + 2.0 * g;
-        q[2] += kd * u[2] * u[2] + 2.0 * g;
-        q[3] += kd * u[0] * u[1];
-        q[4] += kd * u[0] * u[2];
-        q[5] += kd * u[1] * u[2];
-      }
+      for (int e = 0; e < ((j < nlocal) ? 2 : 1); e++)
+        PeriUnsat::sym6_add(blocks + 6 * ((e == 0) ? i : j), ends[e], u, 2.0 * g);
     }
   }
 }

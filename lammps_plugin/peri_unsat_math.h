@@ -64,6 +64,44 @@ static inline void sym3_eigenvalues(const double *A, double ev[3])
   ev[1] = 3.0 * q - ev[0] - ev[2];
 }
 
+// symmetric 3x3 matrices packed as (xx, yy, zz, xy, xz, yz)
+// out = M v
+static inline void sym6_times(const double *m, const double *v, double *out)
+{
+  out[0] = m[0] * v[0] + m[3] * v[1] + m[4] * v[2];
+  out[1] = m[3] * v[0] + m[1] * v[1] + m[5] * v[2];
+  out[2] = m[4] * v[0] + m[5] * v[1] + m[2] * v[2];
+}
+
+// M += a u u^T + b I
+static inline void sym6_add(double *m, double a, const double *u, double b)
+{
+  m[0] += a * u[0] * u[0] + b;
+  m[1] += a * u[1] * u[1] + b;
+  m[2] += a * u[2] * u[2] + b;
+  m[3] += a * u[0] * u[1];
+  m[4] += a * u[0] * u[2];
+  m[5] += a * u[1] * u[2];
+}
+
+// inv = M^-1 by cofactors; returns det M (inv is not set unless det > 0)
+static inline double sym6_inverse(const double *m, double *inv)
+{
+  const double A = m[1] * m[2] - m[5] * m[5], B = m[0] * m[2] - m[4] * m[4],
+               C = m[0] * m[1] - m[3] * m[3], D = m[4] * m[5] - m[3] * m[2],
+               E = m[3] * m[5] - m[1] * m[4], F = m[3] * m[4] - m[0] * m[5];
+  const double det = m[0] * A + m[3] * D + m[4] * E;
+  if (det > 0.0) {
+    inv[0] = A / det;
+    inv[1] = B / det;
+    inv[2] = C / det;
+    inv[3] = D / det;
+    inv[4] = E / det;
+    inv[5] = F / det;
+  }
+  return det;
+}
+
 // the dimensions a set of bond vectors spans: the eigenvalues of their shape
 // tensor K = sum w xi xi^T above tol times the largest (0 for K = 0)
 static inline int spanned_dimensions(const double *K, double tol)
