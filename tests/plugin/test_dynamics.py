@@ -32,71 +32,14 @@ def fd_stiffness(sysm, Y, h=1e-9):
     return Kmat
 
 
-@pytest.mark.parametrize("s,broken", [(0.0, False), (30e3, False), (30e3, True)])
-def test_stiffness_bound_covers_every_row_of_the_fd_stiffness(s, broken):
-    """Column 7 of compute peri/unsat/atom bounds the block row sums
-    sum_l ||K_il||_2 of the stiffness at a deformed state (the property the
-    dynamics' stable time step rests on), also with broken bonds (the
-    dilatation term then carries the 2m - m_intact correction)."""
-    X, V = irregular_cloud(n_side=4, spacing=1e-3, jitter=0.25, seed=3)
-    sysm = PeriSystem(X, V, coeffs=(f"* * {K} {G} 2.6e-3",))
-    try:
-        sysm.command("compute pa all peri/unsat/atom")
-        sysm.evaluate()
-        if broken:   # break bonds by a critical stretch at a stretched, held state
-            sysm.command("fix crack all peri/unsat/fracture pair 1 1 stretch 1.0e-3")
-        rng = np.random.default_rng(1)
-        Y = X + rng.normal(0.0, 2e-6, X.shape)
-        sysm.set_positions(Y)
-        sysm.set_suction(s)
-        if broken:
-            Yb = Y.copy()
-            Yb[0] += [1.5e-5, 0.0, 0.0]
-            sysm.set_positions(Yb)
-            sysm.command("fix hold all setforce 0.0 0.0 0.0", "peri/unsat/relax 0 mode single",
-                         "unfix hold")
-            sysm.set_positions(Y)
-        sysm.evaluate()
-        sysm._order()
-        kb = np.empty(sysm.n)
-        kb[sysm.idx] = sysm.lmp.numpy.extract_compute("pa", 1, 2)[: sysm.n, 6]
-        Kmat = fd_stiffness(sysm, Y)
-    finally:
-        sysm.close()
-    n = len(X)
-    rows = np.array([sum(np.linalg.norm(Kmat[3 * i:3 * i + 3, 3 * l:3 * l + 3], 2)
-                         for l in range(n)) for i in range(n)])
-    assert np.all(kb > 0)
-    assert np.all(rows <= kb * (1 + 1e-6)), (rows / kb).max()
-    # and not uselessly loose: the largest eigenvalue within a factor 10
-    lam = np.linalg.eigvalsh(0.5 * (Kmat + Kmat.T)).max()
-    assert lam <= kb.max() < 10.0 * lam, (kb.max(), lam)
-
-
-def block_diagonal(cols):
-    """The 3n x 3n block-diagonal matrix of per-atom (xx yy zz xy xz yz)."""
-    n = len(cols)
-    D = np.zeros((3 * n, 3 * n))
-    for i, (xx, yy, zz, xy, xz, yz) in enumerate(cols):
-        D[3 * i:3 * i + 3, 3 * i:3 * i + 3] = [[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]]
-    return D
-
-
-@pytest.mark.parametrize("s,broken,Kb,contact", [(0.0, False, K, False), (30e3, False, K, False),
-                                                 (30e3, True, K, False), (30e3, True, 10 * K, False),
-                                                 (30e3, True, K, True)])
-def test_block_bound_lies_above_the_fd_stiffness(s, broken, Kb, contact):
-    """Columns 8-13 of compute peri/unsat/atom, the block-diagonal bound D of
-    mode dynamic's `mass block`: D - K is positive semi-definite for the
-    finite-difference stiffness K of a deformed cloud (so 4 M - K > 0 with
-    M = D / (4 safety^2): a stable step), with suction and broken bonds; and
-    D is tighter than the scalar row bound (the largest eigenvalue of
-    D^-1/2 K D^-1/2 is nearer 1 than that of diag(k)^-1 K).  The last case
-    (bulk modulus 10 K, Poisson's ratio 0.49) makes the dilatation coupling
-    the larger part; the contact case breaks the bonds of the middle point
-    instead and pushes it 0.15 mm back, into contact with a former partner
-    (c_sh 2.5e21 N/m^6, 100 times the shipped inputs' value, so that the
-    contact is the stiffest term)."""
+def deformed_cloud(s, broken, Kb=K, contact=False):
+    """A 64-point irregular cloud at a randomly deformed state under suction
+    s: compute peri/unsat/atom columns 7-13 (the row bound k_i and the block
+    bound D_i) and the finite-difference stiffness there.  broken: bonds of
+    one point broken first by a critical stretch at a stretched, held state
+    (point 0, or with contact the middle point, then pushed 0.15 mm back into
+    contact with a former partner under c_sh 2.5e21 N/m^6, 100 times the
+    shipped inputs' value, so that contact is the stiffest term)."""
     X, V = irregular_cloud(n_side=4, spacing=1e-3, jitter=0.25, seed=3)
     style = "peri/unsat contact 2.5e21 1e-3" if contact else "peri/unsat"
     sysm = PeriSystem(X, V, pair_style=style, coeffs=(f"* * {Kb} {G} 2.6e-3",))
@@ -131,6 +74,49 @@ def test_block_bound_lies_above_the_fd_stiffness(s, broken, Kb, contact):
         Kmat = fd_stiffness(sysm, Y)
     finally:
         sysm.close()
+    return cols, Kmat
+
+
+@pytest.mark.parametrize("s,broken", [(0.0, False), (30e3, False), (30e3, True)])
+def test_stiffness_bound_covers_every_row_of_the_fd_stiffness(s, broken):
+    """Column 7 of compute peri/unsat/atom bounds the block row sums
+    sum_l ||K_il||_2 of the stiffness at a deformed state (the property the
+    dynamics' stable time step rests on), also with broken bonds (the
+    dilatation term then carries the 2m - m_intact correction)."""
+    cols, Kmat = deformed_cloud(s, broken)
+    kb = cols[:, 0]
+    n = len(kb)
+    rows = np.array([sum(np.linalg.norm(Kmat[3 * i:3 * i + 3, 3 * l:3 * l + 3], 2)
+                         for l in range(n)) for i in range(n)])
+    assert np.all(kb > 0)
+    assert np.all(rows <= kb * (1 + 1e-6)), (rows / kb).max()
+    # and not uselessly loose: the largest eigenvalue within a factor 10
+    lam = np.linalg.eigvalsh(0.5 * (Kmat + Kmat.T)).max()
+    assert lam <= kb.max() < 10.0 * lam, (kb.max(), lam)
+
+
+def block_diagonal(cols):
+    """The 3n x 3n block-diagonal matrix of per-atom (xx yy zz xy xz yz)."""
+    n = len(cols)
+    D = np.zeros((3 * n, 3 * n))
+    for i, (xx, yy, zz, xy, xz, yz) in enumerate(cols):
+        D[3 * i:3 * i + 3, 3 * i:3 * i + 3] = [[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]]
+    return D
+
+
+@pytest.mark.parametrize("s,broken,Kb,contact", [(0.0, False, K, False), (30e3, False, K, False),
+                                                 (30e3, True, K, False), (30e3, True, 10 * K, False),
+                                                 (30e3, True, K, True)])
+def test_block_bound_lies_above_the_fd_stiffness(s, broken, Kb, contact):
+    """Columns 8-13 of compute peri/unsat/atom, the block-diagonal bound D of
+    mode dynamic's `mass block`: D - K is positive semi-definite for the
+    finite-difference stiffness K of a deformed cloud (so 4 M - K > 0 with
+    M = D / (4 safety^2): a stable step), with suction and broken bonds; and
+    D is tighter than the scalar row bound (the largest eigenvalue of
+    D^-1/2 K D^-1/2 is nearer 1 than that of diag(k)^-1 K).  The bulk
+    modulus 10 K (Poisson's ratio 0.49) makes the dilatation coupling the
+    larger part; the contact case puts a contact pair in it."""
+    cols, Kmat = deformed_cloud(s, broken, Kb, contact)
     Ks = 0.5 * (Kmat + Kmat.T)
     D = block_diagonal(cols[:, 1:])
     gap = np.linalg.eigvalsh(D - Ks).min()
