@@ -22,6 +22,7 @@ using namespace LAMMPS_NS;
 using namespace FixConst;
 
 int FixPeriUnsatDynamics::creating = 0;
+const char *const FixPeriUnsatDynamics::MASS_NAMES[NMASS] = {"adr", "block", "physical"};
 
 /* ---------------------------------------------------------------------- */
 

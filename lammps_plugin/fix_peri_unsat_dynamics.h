@@ -35,8 +35,9 @@ class FixPeriUnsatDynamics : public Fix {
   void final_integrate() override;
   double memory_usage() override;
 
-  enum Mass { ADR = 0, PHYSICAL, BLOCK };
-  // masses: ADR (scalar, dt = 1), PHYSICAL (rho V) or BLOCK (3x3, dt = 1);
+  enum Mass { ADR = 0, BLOCK, PHYSICAL, NMASS };
+  static const char *const MASS_NAMES[NMASS];    // the keyword value of each, by Mass
+  // masses: ADR (scalar, dt = 1), BLOCK (3x3, dt = 1) or PHYSICAL (rho V);
   // safety in (0, 1]
   void configure(int mass_kind, double safety);
   // masses and time step from the stiffness bound of the current state (the

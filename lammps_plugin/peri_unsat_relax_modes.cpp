@@ -362,10 +362,14 @@ class Dynamic : public RelaxMode {
       check_every = utils::inumeric(FLERR, val, false, lmp);
       if (check_every < 1) error->all(FLERR, "peri/unsat/relax: check {} must be >= 1", check_every);
     } else if (key == "mass") {
-      if (strcmp(val, "adr") == 0) mass_kind = FixPeriUnsatDynamics::ADR;
-      else if (strcmp(val, "block") == 0) mass_kind = FixPeriUnsatDynamics::BLOCK;
-      else if (strcmp(val, "physical") == 0) mass_kind = FixPeriUnsatDynamics::PHYSICAL;
-      else error->all(FLERR, "peri/unsat/relax: mass '{}' must be adr, block or physical", val);
+      static_assert(FixPeriUnsatDynamics::NMASS == 3, "the message names three masses");
+      const auto &names = FixPeriUnsatDynamics::MASS_NAMES;
+      mass_kind = -1;
+      for (int k = 0; k < FixPeriUnsatDynamics::NMASS; k++)
+        if (strcmp(val, names[k]) == 0) mass_kind = k;
+      if (mass_kind < 0)
+        error->all(FLERR, "peri/unsat/relax: mass '{}' must be {}, {} or {}", val, names[0],
+                   names[1], names[2]);
     } else {
       safety = utils::numeric(FLERR, val, false, lmp);
       if (!(safety > 0.0 && safety <= 1.0))
@@ -384,7 +388,7 @@ class Dynamic : public RelaxMode {
   std::string header() const override
   {
     return fmt::format("mode dynamic (bond checks every {} steps, mass {}, safety {:g}), at most",
-                       check_every, MASS_NAMES[mass_kind], safety);
+                       check_every, FixPeriUnsatDynamics::MASS_NAMES[mass_kind], safety);
   }
 
   void load_step(Step &sp) override
@@ -400,7 +404,6 @@ class Dynamic : public RelaxMode {
   }
 
  private:
-  static constexpr const char *MASS_NAMES[] = {"adr", "physical", "block"};    // by Mass
   int check_every = 10;
   int mass_kind = FixPeriUnsatDynamics::ADR;
   double safety = 0.9;
