@@ -68,6 +68,13 @@ class FixPeriUnsatBonds : public Fix {
   // the local or ghost index of the partner of bond k of atom i, its closest
   // image; an error naming `who` if the partner is on no rank's reach here
   int partner_index(int i, int k, const char *who) const;
+  // 1 if local atom i has an intact bond (its own store: no ghost needed)
+  int has_intact_bond(int i) const
+  {
+    for (int k = 0; k < npartner[i]; k++)
+      if (partner[i][k] > 0) return 1;
+    return 0;
+  }
 
   // per-atom data (local atoms only)
   int *npartner;        // number of bonds in the reference family

@@ -8,6 +8,7 @@
 #include "comm.h"
 #include "domain.h"
 #include "error.h"
+#include "fix_peri_unsat_bonds.h"
 #include "memory.h"
 #include "peri_unsat_restart.h"
 
@@ -60,7 +61,7 @@ void FixPeriUnsatRelaxState::accept(double load)
   nstates++;
 }
 
-int FixPeriUnsatRelaxState::extrapolate(double load, const double *vintact)
+int FixPeriUnsatRelaxState::extrapolate(double load, const FixPeriUnsatBonds *bonds)
 {
   if (nstates < 2) return 0;
   const double dl = load_last - load_prev;
@@ -69,7 +70,7 @@ int FixPeriUnsatRelaxState::extrapolate(double load, const double *vintact)
   if (!std::isfinite(c) || c == 0.0) return 0;
   double **x = atom->x;
   for (int i = 0; i < atom->nlocal; i++) {
-    const double ci = (vintact && vintact[i] <= 0.0) ? 0.0 : c;    // a loose point stays
+    const double ci = (bonds && !bonds->has_intact_bond(i)) ? 0.0 : c;    // a loose point stays
     for (int k = 0; k < 3; k++) x[i][k] = xlast[i][k] + ci * dlast[i][k];
   }
   return 1;

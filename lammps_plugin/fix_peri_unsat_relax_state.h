@@ -26,9 +26,9 @@ class FixPeriUnsatRelaxState : public FixPeriUnsatPerAtom {
   // record the current positions as an accepted state at load L
   void accept(double load);
   // move atoms to the extrapolated state for load L; returns 1 if moved.
-  // Atoms whose intact volume (vintact, per local atom, may be nullptr) is
-  // zero have no bond to follow and stay where they are.
-  int extrapolate(double load, const double *vintact = nullptr);
+  // Atoms without an intact bond in `bonds` (may be nullptr: every atom
+  // follows) have no bond to follow and stay where they are.
+  int extrapolate(double load, const class FixPeriUnsatBonds *bonds = nullptr);
   // forget the history (e.g. after an unconverged step)
   void reset() { nstates = 0; }
 

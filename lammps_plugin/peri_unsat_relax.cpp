@@ -317,13 +317,15 @@ void RelaxPeriUnsat::command(int narg, char **arg)
 
 void RelaxPeriUnsat::setup_styles()
 {
-  lmp->init();
-  if (!pair->fix_bonds)
-    error->all(FLERR, "peri/unsat/relax: pair_style peri/unsat did not initialise its bond fix");
+  // created before the first init after a read_restart, which discards the
+  // restart file's fix data that no fix has claimed by then
   state = dynamic_cast<FixPeriUnsatRelaxState *>(modify->get_fix_by_id("PERI_UNSAT_RELAX_STATE"));
   if (!state)
     state = dynamic_cast<FixPeriUnsatRelaxState *>(
         modify->add_fix("PERI_UNSAT_RELAX_STATE all PERI_UNSAT_RELAX_STATE"));
+  lmp->init();
+  if (!pair->fix_bonds)
+    error->all(FLERR, "peri/unsat/relax: pair_style peri/unsat did not initialise its bond fix");
   mode->setup();
 
   loads.clear();
@@ -432,14 +434,11 @@ void RelaxPeriUnsat::set_load(Step &sp, double t)
   sp.fload = area * MAX(sp.sigall, 1.0e-6 * kmax);
   sp.ftol_abs = ftol_rel * sp.fload;
   if (!warm) return;
-  // the intact volumes of the accepted state's bond set (bonds may have broken
-  // since its last force evaluation): points without bonds are not moved
-  const double *vintact = nullptr;
-  if (state->nstates >= 2 && pair->fix_bonds->built) {
-    pair->compute_state();
-    vintact = pair->intact_volume();
-  }
-  if (state->extrapolate(sp.sigall, vintact)) tot.nwarm++;
+  // points without an intact bond in the current bond set (bonds may have
+  // broken since the last force evaluation) are not moved; read from the bond
+  // store, which needs no ghost atoms (there are none yet after a read_restart)
+  if (state->extrapolate(sp.sigall, pair->fix_bonds->built ? pair->fix_bonds : nullptr))
+    tot.nwarm++;
 }
 
 void RelaxPeriUnsat::state_accept(const Step &sp)

@@ -289,6 +289,7 @@ def ranks_and_restart_agree(rundir, bar, continuation, mode_text=None):
     assert p.returncode == 0, p.stdout[-2000:]
     p = run_lmp(continuation, rundir, nprocs=2, name="in.rest")
     assert p.returncode == 0, p.stdout[-2000:]
+    assert "Unused restart file" not in p.stdout, p.stdout[:3000]    # every state restored
     table = relax_table(p.stdout)
     assert table[0]["step"] == 5 and table[-1]["step"] == 20
     assert table[-1]["total"] == table1[-1]["total"]

@@ -233,6 +233,36 @@ def test_warm_start_reaches_the_cold_equilibrium_with_fewer_evaluations(rundir):
     assert "2 warm starts" in out and "3 warm starts" in out   # the history carries over
 
 
+def test_warm_history_crosses_a_restart(rundir):
+    """The restrained block's 6 load steps, stopped after 3 with a restart and
+    continued in a new LAMMPS: the continuation warm-starts its first load step
+    from the restart file's history, so its rows are those of the uninterrupted
+    run, force evaluations included (no restart data is left unused)."""
+    p = run_lmp(warm_block("yes"), rundir, name="in.whole")
+    assert p.returncode == 0, p.stdout[-2000:]
+    whole = relax_table(p.stdout)
+    half = warm_block("yes").replace("peri/unsat/relax 3 warm yes\nperi/unsat/relax 3 warm yes",
+                                     "peri/unsat/relax 3 warm yes\nwrite_restart half.restart")
+    assert "write_restart half.restart" in half
+    p = run_lmp(half, rundir, name="in.half")
+    assert p.returncode == 0, p.stdout[-2000:]
+    rest = """read_restart half.restart
+region b block -1 6 -1 4 -1 0.5
+group base region b
+fix pin base setforce 0.0 0.0 0.0
+fix dry all suction/ramp 0.0 100.0 6
+fix crack all peri/unsat/fracture pair 1 1 stretch 1.0
+peri/unsat/relax 3 warm yes
+"""
+    p = run_lmp(rest, rundir, name="in.rest")
+    assert p.returncode == 0, p.stdout[-2000:]
+    assert "Unused restart file" not in p.stdout, p.stdout[:3000]
+    assert ", 3 warm starts" in p.stdout
+    cont = relax_table(p.stdout)
+    keys = ("step", "passes", "total", "fevals", "fnorm")
+    assert [[r[k] for k in keys] for r in cont] == [[r[k] for k in keys] for r in whole[3:]]
+
+
 def test_warm_history_is_dropped_when_atoms_were_moved(rundir):
     p = run_lmp(warm_block("yes", extra_between="displace_atoms all move 1.0 0 0 units box\n"),
                 rundir)
