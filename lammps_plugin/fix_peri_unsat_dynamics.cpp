@@ -144,7 +144,7 @@ void FixPeriUnsatDynamics::update_mass(int changed)
       memory->create(minv, 6 * nmax, "PERI_UNSAT_DYNAMICS:minv");
     }
   }
-  pair->stiffness_bound(kbound, (kind == BLOCK) ? mblock : nullptr);
+  pair->stiffness_bound(kbound, (kind == BLOCK) ? mblock : nullptr, true);
   if (kind == BLOCK)    // the base's springs, isotropic: what they add to k_i
     for (int i = 0; i < nlocal; i++) mass[i] = kbound[i];
   for (auto *f : modify->get_fix_by_style("^peri/unsat/friction$"))
@@ -213,7 +213,7 @@ void FixPeriUnsatDynamics::block_masses(double kmean)
   const double scale = 1.0 / (4.0 * safety * safety);
   for (int i = 0; i < atom->nlocal; i++) {
     double *m = mblock + 6 * i, *w = minv + 6 * i;
-    if (!(kbound[i] > 0.0)) {
+    if (!(kbound[i] > 0.0) || !(m[0] + m[1] + m[2] > 0.0)) {
       m[0] = m[1] = m[2] = kmean;
       m[3] = m[4] = m[5] = 0.0;
     }
@@ -251,13 +251,20 @@ void FixPeriUnsatDynamics::final_integrate()
   const int *mask = atom->mask;
   const int nlocal = atom->nlocal;
 
-  double q = 0.0, qall;
+  // q[1]: contact pairs that engaged since the masses were made and that
+  // their bound did not count: the masses are made anew at this state
+  double q[2] = {0.0, (double) pair->contacts_outside_bound()}, qall[2];
   for (int i = 0; i < nlocal; i++)
     if (mask[i] & groupbit)
-      q += dt * (v[i][0] * f[i][0] + v[i][1] * f[i][1] + v[i][2] * f[i][2]);
-  MPI_Allreduce(&q, &qall, 1, MPI_DOUBLE, MPI_SUM, world);
+      q[0] += dt * (v[i][0] * f[i][0] + v[i][1] * f[i][1] + v[i][2] * f[i][2]);
+  MPI_Allreduce(q, qall, 2, MPI_DOUBLE, MPI_SUM, world);
+  if (qall[1] > 0.0) {
+    update_mass();
+    nrenew++;
+    skip = 1;    // a change of the masses is no stiffness
+  }
   if (!skip && b_prev > 0.0) {
-    const double w2 = -(qall - a_prev) / b_prev;
+    const double w2 = -(qall[0] - a_prev) / b_prev;
     if (w2 > 0.0) {
       omega = std::sqrt(w2);
       c = MIN(2.0 * omega, 2.0 / dt);

@@ -55,6 +55,7 @@ class FixPeriUnsatDynamics : public Fix {
 
   double dt;          // time step (1 for fictitious masses)
   double omega;       // last positive frequency estimate of the damped motion
+  bigint nrenew = 0;  // masses made anew in a step for a contact their bound left out
 
  private:
   int kind;

@@ -700,6 +700,7 @@ void PairPeriUnsat::compute_contact()
       bool bonded = false;
       for (int k = 0; k < npartner[i] && !bonded; k++) bonded = (partner[i][k] == tag[j]);
       if (bonded) continue;
+      if (ccounted_version != cpair_version || !ccounted[c]) ncontact_outside++;
       const double r = std::sqrt(rsq);
       const double gap = 1.0 - r / d;
       const double cvv = c_sh * vfrac[i] * vfrac[j];
@@ -736,6 +737,7 @@ void PairPeriUnsat::contact_candidates()
   const double reach = 1.1 * 2.0 * r_sh + 2.0 * neighbor->skin, reachsq = reach * reach;
   cpair.clear();
   cdist.clear();
+  cpair_version++;
   for (int ii = 0; ii < list->inum; ii++) {
     const int i = list->ilist[ii];
     const int *jlist = list->firstneigh[i];
@@ -1346,7 +1348,7 @@ void PairPeriUnsat::unpack_reverse_comm(int n, int *list, double *buf)
    Each term is counted on both ends.  See doc/peri_unsat_relax.md.
 ------------------------------------------------------------------------- */
 
-void PairPeriUnsat::stiffness_bound(double *kout, double *blocks)
+void PairPeriUnsat::stiffness_bound(double *kout, double *blocks, bool record)
 {
   const int nlocal = atom->nlocal, nall = nlocal + atom->nghost;
   if (atom->nmax > nmax_stiff) {
@@ -1427,6 +1429,12 @@ void PairPeriUnsat::stiffness_bound(double *kout, double *blocks)
     tagint **partner = fix_bonds->partner;
     contact_candidates();
     const int ncand = static_cast<int>(cpair.size() / 2);
+    // the blocks count a pair once it is in contact, and go on counting it while
+    // it stays within 1.1 d (a pair at the edge of contact would otherwise make
+    // the masses anew every time it touches again), until the candidates are
+    // made anew
+    const bool was_valid = ccounted_version == cpair_version;
+    std::vector<char> counted(ncand, 0);
     for (int c = 0; c < ncand; c++) {
       {
         const int i = cpair[2 * c], j = cpair[2 * c + 1];
@@ -1437,14 +1445,18 @@ void PairPeriUnsat::stiffness_bound(double *kout, double *blocks)
         bool bonded = false;
         for (int k = 0; k < npartner[i] && !bonded; k++) bonded = (partner[i][k] == tag[j]);
         if (bonded) continue;
+        counted[c] = !blocks || rsq < d * d || (was_valid && ccounted[c]);
         const double r = std::sqrt(rsq);
         const double kc = 2.0 * c_sh * vfrac[i] * vfrac[j] *
             (1.0 / d + ((r > 0.0) ? MAX(0.0, 1.0 / r - 1.0 / d) : 1.0e3 / d));
         kstiff[i] += kc;
         if (newton_pair || j < nlocal) kstiff[j] += kc;
-        if (blocks) {
-          // the pair as a spring, 2 |A| at both ends: 2 c V V / d along n,
-          // 2 |F| / r across it (isotropic where r = 0)
+        if (blocks && counted[c]) {
+          // a pair that is or was in contact as a spring, 2 |A| at both ends:
+          // 2 c V V / d along n, 2 |F| / r across it (isotropic where r = 0).
+          // A pair never in contact has no stiffness; one that engages later
+          // is counted by contacts_outside_bound() (the row bound counts every
+          // pair within 1.1 d instead)
           const double ka = 2.0 * c_sh * vfrac[i] * vfrac[j] / d;
           const double g = (r > 0.0) ? kc - ka : kc;
           const double del[3] = {dx, dy, dz};
@@ -1464,6 +1476,11 @@ void PairPeriUnsat::stiffness_bound(double *kout, double *blocks)
     }
     if (blocks)
       for (int i = 0; i < 6 * nlocal; i++) blocks[i] += cblock[i];
+    if (record) {
+      ccounted.swap(counted);
+      ccounted_version = cpair_version;
+      ncontact_outside = 0;
+    }
   }
   for (int i = 0; i < nlocal; i++) kout[i] = kstiff[i];
 }

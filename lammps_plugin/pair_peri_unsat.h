@@ -161,8 +161,18 @@ class PairPeriUnsat : public Pair {
   // (T/r)(I - n n^T) enters the diagonal of both ends as 2 |A| (the 6x6 bond
   // matrix [A -A; -A A] lies below [2|A| 0; 0 2|A|]), the rest of the row
   // bound's dilatation coupling along the bonds and S_i (see
-  // stiffness_blocks), each contact pair as a spring like a bond.  Collective.
-  void stiffness_bound(double *k, double *blocks = nullptr);
+  // stiffness_blocks), each contact pair that is in contact, or was at an
+  // earlier recording call and is still within 1.1 d, as a spring like a bond
+  // (the row bound: every pair within 1.1 d).  record: this call's counted
+  // pairs become those of contacts_outside_bound() (mode dynamic's masses);
+  // without it nothing is kept (compute peri/unsat/atom).  Collective.
+  void stiffness_bound(double *k, double *blocks = nullptr, bool record = false);
+  // the contact pairs that engaged (came within their contact distance) in
+  // the force evaluations since the last stiffness_bound, which had not
+  // counted them (the row bound counts the pairs within 1.1 of their contact
+  // distance, the blocks only those in contact): the bound stays a bound
+  // while this is 0 (mode dynamic makes its masses anew when it is not)
+  bigint contacts_outside_bound() const { return ncontact_outside; }
   int pack_reverse_comm(int, int, double *) override;
   void unpack_reverse_comm(int, int *, double *) override;
 
@@ -234,6 +244,10 @@ class PairPeriUnsat : public Pair {
   // reference positions do not move)
   std::vector<int> cpair;
   std::vector<double> cdist;
+  bigint cpair_version = 0;     // bumped whenever the candidates are made anew
+  std::vector<char> ccounted;    // per candidate: counted by the last stiffness_bound
+  bigint ccounted_version = -1;  // cpair_version of ccounted
+  bigint ncontact_outside = 0;   // contacts_outside_bound()
   bigint cpair_builds = -1;    // cache_builds() when made
   int cpair_inum = -1;
   const class NeighList *cpair_list = nullptr;

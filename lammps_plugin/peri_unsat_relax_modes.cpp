@@ -399,6 +399,9 @@ class Dynamic : public RelaxMode {
   void finish() override
   {
     if (!dyn) return;    // a later run of the user's must not integrate with it
+    if (comm->me == 0)
+      utils::logmesg(lmp, "peri/unsat/relax: mode dynamic: masses made anew {} times between "
+                     "bond checks, for contacts that engaged outside their bound\n", dyn->nrenew);
     modify->delete_fix("PERI_UNSAT_DYNAMICS");
     dyn = nullptr;
   }

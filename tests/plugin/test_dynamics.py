@@ -159,6 +159,67 @@ def test_dynamic_free_body_settles_to_the_closed_form_shrinkage(mass):
     assert err.max() < 1e-5, err.max()
 
 
+CONTACT_PUSH = """units micro
+boundary m m m
+atom_style peri
+atom_modify map array
+lattice sc 1000.0
+region box block -0.5 2.5 -0.5 2.5 -0.5 3.5
+create_box 2 box
+region lo block -0.5 2.5 -0.5 2.5 -0.5 1.5
+region hi block -0.5 2.5 -0.5 2.5 1.5 3.5
+create_atoms 1 region lo
+create_atoms 2 region hi
+set group all volume 1.0e9
+set group all density 1.8
+group held type 1
+group free type 2
+pair_style peri/unsat contact {csh} 750
+pair_coeff 1 1 4.9e4 1.88e4 1500.0
+pair_coeff 2 2 4.9e4 1.88e4 1500.0
+pair_coeff 1 2 0.0
+neighbor 300.0 bin
+fix hold held setforce 0.0 0.0 0.0
+fix push free addforce 0.0 0.0 {push}
+peri/unsat/relax 0 mode dynamic mass {mass} ftol 1e-2
+write_dump all custom out.dump id type x y z modify format float %.17g
+"""
+
+
+@pytest.mark.parametrize("mass", ["adr", "block"])
+def test_dynamics_settles_on_a_contact_that_engages_on_the_way(rundir, mass):
+    """Two 3 x 3 x 2 cubes of types that never bond, 1 mm apart (contact
+    distance d = 0.9 mm; c_sh 2.5e21 N/m^6, 100 times the shipped inputs',
+    so that a pair in contact is about 100 times as stiff along it as a bond,
+    c_sh V^2 / d = 2.8e9 nN/um against omega V^2 (B_i + B_j) = 2.4e7); the
+    upper one, free, pushed down by 1 mN per point onto the held lower one.  It starts out of contact (the block
+    masses count only pairs in contact), so contact engages during the
+    dynamics: the masses are made anew then, the motion stays stable, and the
+    settled state carries the load on the nine vertical contact pairs, each
+    c_sh V^2 (1 - r / d) by hand, to the tolerance."""
+    push, csh = -1.0e6, 2.5e-6                               # nN per point, nN/um^6
+    p = run_lmp(CONTACT_PUSH.format(push=push, mass=mass, csh=csh), rundir)
+    assert p.returncode == 0, p.stdout[-2000:]
+    rows = relax_table(p.stdout)
+    assert rows[0]["converged"], rows
+    if mass == "block":
+        renewed = int(p.stdout.split("masses made anew ")[1].split()[0])
+        assert renewed >= 1, p.stdout[-1500:]
+    d = read_dump(rundir / "out.dump")
+    X = np.c_[d["x"], d["y"], d["z"]]
+    lo, hi = X[d["type"] == 1], X[d["type"] == 2]
+    carried = 0.0
+    for a in lo:
+        for b in hi:
+            r, rref = np.linalg.norm(b - a), np.linalg.norm(np.round(b / 1000.0) - np.round(a / 1000.0))
+            dist = min(0.9 * 1000.0 * rref, 1500.0)
+            if r < dist:
+                assert rref == 1.0                             # only the vertical pairs touch
+                carried += csh * 1.0e9 ** 2 * (1.0 - r / dist)
+    ftol_abs = 1e-2 * 1.0e6 * 1e-6 * 4.9e4                   # ftol x face area x 1e-6 K
+    assert carried == pytest.approx(-push * len(hi), abs=len(hi) * ftol_abs)
+
+
 def test_dynamic_reaches_the_minimisers_equilibrium(rundir):
     """Block pinned at its base, no breaking: mode dynamic (every mass)
     settles where CG does, to 1e-5 of the largest displacement; load steps
