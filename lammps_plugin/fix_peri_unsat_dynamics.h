@@ -14,7 +14,10 @@
    (dt = 1) M_i is the 3x3 matrix D_i / (4 safety^2) of the pair's
    block-diagonal bound K <= diag(D_i), so 4 M - K is positive definite
    (stable) and a point is light in the directions its bonds do not
-   stiffen.  Not for users' inputs.
+   stiffen.  The masses are made anew after bonds broke, at neighbour
+   builds, and in any step in which a contact pair engages that their bound
+   did not count (PairPeriUnsat::contacts_outside_bound).  Not for users'
+   inputs.
 ------------------------------------------------------------------------- */
 
 #ifndef PERI_UNSAT_FIX_DYNAMICS_H
