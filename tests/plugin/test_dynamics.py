@@ -192,11 +192,12 @@ def test_dynamics_settles_on_a_contact_that_engages_on_the_way(rundir, mass):
     distance d = 0.9 mm; c_sh 2.5e21 N/m^6, 100 times the shipped inputs',
     so that a pair in contact is about 100 times as stiff along it as a bond,
     c_sh V^2 / d = 2.8e9 nN/um against omega V^2 (B_i + B_j) = 2.4e7); the
-    upper one, free, pushed down by 1 mN per point onto the held lower one.  It starts out of contact (the block
-    masses count only pairs in contact), so contact engages during the
-    dynamics: the masses are made anew then, the motion stays stable, and the
-    settled state carries the load on the nine vertical contact pairs, each
-    c_sh V^2 (1 - r / d) by hand, to the tolerance."""
+    upper one, free, pushed down by 1 mN per point onto the held lower one.
+    It starts beyond 1.1 d, so neither bound counts the pairs, and contact
+    engages during the dynamics: the masses are made anew then, the motion
+    stays stable, and the settled state carries the load on the nine
+    vertical contact pairs, each c_sh V^2 (1 - r / d) by hand, to the
+    tolerance."""
     push, csh = -1.0e6, 2.5e-6                               # nN per point, nN/um^6
     p = run_lmp(CONTACT_PUSH.format(push=push, mass=mass, csh=csh), rundir)
     assert p.returncode == 0, p.stdout[-2000:]
@@ -211,7 +212,8 @@ def test_dynamics_settles_on_a_contact_that_engages_on_the_way(rundir, mass):
     carried = 0.0
     for a in lo:
         for b in hi:
-            r, rref = np.linalg.norm(b - a), np.linalg.norm(np.round(b / 1000.0) - np.round(a / 1000.0))
+            r = np.linalg.norm(b - a)
+            rref = np.linalg.norm(np.round(b / 1000.0) - np.round(a / 1000.0))
             dist = min(0.9 * 1000.0 * rref, 1500.0)
             if r < dist:
                 assert rref == 1.0                             # only the vertical pairs touch
