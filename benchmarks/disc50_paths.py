@@ -2,15 +2,18 @@
 
     .venv/bin/python benchmarks/disc50_paths.py [-o DIR] [--seeds 2024,2025,2026] [-j JOBS]
                                                [--paths dynamic,newton1,staggered1]
+                                               [-p FIELD=V ...]
 
 Runs `inputs/disc.toml` shrunk to 50 mm (3,675 points, bonded base, 1 rank
 per run) from 0 to 2 MPa in the shipped load steps of 20 kPa (100 steps,
 dstress 2 kPa), once per seed and path, through the driver's sweep
-(resumable: DIR keeps the runs):
+(resumable: DIR keeps the runs), with any `-p` overrides on top of every path:
 
-- dynamic: the shipped solver (damped dynamics, bonds checked every 10 steps
-  during the relaxation, all past their criterion at once);
-- block: the shipped solver with block masses (`solver.mass = "block"`);
+- dynamic: damped dynamics with scalar masses (`solver.mass = "adr"`), bonds
+  checked every 10 steps during the relaxation, all past their criterion at
+  once;
+- block: the same with block masses (`solver.mass = "block"`): the shipped
+  disc's solver;
 - newton1: an equilibrium path: mode newton with `fracture.sequential = 1`,
   each load step relaxed to equilibrium (Newton-Krylov), then every bond past
   its criterion broken at once and the state relaxed again, until an
@@ -21,9 +24,10 @@ dstress 2 kPa), once per seed and path, through the driver's sweep
   load step at 640 kPa hit the cap of 1,000 passes, 55,388 force evaluations,
   and the next one needed more.)
 - a solver preset's name (fast, balanced, accurate): the disc with every
-  solver field the preset sets.  The shipped disc's solver is `fast`'s (the
-  dynamic path above); `accurate` keeps the band of 0.05, so it is the
-  staggered path whose cost the previous item gives.
+  solver field the preset sets.  `fast` is the dynamic path above (the
+  shipped disc's solver is `fast`'s with block masses); `accurate` keeps the
+  band of 0.05, so it is the staggered path whose cost the previous item
+  gives.
 
 Prints per run the crack statistics of the speed issue's item 3: the suction
 of the first break (of any bond), the network onset (the first dump whose
@@ -50,7 +54,7 @@ from pydriver.scene import PRESETS, load  # noqa: E402
 SMALL = {"scene.name": "disc50", "geometry.diameter": 0.05, "geometry.points": 3675,
          "solver.nprocs": 1, "loading.suction_end": 2e6, "loading.steps": 100,
          "output.map_steps": [25, 50, 75, 100]}
-PATHS = {"dynamic": {},
+PATHS = {"dynamic": {"solver.mass": "adr"},
          "block": {"solver.mass": "block"},
          "newton1": {"solver.mode": "newton", "fracture.sequential": 1.0},
          "staggered1": {"solver.mode": "staggered", "fracture.sequential": 1.0}}
@@ -81,9 +85,11 @@ def main(argv=None):
     ap.add_argument("-j", "--jobs", type=int, default=1)
     ap.add_argument("--paths", default=",".join(PATHS))
     ap.add_argument("--figure", default=str(ROOT / "doc" / "figures" / "disc50_paths.png"))
+    ap.add_argument("-p", "--param", action="append", default=[], metavar="FIELD=V")
     args = ap.parse_args(argv)
     seeds = [int(s) for s in args.seeds.split(",")]
-    scene = load(ROOT / "inputs" / "disc.toml").with_params(SMALL)
+    scene = load(ROOT / "inputs" / "disc.toml").with_params(
+        {**SMALL, **sweep.parse_overrides(args.param)})
     names = args.paths.split(",")
     unknown = [k for k in names if k not in PATHS and k not in PRESETS]
     if unknown:

@@ -1,6 +1,6 @@
 """Load-step size against localisation on a 50 mm bonded disc (3,675 points).
 
-    .venv/bin/python benchmarks/disc_load_steps.py [-o DIR] [-j JOBS]
+    .venv/bin/python benchmarks/disc_load_steps.py [-o DIR] [-j JOBS] [-p FIELD=V ...]
 
 The shipped disc scene shrunk to 50 mm, dried to 200 kPa, in single mode
 (quasi-static, one break pass per load step) and in mode dynamic: coarse steps
@@ -50,8 +50,11 @@ def main(argv=None):
     ap.add_argument("-o", "--out", default=str(ROOT / "sweeps" / "disc50_load_steps"))
     ap.add_argument("-j", "--jobs", type=int, default=2)
     ap.add_argument("--figure", default=str(ROOT / "doc" / "figures" / "disc50_load_steps.png"))
+    ap.add_argument("-p", "--param", action="append", default=[], metavar="FIELD=V",
+                    help="a scene field on top of the script's (e.g. solver.mass=adr)")
     args = ap.parse_args(argv)
-    scene = load(ROOT / "inputs" / "disc.toml").with_params(BASE)
+    scene = load(ROOT / "inputs" / "disc.toml").with_params(
+        {**BASE, **sweep.parse_overrides(args.param)})
     runs = sweep.run_points(scene, [p for _, p in VARIANTS], args.out, jobs=args.jobs)
     print(f"{'variant':>38} {'fevals':>8} {'wall s':>7} {'broken':>7} {'CIF':>6} {'cells':>5} "
           f"{'junctions':>9}")

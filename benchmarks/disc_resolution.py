@@ -1,6 +1,6 @@
 """Resolution and horizon ratio against cost and crack pattern on a 50 mm disc.
 
-    .venv/bin/python benchmarks/disc_resolution.py [-o DIR] [-j JOBS]
+    .venv/bin/python benchmarks/disc_resolution.py [-o DIR] [-j JOBS] [-p FIELD=V ...]
 
 The shipped disc scene (mode dynamic, sub-steps of at most 2 kPa in S_r s)
 shrunk to 50 mm and dried to 200 kPa in 10 load steps, at three resolutions
@@ -49,8 +49,11 @@ def main(argv=None):
     ap.add_argument("-o", "--out", default=str(ROOT / "sweeps" / "disc50_resolution"))
     ap.add_argument("-j", "--jobs", type=int, default=2)
     ap.add_argument("--figure", default=str(ROOT / "doc" / "figures" / "disc50_resolution.png"))
+    ap.add_argument("-p", "--param", action="append", default=[], metavar="FIELD=V",
+                    help="a scene field on top of the script's (e.g. solver.mass=adr)")
     args = ap.parse_args(argv)
-    scene = load(ROOT / "inputs" / "disc.toml").with_params(BASE)
+    scene = load(ROOT / "inputs" / "disc.toml").with_params(
+        {**BASE, **sweep.parse_overrides(args.param)})
     runs = sweep.run_points(scene, [p for _, p in VARIANTS], args.out, jobs=args.jobs)
     print(f"{'variant':>26} {'points':>6} {'fevals':>7} {'wall s':>6} {'bonds/pt':>8} "
           f"{'broken':>7} {'cells':>5} {'fragments':>9} {'share90':>7} {'1st break kPa':>13}")

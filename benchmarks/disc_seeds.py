@@ -1,6 +1,6 @@
 """The disc with the paper's retention curve over three seeds of its point sampling.
 
-    .venv/bin/python benchmarks/disc_seeds.py [-o DIR] [--seeds 2024,2025,2026]
+    .venv/bin/python benchmarks/disc_seeds.py [-o DIR] [--seeds 2024,2025,2026] [-p FIELD=V ...]
 
 Runs `inputs/disc.toml` with n = 2 and s_c = 2.4e-4 (the disc shipped before
 its calibration; the calibrated one over three seeds is disc_calibrated.py),
@@ -41,10 +41,12 @@ def main(argv=None):
     ap.add_argument("-o", "--out", default=str(ROOT / "sweeps" / "disc_seeds"))
     ap.add_argument("--seeds", default="2024,2025,2026")
     ap.add_argument("--figure", default=str(ROOT / "doc" / "figures" / "disc_seeds.png"))
+    ap.add_argument("-p", "--param", action="append", default=[], metavar="FIELD=V",
+                    help="a scene field on top of the script's (e.g. solver.mass=adr)")
     args = ap.parse_args(argv)
     seeds = [int(s) for s in args.seeds.split(",")]
-    scene = load(ROOT / "inputs" / "disc.toml").with_params({**PAPER_DISC,
-                                                             "output.dump_every": 25})
+    scene = load(ROOT / "inputs" / "disc.toml").with_params(
+        {**PAPER_DISC, "output.dump_every": 25, **sweep.parse_overrides(args.param)})
     points = [{"scene.seed": s} for s in seeds]
     table, frames = [], []
     for seed, (sc, row, d) in zip(seeds, sweep.run_points(scene, points, args.out, jobs=1)):

@@ -1,7 +1,7 @@
 """The 50 mm calibrated disc at several layer thicknesses: does the crack network coarsen as the layer thickens?
 
     .venv/bin/python benchmarks/disc_thickness.py [-o DIR] [--thickness 4,8] [--seeds 2024,2025,2026]
-                                                  [-j JOBS] [--figure PNG]
+                                                  [-j JOBS] [--figure PNG] [-p FIELD=V ...]
 
 Runs `inputs/disc.toml` shrunk to 50 mm (bonded base, 1 rank per run, the
 shipped mode dynamic) from 0 to 2 MPa in the shipped load steps of 20 kPa,
@@ -57,13 +57,16 @@ def main(argv=None):
     ap.add_argument("--seeds", default="2024,2025,2026")
     ap.add_argument("-j", "--jobs", type=int, default=1)
     ap.add_argument("--figure", default=str(ROOT / "doc" / "figures" / "disc50_thickness.png"))
+    ap.add_argument("-p", "--param", action="append", default=[], metavar="FIELD=V",
+                    help="a scene field on top of the script's (e.g. solver.mass=adr)")
     args = ap.parse_args(argv)
     seeds = [int(s) for s in args.seeds.split(",")]
     thick = [float(t) for t in args.thickness.split(",")]
     if not all(t > 0.0 for t in thick):
         raise SystemExit(f"disc_thickness: --thickness {args.thickness}: every thickness (mm) "
                          "must be positive")
-    scene = load(ROOT / "inputs" / "disc.toml").with_params(BASE)
+    scene = load(ROOT / "inputs" / "disc.toml").with_params(
+        {**BASE, **sweep.parse_overrides(args.param)})
     points = [{"geometry.thickness": t * 1e-3, "geometry.points": round(POINTS_PER_MM * t),
                "scene.seed": s} for t in thick for s in seeds]
     runs = sweep.run_points(scene, points, args.out, jobs=args.jobs)

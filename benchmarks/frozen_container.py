@@ -1,6 +1,7 @@
 """What the held container costs: a scene run with and without `frozen 2*4`.
 
     .venv/bin/python benchmarks/frozen_container.py [--scenes bar,disc50] [--steps N] [-n RANKS]
+                                                   [-p FIELD=V ...]
 
 Writes each scene's inputs with the driver, runs LAMMPS twice in the same
 command (the driver's input, and the same input with `frozen 2*4` removed
@@ -26,7 +27,7 @@ from scipy.spatial import cKDTree
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
-from pydriver import geometry, inputs, lammps_env, lmp_command, relax_table  # noqa: E402
+from pydriver import geometry, inputs, lammps_env, lmp_command, relax_table, sweep  # noqa: E402
 from pydriver.scene import load  # noqa: E402
 
 SCENES = {
@@ -64,13 +65,16 @@ def main(argv=None):
     ap.add_argument("--scenes", default="bar,disc50")
     ap.add_argument("--steps", type=int, default=0, help="load steps to run (0 = all)")
     ap.add_argument("-n", "--nprocs", type=int, default=1)
+    ap.add_argument("-p", "--param", action="append", default=[], metavar="FIELD=V",
+                    help="a scene field on top of every scene's (e.g. solver.mass=adr)")
     a = ap.parse_args(argv)
+    over = sweep.parse_overrides(a.param)
     print("| scene | soil / container points | bonds | container-container | load steps "
           "| force evaluations | broken | wall s, all bonds | wall s, frozen | ratio |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     for name in a.scenes.split(","):
         path, params = SCENES[name]
-        scene = load(ROOT / path).with_params(params) if params else load(ROOT / path)
+        scene = load(ROOT / path).with_params({**params, **over})
         nb, ncc, ns, nc = container_bonds(scene)
         res = {}
         with tempfile.TemporaryDirectory() as tmp:

@@ -13,8 +13,8 @@ two MPI ranks (`2 ranks`); `--ways` picks some of them.  `--steps N` cuts
 the relax command to its first N load steps, `--mode MODE` sets its mode
 (the input's other relax keywords must suit that mode), `--ftol F` its force
 tolerance; `--masses adr,block` runs every way with each `mass` of mode
-dynamic (the relax command in mode dynamic) and adds the ratio of each
-row's wall time to the first's.  `--plugin-dirs A,B`
+dynamic (the relax command in mode dynamic; replacing the input's own) and
+adds the ratio of each row's wall time to the first's.  `--plugin-dirs A,B`
 runs every way with each plugin build (a directory holding
 peri_unsatplugin.so, e.g. one built from an older commit) and adds the ratio
 of each build's wall time to the first's.  Prints per way
@@ -106,11 +106,14 @@ def main(argv=None):
             if not re.search(r"^peri/unsat/relax\s+\d+\s+mode\s+dynamic\b", text, flags=re.M):
                 raise SystemExit(f"scene_parallel: --masses needs 'peri/unsat/relax N mode dynamic' "
                                  f"in {src} (or --mode dynamic)")
-            if re.search(r"^peri/unsat/relax\s.*\smass\s", text, flags=re.M):
-                raise SystemExit(f"scene_parallel: --masses: the relax command of {src} sets mass")
             names[mass] = f"{src.stem}.{mass}{src.suffix}"
-            (work / names[mass]).write_text(re.sub(r"^(peri/unsat/relax\s+\d+\s+mode\s+dynamic)",
-                                                   rf"\g<1> mass {mass}", text, flags=re.M))
+            given = r"^(peri/unsat/relax\s.*?\smass\s+)\S+"    # the input's own mass, replaced
+            if re.search(given, text, flags=re.M):
+                text_mass = re.sub(given, rf"\g<1>{mass}", text, count=1, flags=re.M)
+            else:
+                text_mass = re.sub(r"^(peri/unsat/relax\s+\d+\s+mode\s+dynamic)",
+                                   rf"\g<1> mass {mass}", text, flags=re.M)
+            (work / names[mass]).write_text(text_mass)
         if len(names) > 1:
             del names[""]
         else:

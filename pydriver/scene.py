@@ -74,7 +74,12 @@ class Scene:
         return self.data["scene"]["kind"]
 
     def with_params(self, params: dict) -> "Scene":
-        """A copy with dotted parameters replaced, e.g. {"material.horizon": 0.0022}."""
+        """A copy with dotted parameters replaced, e.g. {"material.horizon": 0.0022}.
+
+        A parameter that changes a field others apply under (solver.mode)
+        drops the scene's own settings that do not apply under its new value
+        (the disc's `mass = "block"` of mode dynamic under solver.mode=newton);
+        such a setting among the parameters themselves is still an error."""
         raw = copy.deepcopy(self.raw if self.raw is not None else self.data)
         for key, value in params.items():
             section, *keys = key.split(".")
@@ -86,6 +91,17 @@ class Scene:
                 if not isinstance(node, dict):
                     raise SceneError(f"{key}: {k} is a field, not a table")
             node[keys[-1]] = value
+        for path, f in schema.fields(raw.get("scene", {}).get("kind")):
+            if f.applies is None or path in params or f.applies[0] not in params:
+                continue
+            if params[f.applies[0]] in f.applies[1]:
+                continue
+            section, *keys = path.split(".")
+            node = raw.get(section, {})
+            for k in keys[:-1]:
+                node = node.get(k, {}) if isinstance(node, dict) else {}
+            if isinstance(node, dict):
+                node.pop(keys[-1], None)
         return validate(raw, source=f"{self.source} with {params}")
 
     def preset_params(self, preset: str) -> dict:

@@ -100,6 +100,25 @@ def test_presets_fill_only_the_solver_fields_a_scene_leaves_unset():
     assert validate(bar())["solver"]["dstress"] == 0.0
 
 
+def test_a_mode_parameter_drops_the_scenes_settings_of_the_other_modes():
+    # a dynamic scene with dynamic-only settings (the disc's block masses)
+    # switched to another mode by a parameter: those settings do not apply
+    # there and fall back to their defaults; other fields stay the scene's
+    sc = validate(bar(solver={"mode": "dynamic", "mass": "block", "check": 5, "ftol": 1e-7}))
+    newton = sc.with_params({"solver.mode": "newton"})["solver"]
+    assert (newton["mode"], newton["mass"], newton["check"]) == ("newton", "adr", 10)
+    assert newton["ftol"] == 1e-7
+    back = sc.with_params({"solver.mode": "dynamic"})["solver"]
+    assert (back["mass"], back["check"]) == ("block", 5)
+    # a parameter that does not apply under the mode given with it is an error
+    with pytest.raises(SceneError, match="solver.mass: applies where solver.mode is dynamic"):
+        sc.with_params({"solver.mode": "newton", "solver.mass": "block"})
+    # the shipped disc: block masses in mode dynamic, the equilibrium path by one parameter
+    disc = load(REPO / "inputs" / "disc.toml")
+    assert disc["solver"]["mass"] == "block"
+    assert disc.with_params({"solver.mode": "newton"})["solver"]["mode"] == "newton"
+
+
 def test_preset_params_set_every_field_of_the_preset_over_the_scenes_own():
     # the scene sets ftol itself; the preset's parameters override it (the
     # benchmarks compare presets on shipped scenes), with dstress from vg_sa
