@@ -94,14 +94,9 @@ class Scene:
         for path, f in schema.fields(raw.get("scene", {}).get("kind")):
             if f.applies is None or path in params or f.applies[0] not in params:
                 continue
-            if params[f.applies[0]] in f.applies[1]:
-                continue
-            section, *keys = path.split(".")
-            node = raw.get(section, {})
-            for k in keys[:-1]:
-                node = node.get(k, {}) if isinstance(node, dict) else {}
-            if isinstance(node, dict):
-                node.pop(keys[-1], None)
+            if params[f.applies[0]] not in f.applies[1]:
+                section, name = path.split(".")     # such fields are section.field
+                raw.get(section, {}).pop(name, None)
         return validate(raw, source=f"{self.source} with {params}")
 
     def preset_params(self, preset: str) -> dict:
