@@ -72,12 +72,12 @@ FixPeriUnsatFracture::FixPeriUnsatFracture(LAMMPS *lmp, int narg, char **arg) :
     Fix(lmp, narg, arg), g0(nullptr), scrit(nullptr), gcrit(nullptr), wcrit(nullptr),
     scatter(nullptr),
     spar(nullptr), spoint(nullptr), slaw(nullptr), st0(nullptr), ratio(nullptr),
-    nratio_rows(0), nratio_cols(0), sfactor(nullptr), sfpartner(nullptr), sfowner(nullptr),
-    plan_builds(-1), plan_nlocal(-1), plan_nghost(-1), mbond(nullptr), mnear(nullptr),
+    nratio_rows(0), nratio_cols(0), rbelow_last(0.0), sfactor(nullptr), sfpartner(nullptr), sfowner(nullptr),
+    plan_builds(-1), plan_made(0), plan_nlocal(-1), plan_nghost(-1), mbond(nullptr), mnear(nullptr),
     commvec(nullptr),
     defgrad(nullptr), ndefgrad(0), comm_what(COMM_SCALAR), any_shear(0), loose_tol(0.0),
-    looseflag(nullptr), nloose(0), nmaxatom(0),
-    pair(nullptr), fix_bonds(nullptr)
+    looseflag(nullptr), nloose(0), nmaxatom(0), pair(nullptr), fix_bonds(nullptr), screen_on(1),
+    ref_valid(0), ref_plan(-1), nscreened(0), nscreen_eval(0), nscreen_planned(0)
 {
   if (!PairPeriUnsat::find(lmp))
     error->all(FLERR,
@@ -109,6 +109,7 @@ FixPeriUnsatFracture::FixPeriUnsatFracture(LAMMPS *lmp, int narg, char **arg) :
   band = 0.01;
   local = 0;
   comm_forward = NDEFGRAD;
+  comm_reverse = 1;    // the screen's needf
   // the keywords with one value, read by one table (peri_unsat_keywords.h)
   using K = PeriUnsatKeywords::Keyword;
   const std::vector<K> ONE_VALUE = {
@@ -118,6 +119,7 @@ FixPeriUnsatFracture::FixPeriUnsatFracture(LAMMPS *lmp, int narg, char **arg) :
        "shape tensor below which a direction counts as lost)", {}},
       {"select", K::WORD, &local, nullptr, "select '{}' must be global or local",
        {"global", "local"}},
+      {"screen", K::WORD, &screen_on, nullptr, "screen '{}' must be yes or no", {"no", "yes"}},
       {"sequential", K::REAL, &band, [](double v) { return v > 0.0 && v <= 1.0; },
        "sequential band {} must be in (0, 1] (1 = break every bond past its criterion at once)",
        {}}};
@@ -366,10 +368,13 @@ void FixPeriUnsatFracture::min_post_force(int)
 /* ----------------------------------------------------------------------
    criterion ratio of every bond at the current state (in ratio[][]); with
    commit, the state is accepted: its bond work, mechanical extension and
-   force are stored.  Returns the largest ratio (global).  Collective.
+   force are stored.  With screen (and commit), only the bonds the screen
+   does not decide are evaluated, if the reference holds; otherwise every
+   bond, and with commit the state becomes the screen's reference.  Returns
+   the largest ratio of the bonds evaluated (global).  Collective.
 ------------------------------------------------------------------------- */
 
-double FixPeriUnsatFracture::scan(int commit)
+double FixPeriUnsatFracture::scan(int commit, int screen)
 {
   if (!pair || !fix_bonds || !fix_bonds->built)
     error->all(FLERR, "fix {} peri/unsat/fracture: bonds are evaluated before any run", id);
@@ -383,16 +388,24 @@ double FixPeriUnsatFracture::scan(int commit)
   const double *P = pair->coef_P();
   const double *Fs = pair->coef_F();
   const double *Ss = pair->coef_S();
-  double **x = atom->x;
   const int nlocal = atom->nlocal;
   int *npartner = fix_bonds->npartner;
-  tagint **partner = fix_bonds->partner;
-  double **r0 = fix_bonds->r0;
-  const double *const *work = fix_bonds->work;
-  const double *const *emech = fix_bonds->emech;
-  const double *const *tbond = fix_bonds->tbond;
   update_plan();
-  if (any_shear) deformation_gradients();
+  grow_slots();
+  const int screened = screen && commit && screen_select();
+  const int record = commit && !screened && screen_on;
+  if (any_shear) {
+    if (screened) {
+      // the screen computed F of every point: the rotations where needed
+      for (int i = 0; i < nlocal; i++)
+        if (needf[i] > 0.0 && shear_type[atom->type[i]] && gsh[i] < INFINITY) point_polar(i);
+      comm_what = COMM_DEFGRAD;
+      comm->forward_comm(this, NDEFGRAD);
+      comm_what = COMM_SCALAR;
+    } else {
+      deformation_gradients(record);
+    }
+  }
 
   // pass 1: work of every breakable bond at this state and its criterion
   // ratio max(w/w_c, s/s_c) (0 for bonds in compression or unbreakable).
@@ -400,71 +413,231 @@ double FixPeriUnsatFracture::scan(int commit)
   // coefficients, squared differences, the same stored work at both slots),
   // so a bond between two local points is evaluated once for both of its
   // slots (the plan lists it once)
-  grow_slots();
   unresolved.clear();
   double rmax = 0.0, rbelow = 0.0;
-  for (int i = 0; i < nlocal; i++)
-    for (int k = 0; k < npartner[i]; k++) ratio[i][k] = 0.0;
-  for (const PlanBond &b : plan) {
-    const int i = b.i, k = b.k, j = b.j, kr = b.kr;
-    if (partner[i][k] <= 0) continue;    // broken since planned
-    double wc = b.wc, sc = b.sc, gc = b.gc;
-    if (b.st0 > 0.0) {
-      // tensile strength sigma_t0 + S_r s (Bishop's effective stress, chi = S_r)
-      // over the stiffness: the critical stretch and tangential strain go
-      // as sigma_t / E, the fracture energy as sigma_t^2 / E
-      const double ft = 1.0 + 0.5 * (Ss[i] + Ss[j]) / b.st0;
-      const double fe = 0.5 * (Fs[i] + Fs[j]);
-      sc *= ft / fe;
-      gc *= ft / fe;
-      wc *= ft * ft / fe;
-    }
-
-    const double dx = x[j][0] - x[i][0], dy = x[j][1] - x[i][1], dz = x[j][2] - x[i][2];
-    const double r = std::sqrt(dx * dx + dy * dy + dz * dz);
-    const double rr = r0[i][k];
-    const double e = r - rr;
-    const double T = PairPeriUnsat::bond_force(b.om, rr, e, A[i] + A[j], B[i] + B[j]);
-    const double em = PairPeriUnsat::mechanical_extension(rr, e, P[i] + P[j]);
-    const double w = work[i][k] + 0.5 * (T + tbond[i][k]) * (em - emech[i][k]);
-    if (commit) {
-      fix_bonds->accept_state(i, k, w, em, T);
-      if (kr >= 0) fix_bonds->accept_state(j, kr, w, em, T);
-    }
-    // the energy and stretch criteria break bonds in tension only; the
-    // tangential one breaks a bond sliding across a crack whatever its
-    // normal part (the step faces of a zigzag crack slide under compression)
-    const double rw = (wc > 0.0 && em > 0.0) ? w / wc : 0.0;
-    const double rs = (sc > 0.0 && em > 0.0) ? em / (rr * sc) : 0.0;
-    const double pmean = 0.5 * (P[i] + P[j]);
-    if (gc > 0.0) {
-      // a bond whose ratio is bounded below 1 does not break: its polar
-      // decomposition is left out (the margin covers the iteration's and
-      // the bound's round-off, about 1e-9 of a ratio)
-      const double tb = tangential_bound(i, j, rr, slots[b.s].xi);
-      if (tb >= 0.0) {
-        const double bound = MAX(rw, mixed_ratio(rs, tb / gc));
-        if (bound < 1.0 - 1.0e-6) {
-          // kept for the largest ratio only if it might exceed the exact
-          // ratios below 1 seen so far (those bonds are kept whatever the cutoff)
-          if (bound > rbelow) unresolved.push_back({bound, rw, rs, gc, pmean, rr, i, j});
-          continue;
-        }
-      }
-    }
-    const double rt = (gc > 0.0) ? tangential_strain(i, j, rr, pmean) / gc : 0.0;
-    const double rmix = mixed_ratio(rs, rt);
-    if (rw <= 0.0 && rmix <= 0.0) continue;
-    ratio[i][k] = MAX(rw, rmix);
-    if (kr >= 0) ratio[j][kr] = ratio[i][k];
-    if (ratio[i][k] < 1.0) rbelow = MAX(rbelow, ratio[i][k]);
-    rmax = MAX(rmax, ratio[i][k]);
+  hits.clear();
+  if (local)    // select local compares with the ratios of every bond (neighbourhood_max)
+    for (int i = 0; i < nlocal; i++)
+      for (int k = 0; k < npartner[i]; k++) ratio[i][k] = 0.0;
+  // a bond broken since planned keeps this entry: bound 0, never evaluated
+  if (record) sref.assign(plan.size(), ScreenRef{0, 0, 0.0, 0.0, 0.0, 0.0});
+  if (screened) {
+    for (const size_t bi : todo) scan_bond(plan[bi], bi, commit, 0, A, B, P, Fs, Ss, rmax, rbelow);
+  } else {
+    for (size_t bi = 0; bi < plan.size(); bi++)
+      scan_bond(plan[bi], bi, commit, record, A, B, P, Fs, Ss, rmax, rbelow);
   }
+  if (record) {
+    // the per-point reference: positions, intact volumes (a lost bond
+    // changes it) and the load coefficients of this state
+    double **x = atom->x;
+    const double *vint = pair->intact_volume();
+    xref.resize(3 * (size_t) nlocal);
+    vref.resize(nlocal);
+    pref.resize(3 * (size_t) nlocal);
+    if (any_shear) fref.resize(9 * (size_t) nlocal);
+    for (int i = 0; i < nlocal; i++) {
+      for (int c = 0; c < 3; c++) xref[3 * i + c] = x[i][c];
+      if (any_shear)
+        for (int c = 0; c < 9; c++) fref[9 * i + c] = defgrad[i][c];
+      vref[i] = vint[i];
+      pref[3 * i] = P[i];
+      pref[3 * i + 1] = Fs[i];
+      pref[3 * i + 2] = Ss[i];
+    }
+    ref_valid = 1;
+    ref_plan = plan_made;
+  }
+  rbelow_last = rbelow;
   double rmax_all;
   MPI_Allreduce(&rmax, &rmax_all, 1, MPI_DOUBLE, MPI_MAX, world);
   return rmax_all;
 }
 
+void FixPeriUnsatFracture::scan_bond(const PlanBond &b, size_t bi, int commit, int record,
+                                     const double *A, const double *B, const double *P,
+                                     const double *Fs, const double *Ss, double &rmax,
+                                     double &rbelow)
+{
+  double **x = atom->x;
+  tagint **partner = fix_bonds->partner;
+  double **r0 = fix_bonds->r0;
+  const double *const *work = fix_bonds->work;
+  const double *const *emech = fix_bonds->emech;
+  const double *const *tbond = fix_bonds->tbond;
+  const int i = b.i, k = b.k, j = b.j, kr = b.kr;
+  if (partner[i][k] <= 0) return;    // broken since planned
+  double wc = b.wc, sc = b.sc, gc = b.gc;
+  if (b.st0 > 0.0) {
+    // tensile strength sigma_t0 + S_r s (Bishop's effective stress, chi = S_r)
+    // over the stiffness: the critical stretch and tangential strain go
+    // as sigma_t / E, the fracture energy as sigma_t^2 / E
+    const double ft = 1.0 + 0.5 * (Ss[i] + Ss[j]) / b.st0;
+    const double fe = 0.5 * (Fs[i] + Fs[j]);
+    sc *= ft / fe;
+    gc *= ft / fe;
+    wc *= ft * ft / fe;
+  }
+
+  const double dx = x[j][0] - x[i][0], dy = x[j][1] - x[i][1], dz = x[j][2] - x[i][2];
+  const double r = std::sqrt(dx * dx + dy * dy + dz * dz);
+  const double rr = r0[i][k];
+  const double e = r - rr;
+  const double T = PairPeriUnsat::bond_force(b.om, rr, e, A[i] + A[j], B[i] + B[j]);
+  const double em = PairPeriUnsat::mechanical_extension(rr, e, P[i] + P[j]);
+  const double w = work[i][k] + 0.5 * (T + tbond[i][k]) * (em - emech[i][k]);
+  if (commit) {
+    fix_bonds->accept_state(i, k, w, em, T);
+    if (kr >= 0) fix_bonds->accept_state(j, kr, w, em, T);
+  }
+  // the energy and stretch criteria break bonds in tension only; the
+  // tangential one breaks a bond sliding across a crack whatever its
+  // normal part (the step faces of a zigzag crack slide under compression)
+  const double rw = (wc > 0.0 && em > 0.0) ? w / wc : 0.0;
+  const double rs = (sc > 0.0 && em > 0.0) ? em / (rr * sc) : 0.0;
+  const double pmean = 0.5 * (P[i] + P[j]);
+  ScreenRef *ref = record ? &sref[bi] : nullptr;
+  if (ref) {
+    // the screen's slopes: |d e_m| <= |d eta| and, with t = (I - n n^T) R^T
+    // eta, |d t| <= |d eta| + |dR| |eta| (doc/fix_peri_unsat_fracture.md)
+    ref->i = i;
+    ref->j = j;
+    ref->mix = INFINITY;    // until an upper bound of the ratio below is known
+    ref->a = ((sc > 0.0) ? 1.0 / (rr * sc) : 0.0) + ((gc > 0.0) ? 1.0 / (rr * gc) : 0.0);
+    ref->b = (gc > 0.0) ? r / (rr * gc) : 0.0;
+    ref->sig = 0.0;
+    if (gc > 0.0) {
+      const double *Fi = defgrad[i], *Fj = defgrad[j];
+      if (Fi[18] != 0.0 && Fj[18] != 0.0) {
+        double dsq = 0.0;
+        for (int c = 0; c < 9; c++) dsq += (Fj[c] - Fi[c]) * (Fj[c] - Fi[c]);
+        ref->sig = MAX(Fi[19], Fj[19]) - 0.5 * std::sqrt(dsq);
+      }
+    }
+  }
+  // the screen bounds a ratio that the work does not enter (the work is a
+  // path integral over the checks); without F at an end it evaluates too
+  const bool screenable = ref && wc <= 0.0 && (gc <= 0.0 || ref->sig > 0.0);
+  if (gc > 0.0) {
+    // a bond whose ratio is bounded below 1 does not break: its polar
+    // decomposition is left out (the margin covers the iteration's and
+    // the bound's round-off, about 1e-9 of a ratio)
+    const double tb = tangential_bound(i, j, rr, slots[b.s].xi);
+    if (tb >= 0.0) {
+      const double bound = MAX(rw, mixed_ratio(rs, tb / gc));
+      if (bound < 1.0 - 1.0e-6) {
+        // kept for the largest ratio only if it might exceed the exact
+        // ratios below 1 seen so far (those bonds are kept whatever the cutoff)
+        if (bound > rbelow) unresolved.push_back({bound, rw, rs, gc, pmean, rr, i, j});
+        if (screenable) ref->mix = bound;
+        return;
+      }
+    }
+  }
+  const double rt = (gc > 0.0) ? tangential_strain(i, j, rr, pmean) / gc : 0.0;
+  const double rmix = mixed_ratio(rs, rt);
+  if (screenable) ref->mix = MAX(0.0, rmix);
+  if (rw <= 0.0 && rmix <= 0.0) return;
+  const double rb = MAX(rw, rmix);
+  if (local) {
+    ratio[i][k] = rb;
+    if (kr >= 0) ratio[j][kr] = rb;
+  }
+  if (rb < 1.0) {
+    rbelow = MAX(rbelow, rb);
+  } else {
+    hits.push_back({i, k, rb});
+    if (kr >= 0) hits.push_back({j, kr, rb});
+  }
+  rmax = MAX(rmax, rb);
+}
+
+/* ----------------------------------------------------------------------
+   the screen: the planned bonds a check evaluates, into todo, and needf
+   (the points whose F they need); 0 if the check must evaluate every bond
+   (no reference of this plan and loads, or the screen would evaluate more
+   than half of the bonds).  With d_i = |x_i - x_i,ref|, m_i the largest d
+   over i and its intact partners and c_i = sum_k w_k |K_i^-1 xi_k|, a bond
+   i-j keeps |d eta| <= d_i + d_j and |F - F_ref| <= 2 m c at each end, so
+     ratio <= mix + a (d_i + d_j) + b 2 Phi / (2 sig - Phi),
+     Phi = (g_i + g_j) / 2 >= |dF_mean|,  g = 2 m c
+   (the polar factor's perturbation bound, as in the tangential bound, with
+   Weyl's bound sigma_min >= sig - Phi at the current state); a point that
+   lost a bond since the reference has g = infinity.  Collective.
+------------------------------------------------------------------------- */
+
+int FixPeriUnsatFracture::screen_select()
+{
+  const int nlocal = atom->nlocal, nall = nlocal + atom->nghost;
+  int ok = screen_on && ref_valid && ref_plan == plan_made && sref.size() == plan.size() &&
+      (int) vref.size() == nlocal;
+  if (ok) {
+    const double *P = pair->coef_P(), *Fs = pair->coef_F(), *Ss = pair->coef_S();
+    for (int i = 0; i < nlocal && ok; i++)
+      if (P[i] != pref[3 * i] || Fs[i] != pref[3 * i + 1] || Ss[i] != pref[3 * i + 2]) ok = 0;
+  }
+  int all_ok;
+  MPI_Allreduce(&ok, &all_ok, 1, MPI_INT, MPI_MIN, world);
+  if (!all_ok) {
+    ref_valid = 0;
+    return 0;
+  }
+
+  double **x = atom->x;
+  const int *type = atom->type;
+  grow_defgrad();
+  needf.assign(nall, 0.0);
+  dsh.assign(3 * (size_t) nall, 0.0);
+  gsh.assign(nall, 0.0);
+  for (int i = 0; i < nlocal; i++)
+    for (int c = 0; c < 3; c++) dsh[3 * i + c] = x[i][c] - xref[3 * i + c];
+  commvec = dsh.data();
+  comm_what = COMM_VEC3;
+  comm->forward_comm(this, 3);
+  comm_what = COMM_SCALAR;
+  if (any_shear) {
+    // F of every point with a tangential criterion (N K^-1, K^-1 kept from
+    // the reference while the point keeps its bonds), and |F - F_ref|
+    for (int i = 0; i < nlocal; i++) {
+      if (!shear_type[type[i]]) continue;
+      if (!point_F(i, 0, 1)) {
+        gsh[i] = INFINITY;
+        continue;
+      }
+      const double *F = defgrad[i], *F0 = &fref[9 * (size_t) i];
+      double q = 0.0;
+      for (int c = 0; c < 9; c++) q += (F[c] - F0[c]) * (F[c] - F0[c]);
+      gsh[i] = std::sqrt(q);
+    }
+    commvec = gsh.data();
+    comm->forward_comm(this, 1);
+  }
+
+  todo.clear();
+  for (size_t bi = 0; bi < sref.size(); bi++) {
+    const ScreenRef &r = sref[bi];
+    const double *ui = &dsh[3 * r.i], *uj = &dsh[3 * r.j];
+    const double ex = uj[0] - ui[0], ey = uj[1] - ui[1], ez = uj[2] - ui[2];
+    double bound = r.mix + r.a * std::sqrt(ex * ex + ey * ey + ez * ez);
+    if (r.b > 0.0) {
+      const double phi = 0.5 * (gsh[r.i] + gsh[r.j]);
+      const double den = 2.0 * r.sig - phi;
+      bound = (den > 0.0) ? bound + r.b * 2.0 * phi / den : INFINITY;
+    }
+    if (bound < 1.0 - 1.0e-6) continue;
+    todo.push_back(bi);
+    if (r.b > 0.0) needf[r.i] = needf[r.j] = 1.0;
+  }
+  bigint n[2] = {(bigint) todo.size(), (bigint) sref.size()}, nall_g[2];
+  MPI_Allreduce(n, nall_g, 2, MPI_LMP_BIGINT, MPI_SUM, world);
+  if (2 * nall_g[0] > nall_g[1]) return 0;    // a full check is as cheap, and a new reference
+  nscreened++;
+  nscreen_eval += nall_g[0];
+  nscreen_planned += nall_g[1];
+  // a ghost end's F is computed by its owner
+  if (any_shear) comm->reverse_comm(this, 1);
+  return 1;
+}
 
 /* ----------------------------------------------------------------------
    the scan's plan (see the header), made anew after the pair built its bond
@@ -549,6 +722,7 @@ void FixPeriUnsatFracture::update_plan()
     }
   }
   plan_builds = pair->cache_builds();
+  plan_made++;
   plan_nlocal = nlocal;
   plan_nghost = atom->nghost;
 }
@@ -600,16 +774,15 @@ double FixPeriUnsatFracture::bond_strength_factor(int i, int k, int itype, int j
 
 double FixPeriUnsatFracture::peek()
 {
-  return scan(0);
+  return scan(0, 0);
 }
 
-bigint FixPeriUnsatFracture::evaluate(int do_break, int all_at_once)
+bigint FixPeriUnsatFracture::evaluate(int do_break, int all_at_once, int screen)
 {
-  const double rmax_all = scan(1);
+  const double rmax_all = scan(1, screen && all_at_once);
   const int nlocal = atom->nlocal;
   const tagint *tag = atom->tag;
   const int *mask = atom->mask;
-  int *npartner = fix_bonds->npartner;
   tagint **partner = fix_bonds->partner;
 
   // pass 2: break the bonds past their criterion; with 'sequential b' only
@@ -620,24 +793,28 @@ bigint FixPeriUnsatFracture::evaluate(int do_break, int all_at_once)
   // advance in the same pass.
   const double cutoff = all_at_once ? 1.0 : MAX(1.0, (1.0 - band) * rmax_all);
   if (local && !all_at_once) neighbourhood_max();
+  // every cutoff is at least 1: only the bonds at or past their criterion
+  // (hits) may break, the largest ratio below 1 is the scan's
   bigint nb = 0;
-  double rkeep = 0.0;
-  for (int i = 0; i < nlocal; i++)
-    for (int k = 0; k < npartner[i]; k++) {
-      if (ratio[i][k] <= 0.0) continue;
-      double cut_ik = cutoff;
-      if (local && !all_at_once) {
-        const int j = fix_bonds->partner_index(i, k, "fix peri/unsat/fracture");
-        cut_ik = MAX(1.0, (1.0 - band) * MAX(mnear[i], mnear[j]));
-      }
-      const bool over = ratio[i][k] >= cut_ik;
-      if (do_break && over) {
-        const tagint jtag = partner[i][k];
-        if (fix_bonds->break_bond(i, k) && tag[i] < jtag) nb++;
-      } else {
-        rkeep = MAX(rkeep, ratio[i][k]);
-      }
+  double rkeep = rbelow_last;
+  std::sort(hits.begin(), hits.end(), [](const Hit &a, const Hit &b) {
+    return a.i < b.i || (a.i == b.i && a.k < b.k);
+  });
+  for (const Hit &h : hits) {
+    const int i = h.i, k = h.k;
+    double cut_ik = cutoff;
+    if (local && !all_at_once) {
+      const int j = fix_bonds->partner_index(i, k, "fix peri/unsat/fracture");
+      cut_ik = MAX(1.0, (1.0 - band) * MAX(mnear[i], mnear[j]));
     }
+    const bool over = h.ratio >= cut_ik;
+    if (do_break && over) {
+      const tagint jtag = partner[i][k];
+      if (fix_bonds->break_bond(i, k) && tag[i] < jtag) nb++;
+    } else {
+      rkeep = MAX(rkeep, h.ratio);
+    }
+  }
   // the bonds left unresolved are kept (ratio < 1): the largest ratio needs
   // the exact values of those whose bound exceeds the largest so far
   auto last = std::partition(unresolved.begin(), unresolved.end(),
@@ -853,6 +1030,12 @@ int FixPeriUnsatFracture::pack_forward_comm(int n, int *list, double *buf, int, 
       for (int c = 0; c < NDEFGRAD; c++) buf[m++] = defgrad[list[i]][c];
     return m;
   }
+  if (comm_what == COMM_VEC3) {
+    int m = 0;
+    for (int i = 0; i < n; i++)
+      for (int c = 0; c < 3; c++) buf[m++] = commvec[3 * list[i] + c];
+    return m;
+  }
   for (int i = 0; i < n; i++) buf[i] = commvec[list[i]];
   return n;
 }
@@ -865,7 +1048,25 @@ void FixPeriUnsatFracture::unpack_forward_comm(int n, int first, double *buf)
       for (int c = 0; c < NDEFGRAD; c++) defgrad[i][c] = buf[m++];
     return;
   }
+  if (comm_what == COMM_VEC3) {
+    int m = 0;
+    for (int i = first; i < first + n; i++)
+      for (int c = 0; c < 3; c++) commvec[3 * i + c] = buf[m++];
+    return;
+  }
   for (int i = 0; i < n; i++) commvec[first + i] = buf[i];
+}
+
+// the screen's needf of the ghosts, to their owners
+int FixPeriUnsatFracture::pack_reverse_comm(int n, int first, double *buf)
+{
+  for (int i = 0; i < n; i++) buf[i] = needf[first + i];
+  return n;
+}
+
+void FixPeriUnsatFracture::unpack_reverse_comm(int n, int *list, double *buf)
+{
+  for (int i = 0; i < n; i++) needf[list[i]] = MAX(needf[list[i]], buf[i]);
 }
 
 /* ----------------------------------------------------------------------
@@ -876,69 +1077,108 @@ void FixPeriUnsatFracture::unpack_forward_comm(int n, int first, double *buf)
    intact bonds do not span three dimensions, F is the identity across them.
 ------------------------------------------------------------------------- */
 
-void FixPeriUnsatFracture::deformation_gradients()
+void FixPeriUnsatFracture::deformation_gradients(int grad)
+{
+  grow_defgrad();
+  if (grad) kcache.assign(10 * (size_t) atom->nlocal, 0.0);
+  for (int i = 0; i < atom->nlocal; i++) point_gradient(i, grad, 0);
+  comm_what = COMM_DEFGRAD;
+  comm->forward_comm(this, NDEFGRAD);
+  comm_what = COMM_SCALAR;
+}
+
+void FixPeriUnsatFracture::grow_defgrad()
 {
   if (atom->nmax > ndefgrad) {
     ndefgrad = atom->nmax;
     memory->destroy(defgrad);
     memory->create(defgrad, ndefgrad, NDEFGRAD, "peri/unsat/fracture:defgrad");
   }
+}
+
+/* ----------------------------------------------------------------------
+   F, R and the bound of sigma_min of local point i into defgrad[i]
+   (point_F, then point_polar); with grad, also the point's K^-1 into
+   kcache; with cached, K^-1 from kcache if the point keeps the bonds of
+   the reference (the same numbers).  point_F returns 0 (and sets F[18] = 0)
+   where the point has no F
+------------------------------------------------------------------------- */
+
+void FixPeriUnsatFracture::point_gradient(int i, int grad, int cached)
+{
+  if (point_F(i, grad, cached)) point_polar(i);
+}
+
+int FixPeriUnsatFracture::point_F(int i, int grad, int cached)
+{
   double **x = atom->x;
-  const int *type = atom->type;
   const int *npartner = fix_bonds->npartner;
   tagint **partner = fix_bonds->partner;
-  for (int i = 0; i < atom->nlocal; i++) {
-    defgrad[i][18] = defgrad[i][19] = 0.0;
-    if (!shear_type[type[i]]) continue;    // no bond of this point has a tangential criterion
-    double K[9] = {0.0}, N[9] = {0.0};
-    const PlanSlot *ps = slots.data() + slot_start[i];
-    for (int k = 0; k < npartner[i]; k++) {
-      if (partner[i][k] <= 0) continue;
-      const double *xi = ps[k].xi;
-      const double w = ps[k].w;
-      const int j = ps[k].j;
-      const double eta[3] = {x[j][0] - x[i][0], x[j][1] - x[i][1], x[j][2] - x[i][2]};
-      for (int a = 0; a < 3; a++)
-        for (int b = 0; b < 3; b++) {
-          K[3 * a + b] += w * xi[a] * xi[b];
-          N[3 * a + b] += w * eta[a] * xi[b];
-        }
-    }
-    double Kinv[9], *F = defgrad[i];
-    F[18] = 0.0;
+  double *F = defgrad[i];
+  F[18] = F[19] = 0.0;
+  if (!shear_type[atom->type[i]]) return 0;    // no bond of this point has a tangential criterion
+  const PlanSlot *ps = slots.data() + slot_start[i];
+  double N[9] = {0.0}, Kinv[9], add = 0.0;
+  const bool reuse = cached && pair->intact_volume()[i] == vref[i];
+  if (reuse) {
+    for (int c = 0; c < 9; c++) Kinv[c] = kcache[10 * i + c];
+    add = kcache[10 * i + 9];
+    if (!(add >= 0.0)) return 0;    // no intact bond, or K singular at the reference
+  }
+  double K[9] = {0.0};
+  for (int k = 0; k < npartner[i]; k++) {
+    if (partner[i][k] <= 0) continue;
+    const double *xi = ps[k].xi;
+    const double w = ps[k].w;
+    const int j = ps[k].j;
+    const double eta[3] = {x[j][0] - x[i][0], x[j][1] - x[i][1], x[j][2] - x[i][2]};
+    for (int a = 0; a < 3; a++)
+      for (int b = 0; b < 3; b++) {
+        if (!reuse) K[3 * a + b] += w * xi[a] * xi[b];
+        N[3 * a + b] += w * eta[a] * xi[b];
+      }
+  }
+  if (!reuse) {
+    if (grad) kcache[10 * i + 9] = -1.0;
     if (!PeriUnsat::inverse3(K, Kinv, 1e-6)) {
       // the intact bonds do not span three dimensions (a point torn out of
       // its layer keeps bonds in a plane, or along a line): F is measured in
       // the directions they span and is the identity across them, by adding
       // beta s I to both K and N (s = tr K / 3, beta = 1e-10: the bias in the
       // spanned directions is O(beta))
-      const double add = 1.0e-10 * (K[0] + K[4] + K[8]) / 3.0;
-      if (!(add > 0.0)) continue;    // no intact bond at all
-      for (int c = 0; c < 9; c += 4) {
-        K[c] += add;
-        N[c] += add;
-      }
-      if (!PeriUnsat::inverse3(K, Kinv, 1e-30)) continue;
+      add = 1.0e-10 * (K[0] + K[4] + K[8]) / 3.0;
+      if (!(add > 0.0)) return 0;    // no intact bond at all
+      for (int c = 0; c < 9; c += 4) K[c] += add;
+      if (!PeriUnsat::inverse3(K, Kinv, 1e-30)) return 0;
     }
-    for (int a = 0; a < 3; a++)
-      for (int b = 0; b < 3; b++) {
-        double sum = 0.0;
-        for (int c = 0; c < 3; c++) sum += N[3 * a + c] * Kinv[3 * c + b];
-        F[3 * a + b] = sum;
-      }
-    if (PeriUnsat::polar_rotation(F, F + 9)) F[18] = 1.0;
-    // sigma_min(F) >= 1 / |F^-1|_2 >= 1 / |F^-1|_F (tangential_bound)
-    double Finv[9];
-    F[19] = 0.0;
-    if (PeriUnsat::inverse3(F, Finv, 1e-300)) {
-      double q = 0.0;
-      for (int c = 0; c < 9; c++) q += Finv[c] * Finv[c];
-      F[19] = 1.0 / std::sqrt(q);
+    if (grad) {
+      for (int c = 0; c < 9; c++) kcache[10 * i + c] = Kinv[c];
+      kcache[10 * i + 9] = add;
     }
   }
-  comm_what = COMM_DEFGRAD;
-  comm->forward_comm(this, NDEFGRAD);
-  comm_what = COMM_SCALAR;
+  if (add > 0.0)
+    for (int c = 0; c < 9; c += 4) N[c] += add;
+  for (int a = 0; a < 3; a++)
+    for (int b = 0; b < 3; b++) {
+      double sum = 0.0;
+      for (int c = 0; c < 3; c++) sum += N[3 * a + c] * Kinv[3 * c + b];
+      F[3 * a + b] = sum;
+    }
+  return 1;
+}
+
+void FixPeriUnsatFracture::point_polar(int i)
+{
+  double *F = defgrad[i];
+  F[18] = F[19] = 0.0;
+  if (PeriUnsat::polar_rotation(F, F + 9)) F[18] = 1.0;
+  // sigma_min(F) >= 1 / |F^-1|_2 >= 1 / |F^-1|_F (tangential_bound)
+  double Finv[9];
+  if (PeriUnsat::inverse3(F, Finv, 1e-300)) {
+    double q = 0.0;
+    for (int c = 0; c < 9; c++) q += Finv[c] * Finv[c];
+    F[19] = 1.0 / std::sqrt(q);
+  }
 }
 
 /* ----------------------------------------------------------------------

@@ -34,17 +34,26 @@ class FixPeriUnsatFracture : public Fix, public PeriUnsatBreaking {
   double compute_vector(int) override;
   int pack_forward_comm(int, int *, double *, int, int *) override;
   void unpack_forward_comm(int, int, double *) override;
+  int pack_reverse_comm(int, int, double *) override;
+  void unpack_reverse_comm(int, int *, double *) override;
 
   // accumulate the bond work of the current (accepted) state and, if
   // do_break, break the bonds past their criterion: all of them if
   // all_at_once, else those within the sequential band of the most critical
   // one.  Returns the number of bonds broken (global, each counted once).
-  // Collective.
-  bigint evaluate(int do_break, int all_at_once) override;
+  // With screen (and all_at_once), only the bonds that the screen's bound
+  // does not keep below their criterion are evaluated.  Collective.
+  bigint evaluate(int do_break, int all_at_once, int screen) override;
   // the largest criterion ratio of the intact bonds at the current state, as
   // evaluate() would see it, without accepting the state.  Collective.
   double peek() override;
   bigint broken_total() const override { return nbroken_total; }
+  void screen_counts(bigint &checks, bigint &evaluated, bigint &planned) const override
+  {
+    checks = nscreened;
+    evaluated = nscreen_eval;
+    planned = nscreen_planned;
+  }
 
   bigint nbroken_total;    // broken bonds in the system (each counted once)
   bigint nbroken_last;     // broken by the last evaluate()
@@ -62,8 +71,14 @@ class FixPeriUnsatFracture : public Fix, public PeriUnsatBreaking {
   double **st0;     // its sigma_t0, the tensile strength at saturation (pressure)
   bigint seed;      // seed of the per-bond strength factors
   double band;      // break bonds with ratio >= max(1, (1 - band) * max ratio); 1 = all
-  double **ratio;   // scratch: criterion ratio of each bond at this evaluation
+  double **ratio;   // scratch: criterion ratio of each bond at this evaluation (select local)
   int nratio_rows, nratio_cols;
+  struct Hit {
+    int i, k;
+    double ratio;
+  };
+  std::vector<Hit> hits;    // the slots of the bonds at or past their criterion at this scan
+  double rbelow_last;       // the scan's largest ratio below 1 (this rank)
   // per bond slot (i, k), the same shape as ratio: the strength factor of
   // the bond, kept with the partner tag it was drawn for (sfowner[i]: the
   // tag of atom i then), which gives the same number as drawing afresh
@@ -99,6 +114,7 @@ class FixPeriUnsatFracture : public Fix, public PeriUnsatBreaking {
   std::vector<PlanSlot> slots;
   std::vector<PlanBond> plan;
   bigint plan_builds;    // the pair's cache_builds() when planned; -1 = plan anew
+  bigint plan_made;      // plans made so far (the screen's reference names its plan)
   int plan_nlocal, plan_nghost;
   void update_plan();
   int local;        // 1: the max ratio is that of the bond's neighbourhood, not the system's
@@ -126,7 +142,12 @@ class FixPeriUnsatFracture : public Fix, public PeriUnsatBreaking {
 
   void hold_isolated();
   void neighbourhood_max();
-  void deformation_gradients();
+  // F of every local point, sent to the ghosts; with grad, also kcache
+  void deformation_gradients(int grad);
+  void grow_defgrad();
+  void point_gradient(int i, int grad, int cached);
+  int point_F(int i, int grad, int cached);
+  void point_polar(int i);
   double tangential_strain(int i, int j, double r0, double pmean) const;
   double tangential_bound(int i, int j, double r0, const double *xi) const;
   // the bonds whose tangential strain a scan left out: an upper bound of
@@ -137,7 +158,49 @@ class FixPeriUnsatFracture : public Fix, public PeriUnsatBreaking {
     int i, j;
   };
   std::vector<Unresolved> unresolved;
-  double scan(int commit);
+  // scan: evaluate the bonds at the current state (commit: accept it); with
+  // screen, those the screen's bound does not decide (see below)
+  double scan(int commit, int screen);
+  // what scan evaluates of bond b of the plan (its index bi): criterion
+  // ratio into ratio[][], work and state accepted with commit; with record,
+  // the bond's reference for the screen (sref[bi])
+  void scan_bond(const PlanBond &b, size_t bi, int commit, int record, const double *A,
+                 const double *B, const double *P, const double *Fs, const double *Ss,
+                 double &rmax, double &rbelow);
+
+  // the screen.  An evaluation without screen that accepts its state (a
+  // reference) keeps per local point its position, intact volume and
+  // per-point load coefficients, and per planned bond an upper bound of its
+  // ratio there and the slopes of a bound of the ratio's change with the
+  // displacements since then.  A later screened check evaluates only the
+  // bonds whose bound reaches 1 - 1e-6 (and those with an energy criterion,
+  // whose work is a path integral); see doc/fix_peri_unsat_fracture.md.
+  // The reference lasts while the plan, the loads (suction) and the point's
+  // bonds are those of the reference; a bond at a point that lost a bond
+  // since then is evaluated.
+  int screen_on;        // keyword screen yes|no
+  struct ScreenRef {
+    int i, j;           // the plan's ends
+    double mix;         // upper bound of the ratio at the reference; INFINITY: evaluate
+    double a;           // 1/(r0 s_c) + 1/(r0 gamma_c): slope in |delta eta|
+    double b;           // |eta| / (r0 gamma_c) at the reference: slope in |delta R|
+    double sig;         // lower bound of sigma_min((F_i + F_j)/2) at the reference
+  };
+  std::vector<ScreenRef> sref;
+  int ref_valid;                           // 1: sref and the per-point reference hold
+  bigint ref_plan;                         // plan_made of the reference
+  std::vector<double> xref, vref, pref;    // per local point: position (3), intact volume,
+                                           // load coefficients P, F, S (3)
+  std::vector<double> fref;     // per local point: F at the reference (9)
+  std::vector<double> kcache;   // per local point: K^-1 (9) and the regularisation added to
+                                // K and N (-1: no F) at the reference
+  std::vector<double> dsh, gsh, needf;    // per point (local + ghost): x - x_ref (3), the
+                                          // bound of |F - F_ref|, 1 if F is needed
+  std::vector<size_t> todo;                // the plan's bonds a screened check evaluates
+  bigint nscreened, nscreen_eval, nscreen_planned;    // screened checks, bonds evaluated
+                                                      // in them and planned there (global)
+  int screen_select();    // the screen's bonds into todo; 0 if the check must be full
+
   int reference_bond(int i, int k, double *xi, double &w) const;
   void reference_vector(int i, int j, double *xi) const;
   bigint break_loose();    // the loose-point rule; bonds broken here (each counted once)
@@ -154,7 +217,7 @@ class FixPeriUnsatFracture : public Fix, public PeriUnsatBreaking {
   double draw_factor(uint64_t a, uint64_t b, int kind, double p) const;
   enum { SCATTER_NONE = 0, SCATTER_WEIBULL = 1, SCATTER_NORMAL = 2 };
   enum { STRENGTH_STRETCH = 0, STRENGTH_BISHOP = 1 };
-  enum { COMM_SCALAR = 0, COMM_DEFGRAD = 1 };
+  enum { COMM_SCALAR = 0, COMM_DEFGRAD = 1, COMM_VEC3 = 2 };
   static constexpr int NDEFGRAD = 20;
   bigint count_broken();
 };

@@ -499,20 +499,35 @@ double *PairPeriUnsat::thread_buffer(int nth, int width, int nlocal)
 void PairPeriUnsat::theta_range(int lo, int hi, double *th)
 {
   const int nlocal = atom->nlocal;
-  const double *vfrac = atom->vfrac;
-  const double *xx = atom->x[0];    // atom->x is one contiguous block
+  const double *__restrict vfrac = atom->vfrac;
+  const double *__restrict xx = atom->x[0];    // atom->x is one contiguous block
+  const int *__restrict jb = bj;
+  const double *__restrict r0b = br0;
+  const double *__restrict wv = bwv;
+  double *__restrict eb = be;
+  double *__restrict rinv = brinv;
   for (int i = lo; i < hi; i++) {
     const double xi = xx[3 * i], yi = xx[3 * i + 1], zi = xx[3 * i + 2];
     const double Vi = vfrac[i];
-    double thi = 0.0;
-    for (int b = bstart[i]; b < bstart[i + 1]; b++) {
-      const int j = bj[b];
+    const int b0 = bstart[i], b1 = bstart[i + 1];
+    // the lengths first, in a loop of its own without stores to atoms, so
+    // that the compiler can take the square roots and divisions in vector
+    // registers; then the sums in the order of the bonds
+    for (int b = b0; b < b1; b++) {
+      const int j = jb[b];
       const double dx = xx[3 * j] - xi, dy = xx[3 * j + 1] - yi, dz = xx[3 * j + 2] - zi;
-      const double r = std::sqrt(dx * dx + dy * dy + dz * dz);
-      const double e = r - br0[b];
-      be[b] = e;
-      brinv[b] = (r > 0.0) ? 1.0 / r : 0.0;
-      const double c = bwv[b] * br0[b] * e;
+      eb[b] = dx * dx + dy * dy + dz * dz;
+    }
+    for (int b = b0; b < b1; b++) {
+      const double r = std::sqrt(eb[b]);
+      eb[b] = r - r0b[b];
+      // 1 / inf = 0 where two points coincide
+      rinv[b] = 1.0 / ((r > 0.0) ? r : HUGE_VAL);
+    }
+    double thi = 0.0;
+    for (int b = b0; b < b1; b++) {
+      const int j = jb[b];
+      const double c = wv[b] * r0b[b] * eb[b];
       thi += c * vfrac[j];
       if (j < nlocal) th[j] += c * Vi;
     }

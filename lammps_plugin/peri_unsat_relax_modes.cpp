@@ -12,6 +12,7 @@
 #include "atom.h"
 #include "pair_peri_unsat.h"
 #include "peri_unsat_precond.h"
+#include "peri_unsat_stepping.h"
 #include "timer.h"
 #include "update.h"
 
@@ -383,6 +384,7 @@ class Dynamic : public RelaxMode {
   {
     dyn = own_integrator<FixPeriUnsatDynamics>(lmp, "PERI_UNSAT_DYNAMICS", "dynamic integrates");
     dyn->configure(mass_kind, safety);
+    screen_counts(screen0);
   }
 
   std::string header() const override
@@ -399,9 +401,15 @@ class Dynamic : public RelaxMode {
   void finish() override
   {
     if (!dyn) return;    // a later run of the user's must not integrate with it
-    if (comm->me == 0)
+    bigint now[3];
+    screen_counts(now);
+    if (comm->me == 0) {
       utils::logmesg(lmp, "peri/unsat/relax: mode dynamic: masses made anew {} times between "
                      "bond checks, for contacts that engaged outside their bound\n", dyn->nrenew);
+      const bigint n = now[0] - screen0[0], ev = now[1] - screen0[1], pl = now[2] - screen0[2];
+      utils::logmesg(lmp, "peri/unsat/relax: mode dynamic: {} bond checks screened, evaluating "
+                     "{:.1f} % of their planned bonds\n", n, pl > 0 ? 100.0 * ev / pl : 0.0);
+    }
     modify->delete_fix("PERI_UNSAT_DYNAMICS");
     dyn = nullptr;
   }
@@ -411,6 +419,17 @@ class Dynamic : public RelaxMode {
   int mass_kind = FixPeriUnsatDynamics::ADR;
   double safety = 0.9;
   FixPeriUnsatDynamics *dyn = nullptr;
+  bigint screen0[3] = {0, 0, 0};    // the breakers' screen counts at setup
+
+  void screen_counts(bigint *out) const
+  {
+    out[0] = out[1] = out[2] = 0;
+    for (auto *b : run.breakers) {
+      bigint c[3];
+      b->screen_counts(c[0], c[1], c[2]);
+      for (int q = 0; q < 3; q++) out[q] += c[q];
+    }
+  }
 
   /* damped dynamics from the current positions (a fresh start of the
      motion), bonds checked every 'check' steps and broken when past their
@@ -445,7 +464,10 @@ class Dynamic : public RelaxMode {
         error->all(FLERR, "peri/unsat/relax: the force norm is not finite in mode dynamic; "
                        "the load or the material gives no finite equilibrium");
       const bool settled = st.fnorm <= ftol_abs && dyn->motion_force() <= ftol_abs;
-      const bigint nb = run.break_bonds(1);
+      // a check on the way may leave out the bonds a bound keeps below their
+      // criterion; the check of a settled state, which may end the load
+      // step, evaluates every bond (its history and f_ID[4] are exact)
+      const bigint nb = run.break_bonds(1, settled ? 0 : 1);
       sp.passes++;
       if (nb > 0) {
         sp.broken += nb;

@@ -51,11 +51,17 @@ class PeriUnsatBreaking {
   // accumulate the bond history of the current (accepted) state and, if
   // do_break, break the bonds past their criterion (all of them, or a band
   // of the most critical if not all_at_once); the number broken.  It leaves
-  // the pair's state (compute_state) that of the current positions and bonds
-  virtual bigint evaluate(int do_break, int all_at_once) = 0;
+  // the pair's state (compute_state) that of the current positions and bonds.
+  // With screen, bonds that a bound keeps below their criterion since the
+  // last evaluation without screen may be left out (all_at_once only; which
+  // bonds break is the same, their history is accumulated where evaluated)
+  virtual bigint evaluate(int do_break, int all_at_once, int screen) = 0;
   // the largest criterion ratio of the intact bonds, without accepting
   virtual double peek() = 0;
   virtual bigint broken_total() const = 0;    // broken bonds in the system (not collective)
+  // screened evaluations so far, the bonds they evaluated and the bonds
+  // planned in them (global sums, not collective)
+  virtual void screen_counts(bigint &checks, bigint &evaluated, bigint &planned) const = 0;
 
  protected:
   ~PeriUnsatBreaking() = default;    // not owned through the role

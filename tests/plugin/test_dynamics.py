@@ -252,6 +252,44 @@ def test_dynamic_cracks_on_one_and_two_ranks_and_across_a_restart(rundir, mass):
         mode_text=f"mass {mass}")
 
 
+def screened_bar(rule, screen, dump):
+    """The notched bar in mode dynamic (checks every 3 steps, block masses)
+    with the criteria `rule` for soil bonds and the fracture fix's screen."""
+    text = notched_bar_input(dump=dump).replace("pair 1 1 energy 8.0", f"pair 1 1 {rule}")
+    text = text.replace("peri/unsat/relax 20\n",
+                        "peri/unsat/relax 20 mode dynamic check 3 mass block\n")
+    return text.replace("pair 1 2 energy off stretch off",
+                        f"pair 1 2 energy off stretch off screen {screen}")
+
+
+# the first bar cracks in tension (the screen's stretch slope decides), the
+# second by the tangential criterion (its rotation term decides: without it
+# 2,679 bonds break instead of 2,696)
+@pytest.mark.parametrize("rule", ["energy off stretch 6e-5 shear 9e-5",
+                                  "energy off stretch 1e-4 shear 3e-5"])
+def test_screened_checks_break_the_bonds_of_full_checks(rundir, rule):
+    """A screened check leaves out only the bonds its bound keeps below their
+    criterion, so the run is the run of full checks to the last bit (every
+    position, every damage), while most checks are screened and evaluate a
+    small share of the bonds.  Fails with the bound's stretch slope left out
+    (the first rule: 455 bonds instead of 458) or its rotation term (the
+    second)."""
+    out = {}
+    for screen in ("yes", "no"):
+        p = run_lmp(screened_bar(rule, screen, f"{screen}.dump"), rundir, name=f"in.{screen}")
+        assert p.returncode == 0, p.stdout[-2000:]
+        line = next(ln for ln in p.stdout.splitlines() if "bond checks screened" in ln)
+        table = relax_table(p.stdout)
+        out[screen] = (table, int(line.split("dynamic: ")[1].split()[0]),
+                       float(line.split("evaluating ")[1].split()[0]),
+                       (rundir / f"{screen}.dump").read_bytes())
+    yes, no = out["yes"], out["no"]
+    assert yes[0][-1]["total"] > 300 and yes[0] == no[0]
+    assert yes[3] == no[3]
+    assert no[1] == 0 and yes[1] > 0.5 * sum(r["passes"] for r in yes[0])
+    assert yes[2] < 40.0, yes[2]    # 9 % and 31 %
+
+
 def test_dstress_sub_steps_by_hand(rundir):
     """One load step 0 -> 20 kPa, van Genuchten sa 20 kPa, n 2:
     S_r s = 20 t / sqrt(1 + t^2) kPa at t = s / 20 kPa.  The fewest equal
