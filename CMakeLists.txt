@@ -93,8 +93,8 @@ target_link_libraries(peri_unsatplugin PRIVATE lammps_headers)
 target_compile_options(peri_unsatplugin PRIVATE -Wall -Wextra -Wno-unused-parameter)
 # no errno from sqrt and no floating-point traps: the compiler may then take
 # the bond lengths' square roots and divisions in vector registers.  Neither
-# changes a result (IEEE operations, rounding and order are kept: no
-# -ffast-math, no contraction into fused multiply-adds beyond the target's)
+# changes a result: every operation, its rounding and its order stay as
+# written (no -ffast-math)
 target_compile_options(peri_unsatplugin PRIVATE -fno-math-errno -fno-trapping-math)
 # OpenMP (pair_style peri/unsat/omp): compiled with -fopenmp, linked to the
 # OpenMP runtime the wheel's liblammps already loads, so that the process has

@@ -92,6 +92,8 @@ CASES = {
                      "seed -3 must be >= 0"),
     "fracture_select": (peri_input(extra="fix c all peri/unsat/fracture select near pair 1 1 energy 1"),
                         "select 'near' must be global or local"),
+    "fracture_screen": (peri_input(extra="fix c all peri/unsat/fracture screen maybe pair 1 1 energy 1"),
+                        "screen 'maybe' must be yes or no"),
     "relax_unconverged": (peri_input(extra="peri/unsat/relax 1 unconverged maybe"),
                           "unconverged 'maybe' must be stop or continue"),
     "relax_budget": (peri_input(extra="peri/unsat/relax 1 budget 0"),
