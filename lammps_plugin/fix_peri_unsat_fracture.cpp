@@ -554,16 +554,16 @@ void FixPeriUnsatFracture::scan_bond(const PlanBond &b, size_t bi, int commit, i
 
 /* ----------------------------------------------------------------------
    the screen: the planned bonds a check evaluates, into todo, and needf
-   (the points whose F they need); 0 if the check must evaluate every bond
-   (no reference of this plan and loads, or the screen would evaluate more
-   than half of the bonds).  With d_i = |x_i - x_i,ref|, m_i the largest d
-   over i and its intact partners and c_i = sum_k w_k |K_i^-1 xi_k|, a bond
-   i-j keeps |d eta| <= d_i + d_j and |F - F_ref| <= 2 m c at each end, so
-     ratio <= mix + a (d_i + d_j) + b 2 Phi / (2 sig - Phi),
-     Phi = (g_i + g_j) / 2 >= |dF_mean|,  g = 2 m c
-   (the polar factor's perturbation bound, as in the tangential bound, with
-   Weyl's bound sigma_min >= sig - Phi at the current state); a point that
-   lost a bond since the reference has g = infinity.  Collective.
+   (the points whose rotation they need); 0 if the check must evaluate every
+   bond (no reference of this plan and loads, or the screen would evaluate
+   more than half of the bonds).  It computes F of every point with a
+   tangential criterion (K^-1 of the reference while the point keeps its
+   bonds, anew where it lost one), g_i = |F_i - F_i,ref|_F, and per bond
+     ratio <= mix + a |d eta| + b 2 Phi / (2 sig - Phi),
+     d eta = (x_j - x_j,ref) - (x_i - x_i,ref),  Phi = (g_i + g_j) / 2 >= |dF_mean|
+   (|d e_m| <= |d eta|; the polar factor's perturbation bound, as in the
+   tangential bound, with Weyl's bound sigma_min >= sig - Phi at the current
+   state; infinite where 2 sig <= Phi or an end has no F).  Collective.
 ------------------------------------------------------------------------- */
 
 int FixPeriUnsatFracture::screen_select()

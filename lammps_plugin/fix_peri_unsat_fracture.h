@@ -169,15 +169,15 @@ class FixPeriUnsatFracture : public Fix, public PeriUnsatBreaking {
                  double &rmax, double &rbelow);
 
   // the screen.  An evaluation without screen that accepts its state (a
-  // reference) keeps per local point its position, intact volume and
-  // per-point load coefficients, and per planned bond an upper bound of its
-  // ratio there and the slopes of a bound of the ratio's change with the
-  // displacements since then.  A later screened check evaluates only the
-  // bonds whose bound reaches 1 - 1e-6 (and those with an energy criterion,
-  // whose work is a path integral); see doc/fix_peri_unsat_fracture.md.
-  // The reference lasts while the plan, the loads (suction) and the point's
-  // bonds are those of the reference; a bond at a point that lost a bond
-  // since then is evaluated.
+  // reference) keeps per local point its position, F, K^-1, intact volume
+  // and load coefficients, and per planned bond an upper bound of its ratio
+  // there and the slopes of a bound of the ratio's change with the relative
+  // displacement of its ends and the change of their F since then.  A later
+  // screened check evaluates only the bonds whose bound reaches 1 - 1e-6
+  // (and those with an energy criterion, whose work is a path integral); see
+  // doc/fix_peri_unsat_fracture.md.  The reference lasts while the plan and
+  // the loads (suction) are those of the reference; a point that lost a bond
+  // since then has its K^-1 and F computed anew.
   int screen_on;        // keyword screen yes|no
   struct ScreenRef {
     int i, j;           // the plan's ends
@@ -194,8 +194,8 @@ class FixPeriUnsatFracture : public Fix, public PeriUnsatBreaking {
   std::vector<double> fref;     // per local point: F at the reference (9)
   std::vector<double> kcache;   // per local point: K^-1 (9) and the regularisation added to
                                 // K and N (-1: no F) at the reference
-  std::vector<double> dsh, gsh, needf;    // per point (local + ghost): x - x_ref (3), the
-                                          // bound of |F - F_ref|, 1 if F is needed
+  std::vector<double> dsh, gsh, needf;    // per point (local + ghost): x - x_ref (3),
+                                          // |F - F_ref|_F, 1 if its rotation is needed
   std::vector<size_t> todo;                // the plan's bonds a screened check evaluates
   bigint nscreened, nscreen_eval, nscreen_planned;    // screened checks, bonds evaluated
                                                       // in them and planned there (global)
