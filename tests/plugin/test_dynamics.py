@@ -235,12 +235,13 @@ def test_dynamic_reaches_the_minimisers_equilibrium(rundir):
         assert max(r["fevals"] for r in rows[2:]) <= 50, rows
 
 
-def dynamic_bar(relax_steps=20, mass="adr", **kw):
+def dynamic_bar(relax_steps=20, mass="adr", check=5, **kw):
     """The notched bar of test_fracture in mode dynamic."""
     text = notched_bar_input(relax_steps=relax_steps, **kw)
     old = f"peri/unsat/relax {relax_steps}\n"
     assert old in text
-    return text.replace(old, f"peri/unsat/relax {relax_steps} mode dynamic check 5 mass {mass}\n")
+    return text.replace(old, f"peri/unsat/relax {relax_steps} mode dynamic check {check} "
+                        f"mass {mass}\n")
 
 
 @pytest.mark.mpi
@@ -252,14 +253,19 @@ def test_dynamic_cracks_on_one_and_two_ranks_and_across_a_restart(rundir, mass):
         mode_text=f"mass {mass}")
 
 
-def screened_bar(rule, screen, dump):
-    """The notched bar in mode dynamic (checks every 3 steps, block masses)
-    with the criteria `rule` for soil bonds and the fracture fix's screen."""
-    text = notched_bar_input(dump=dump).replace("pair 1 1 energy 8.0", f"pair 1 1 {rule}")
-    text = text.replace("peri/unsat/relax 20\n",
-                        "peri/unsat/relax 20 mode dynamic check 3 mass block\n")
+def with_screen(text, rule, screen):
+    """A notched bar's input with the criteria `rule` for soil bonds and the
+    fracture fix's screen."""
+    assert "pair 1 1 energy 8.0" in text
+    text = text.replace("pair 1 1 energy 8.0", f"pair 1 1 {rule}")
     return text.replace("pair 1 2 energy off stretch off",
                         f"pair 1 2 energy off stretch off screen {screen}")
+
+
+def screened_bar(rule, screen, **kw):
+    """The notched bar in mode dynamic (checks every 3 steps, block masses)
+    with the criteria `rule` and the screen."""
+    return with_screen(dynamic_bar(mass="block", check=3, **kw), rule, screen)
 
 
 # the first bar cracks in tension (the screen's stretch slope decides), the
@@ -276,7 +282,8 @@ def test_screened_checks_break_the_bonds_of_full_checks(rundir, rule):
     second)."""
     out = {}
     for screen in ("yes", "no"):
-        p = run_lmp(screened_bar(rule, screen, f"{screen}.dump"), rundir, name=f"in.{screen}")
+        p = run_lmp(screened_bar(rule, screen, dump=f"{screen}.dump"), rundir,
+                    name=f"in.{screen}")
         assert p.returncode == 0, p.stdout[-2000:]
         line = next(ln for ln in p.stdout.splitlines() if "bond checks screened" in ln)
         table = relax_table(p.stdout)
@@ -288,6 +295,19 @@ def test_screened_checks_break_the_bonds_of_full_checks(rundir, rule):
     assert yes[3] == no[3]
     assert no[1] == 0 and yes[1] > 0.5 * sum(r["passes"] for r in yes[0])
     assert yes[2] < 40.0, yes[2]    # 9 % and 31 %
+
+
+@pytest.mark.mpi
+def test_screened_checks_on_one_and_two_ranks_and_across_a_restart(rundir):
+    """The tangential bar with screened checks: the same cracks on 1 and 2
+    ranks (a ghost end's F is computed by its owner for the checks that need
+    it) and after a restart (which keeps no reference: its first check is full)."""
+    rule = "energy off stretch 1e-4 shear 3e-5"
+    ranks_and_restart_agree(
+        rundir, lambda **kw: screened_bar(rule, "yes", **kw),
+        with_screen(notched_bar_continuation("peri/unsat/relax 16 mode dynamic check 3 mass block"),
+                    rule, "yes"),
+        mode_text="bond checks screened")
 
 
 def test_dstress_sub_steps_by_hand(rundir):
