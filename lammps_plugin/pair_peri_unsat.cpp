@@ -536,6 +536,46 @@ void PairPeriUnsat::theta_range(int lo, int hi, double *th)
 }
 
 /* ----------------------------------------------------------------------
+   pass 2 without energy or virial (most evaluations): force_range's forces,
+   the same operations in the same order, in a loop the compiler can keep in
+   registers
+------------------------------------------------------------------------- */
+
+void PairPeriUnsat::force_range_plain(int lo, int hi, double *__restrict fo)
+{
+  const int nlocal = atom->nlocal;
+  const double *__restrict vfrac = atom->vfrac;
+  const double *__restrict xx = atom->x[0];
+  const int *__restrict jb = bj;
+  const double *__restrict eb = be, *__restrict r0v = br0, *__restrict wv = bwv,
+               *__restrict rinv = brinv, *__restrict cA = coefA, *__restrict cB = coefB;
+  for (int i = lo; i < hi; i++) {
+    const double xi = xx[3 * i], yi = xx[3 * i + 1], zi = xx[3 * i + 2];
+    const double Ai = cA[i], Bi = cB[i], Vi = vfrac[i];
+    double fx = 0.0, fy = 0.0, fz = 0.0;
+    const int b1 = bstart[i + 1];
+    for (int b = bstart[i]; b < b1; b++) {
+      const int j = jb[b];
+      const double wVV = wv[b] * Vi * vfrac[j];
+      const double s = bond_force(wVV, r0v[b], eb[b], Ai + cA[j], Bi + cB[j]) * rinv[b];
+      const double sx = s * (xx[3 * j] - xi), sy = s * (xx[3 * j + 1] - yi),
+                   sz = s * (xx[3 * j + 2] - zi);
+      fx += sx;
+      fy += sy;
+      fz += sz;
+      if (j < nlocal) {
+        fo[3 * j] -= sx;
+        fo[3 * j + 1] -= sy;
+        fo[3 * j + 2] -= sz;
+      }
+    }
+    fo[3 * i] += fx;
+    fo[3 * i + 1] += fy;
+    fo[3 * i + 2] += fz;
+  }
+}
+
+/* ----------------------------------------------------------------------
    pass 2 over the local atoms [lo, hi): bond forces nu V_i V_j (t_ij + t_ji)
    along the bond into fo (3 per atom), the deviatoric sums into dev (eflag),
    the per-atom virial into va (6 per atom, vflag_atom), the global virial into v
@@ -544,6 +584,10 @@ void PairPeriUnsat::theta_range(int lo, int hi, double *th)
 void PairPeriUnsat::force_range(int lo, int hi, int eflag, int vflag, double *fo, double *dev,
                                 double *va, double *v)
 {
+  if (!eflag && !vflag) {
+    force_range_plain(lo, hi, fo);
+    return;
+  }
   const int nlocal = atom->nlocal;
   const double *vfrac = atom->vfrac;
   const double *xx = atom->x[0];

@@ -228,6 +228,7 @@ class PairPeriUnsat : public Pair {
   void theta_range(int lo, int hi, double *th);
   void force_range(int lo, int hi, int eflag, int vflag, double *fo, double *dev, double *va,
                    double *v);
+  void force_range_plain(int lo, int hi, double *fo);
 
   enum { COMM_COEF = 0, COMM_STIFF = 1, COMM_BLOCK = 2 };
   int comm_mode;          // what the forward/reverse communication carries (COMM_*)
