@@ -741,24 +741,16 @@ void PairPeriUnsat::compute_contact()
   double **x = atom->x;
   double **f = atom->f;
   const double *vfrac = atom->vfrac;
-  const tagint *tag = atom->tag;
   const int nlocal = atom->nlocal;
   const int newton_pair = force->newton_pair;
-  const int *npartner = fix_bonds->npartner;
-  tagint **partner = fix_bonds->partner;
 
-  contact_candidates();
-  const int ncand = static_cast<int>(cpair.size() / 2);
-  for (int c = 0; c < ncand; c++) {
+  for (const int c : contact_unbonded()) {
     {
       const int i = cpair[2 * c], j = cpair[2 * c + 1];
       const double delx = x[i][0] - x[j][0], dely = x[i][1] - x[j][1], delz = x[i][2] - x[j][2];
       const double rsq = delx * delx + dely * dely + delz * delz;
       const double d = cdist[c];
       if (rsq >= d * d) continue;
-      bool bonded = false;
-      for (int k = 0; k < npartner[i] && !bonded; k++) bonded = (partner[i][k] == tag[j]);
-      if (bonded) continue;
       if (ccounted_version != cpair_version || !ccounted[c]) ncontact_outside++;
       const double r = std::sqrt(rsq);
       const double gap = 1.0 - r / d;
@@ -794,8 +786,12 @@ void PairPeriUnsat::contact_candidates()
   const int periodic = domain->xperiodic || domain->yperiodic || domain->zperiodic;
   const double dmax = 2.0 * r_sh;
   const double reach = 1.1 * 2.0 * r_sh + 2.0 * neighbor->skin, reachsq = reach * reach;
+  const tagint *tag = atom->tag;
+  const int *npartner = fix_bonds->npartner;
+  tagint **partner = fix_bonds->partner;
   cpair.clear();
   cdist.clear();
+  cslot.clear();
   cpair_version++;
   for (int ii = 0; ii < list->inum; ii++) {
     const int i = list->ilist[ii];
@@ -810,11 +806,38 @@ void PairPeriUnsat::contact_candidates()
       cpair.push_back(i);
       cpair.push_back(j);
       cdist.push_back(MIN(0.9 * std::sqrt(d0[0] * d0[0] + d0[1] * d0[1] + d0[2] * d0[2]), dmax));
+      int slot = -1;
+      for (int k = 0; k < npartner[i] && slot < 0; k++)
+        if (partner[i][k] == tag[j] || partner[i][k] == -tag[j]) slot = k;
+      cslot.push_back(slot);
     }
   }
   cpair_list = list;
   cpair_builds = ncache_builds;
   cpair_inum = list->inum;
+  cfree_version = -1;
+}
+
+/* ----------------------------------------------------------------------
+   the contact candidates without an intact bond (an intact bond keeps a
+   pair out of contact), in the candidates' order: made anew from the slots
+   whenever a bond broke since (a partner entry of a broken bond is the
+   negative tag)
+------------------------------------------------------------------------- */
+
+const std::vector<int> &PairPeriUnsat::contact_unbonded()
+{
+  contact_candidates();
+  if (cfree_version == fix_bonds->bond_version) return cfree;
+  tagint **partner = fix_bonds->partner;
+  const int ncand = static_cast<int>(cslot.size());
+  cfree.clear();
+  for (int c = 0; c < ncand; c++) {
+    const int k = cslot[c];
+    if (k < 0 || partner[cpair[2 * c]][k] <= 0) cfree.push_back(c);
+  }
+  cfree_version = fix_bonds->bond_version;
+  return cfree;
 }
 
 /* ----------------------------------------------------------------------
@@ -1482,11 +1505,8 @@ void PairPeriUnsat::stiffness_bound(double *kout, double *blocks, bool record)
 
   if (contact_on) {
     double **x = atom->x;
-    const tagint *tag = atom->tag;
     const int newton_pair = force->newton_pair;
-    const int *npartner = fix_bonds->npartner;
-    tagint **partner = fix_bonds->partner;
-    contact_candidates();
+    const std::vector<int> &unbonded = contact_unbonded();
     const int ncand = static_cast<int>(cpair.size() / 2);
     // the blocks count a pair once it is in contact, and go on counting it while
     // it stays within 1.1 d (a pair at the edge of contact would otherwise make
@@ -1494,16 +1514,13 @@ void PairPeriUnsat::stiffness_bound(double *kout, double *blocks, bool record)
     // made anew
     const bool was_valid = ccounted_version == cpair_version;
     std::vector<char> counted(ncand, 0);
-    for (int c = 0; c < ncand; c++) {
+    for (const int c : unbonded) {
       {
         const int i = cpair[2 * c], j = cpair[2 * c + 1];
         const double dx = x[i][0] - x[j][0], dy = x[i][1] - x[j][1], dz = x[i][2] - x[j][2];
         const double rsq = dx * dx + dy * dy + dz * dz;
         const double d = cdist[c];
         if (!(d > 0.0) || rsq >= 1.21 * d * d) continue;
-        bool bonded = false;
-        for (int k = 0; k < npartner[i] && !bonded; k++) bonded = (partner[i][k] == tag[j]);
-        if (bonded) continue;
         counted[c] = !blocks || rsq < d * d || (was_valid && ccounted[c]);
         const double r = std::sqrt(rsq);
         const double kc = 2.0 * c_sh * vfrac[i] * vfrac[j] *

@@ -252,7 +252,14 @@ class PairPeriUnsat : public Pair {
   bigint cpair_builds = -1;    // cache_builds() when made
   int cpair_inum = -1;
   const class NeighList *cpair_list = nullptr;
+  // per candidate: the slot of j in i's partner list (-1: never bonded); and
+  // the candidates without an intact bond, in the candidates' order, as of
+  // bond_version cfree_version (an intact bond keeps a pair out of contact)
+  std::vector<int> cslot;
+  std::vector<int> cfree;
+  bigint cfree_version = -1;
   void contact_candidates();
+  const std::vector<int> &contact_unbonded();
 
   void allocate();
   void compute_contact();
