@@ -95,7 +95,7 @@ target_compile_options(peri_unsatplugin PRIVATE -Wall -Wextra -Wno-unused-parame
 # the bond lengths' square roots and divisions in vector registers.  Neither
 # changes a result: every operation, its rounding and its order stay as
 # written (no -ffast-math)
-target_compile_options(peri_unsatplugin PRIVATE -fno-math-errno -fno-trapping-math)
+target_compile_options(peri_unsatplugin PRIVATE -fno-math-errno -fno-trapping-math -ffp-contract=off)
 # OpenMP (pair_style peri/unsat/omp): compiled with -fopenmp, linked to the
 # OpenMP runtime the wheel's liblammps already loads, so that the process has
 # one thread pool (a second libgomp would start its own)

@@ -44,6 +44,19 @@
 #endif
 
 using namespace LAMMPS_NS;
+
+// the two bond loops of every evaluation in versions for AVX-512 and AVX2 as
+// well, chosen when the plugin loads (x86-64 with GCC or clang; elsewhere the
+// one version).  With -ffp-contract=off (CMakeLists.txt) every version does
+// the same IEEE operations in the same order, so all give the same bits.
+#if defined(__x86_64__) && defined(__has_attribute)
+#if __has_attribute(target_clones)
+#define PERI_UNSAT_VECTOR_CLONES __attribute__((target_clones("avx512f", "avx2", "default")))
+#endif
+#endif
+#ifndef PERI_UNSAT_VECTOR_CLONES
+#define PERI_UNSAT_VECTOR_CLONES
+#endif
 using namespace PeriUnsat;
 
 static inline int thread_id()
@@ -496,6 +509,7 @@ double *PairPeriUnsat::thread_buffer(int nth, int width, int nlocal)
    bonds, and the sums omega r0 e nu V into th[i] and th[j] (unscaled)
 ------------------------------------------------------------------------- */
 
+PERI_UNSAT_VECTOR_CLONES
 void PairPeriUnsat::theta_range(int lo, int hi, double *th)
 {
   const int nlocal = atom->nlocal;
@@ -541,6 +555,7 @@ void PairPeriUnsat::theta_range(int lo, int hi, double *th)
    registers
 ------------------------------------------------------------------------- */
 
+PERI_UNSAT_VECTOR_CLONES
 void PairPeriUnsat::force_range_plain(int lo, int hi, double *__restrict fo)
 {
   const int nlocal = atom->nlocal;
