@@ -93,6 +93,33 @@ def test_contact_after_the_bond_breaks():
     ps.close()
 
 
+def test_contact_engages_in_the_run_in_which_the_bond_broke():
+    """The contact loop visits only pairs without an intact bond; a pair whose
+    bond breaks inside a run must join it without a neighbour build.  Chain
+    A-B-C along y, A held: B and C pulled 1000 um away breaks A-B (stretch 1 >
+    0.05) at the first bond check of mode dynamic, and a force F = 0.2 c_sh V^2
+    then pushes B onto A.  The skin of 20 mm keeps the list of the set-up for
+    the whole run, and B settles where contact balances F:
+    r = d (1 - F / (c_sh V^2)) = 0.8 x 900 um, the B-C bond unstretched."""
+    Xc = np.array([[0, 0, 0], [0, 1000, 0], [0, 2000, 0.0]])
+    ps = PeriSystem(Xc, [V] * 3, pair_style=f"peri/unsat contact {CSH} {RSH}",
+                    coeffs=(f"1 1 {K} {G} 1500.0", f"2 2 {K} {G} 1500.0", f"1 2 {K} {G} 1500.0"),
+                    types=[1, 2, 2], ntypes=2, units="micro", margin=30000.0)
+    F = 0.2 * CSH * V * V
+    ps.command("neighbor 20000 bin", "group a id 1", "group b id 2", "fix hold a setforce 0 0 0",
+               f"fix push b addforce 0 {-F} 0",
+               "fix crack all peri/unsat/fracture pair 1 2 stretch 0.05 pair 2 2 energy off stretch off")
+    Y = Xc.copy()
+    Y[1:, 1] += 1000.0
+    ps.set_positions(Y)
+    ps.command("peri/unsat/relax 0 mode dynamic check 1 ftol 1e-3")
+    assert ps.lmp.extract_fix("crack", 0, 1, 0) == 1
+    P = ps.positions()
+    assert np.linalg.norm(P[1] - P[0]) == pytest.approx(0.8 * 900.0, rel=1e-6)
+    assert np.linalg.norm(P[2] - P[1]) == pytest.approx(1000.0, rel=1e-6)
+    ps.close()
+
+
 CLOUD_IN = """units micro
 boundary m m m
 atom_style peri
