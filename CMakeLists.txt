@@ -94,7 +94,9 @@ target_compile_options(peri_unsatplugin PRIVATE -Wall -Wextra -Wno-unused-parame
 # no errno from sqrt and no floating-point traps: the compiler may then take
 # the bond lengths' square roots and divisions in vector registers.  Neither
 # changes a result: every operation, its rounding and its order stay as
-# written (no -ffast-math)
+# written (no -ffast-math).  No contraction of a * b + c into one fused
+# multiply-add either: the AVX-512 and AVX2 versions of the bond loops
+# (PERI_UNSAT_VECTOR_CLONES) then give the same bits as the baseline x86-64 one
 target_compile_options(peri_unsatplugin PRIVATE -fno-math-errno -fno-trapping-math -ffp-contract=off)
 # OpenMP (pair_style peri/unsat/omp): compiled with -fopenmp, linked to the
 # OpenMP runtime the wheel's liblammps already loads, so that the process has

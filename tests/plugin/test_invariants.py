@@ -155,3 +155,41 @@ run 0
     assert pxx == pytest.approx(expect, rel=1e-9) and pzz == pytest.approx(expect, rel=1e-9)
     assert abs(pxy) < 1e-9 * abs(expect)
     assert fnorm < 1e-9 * abs(expect) * a**2
+
+
+def test_forces_without_energy_are_those_with_energy():
+    """The force pass has a loop of its own for the evaluations that need
+    neither energy nor virial (most steps of a run).  `run 2` without an
+    integrator evaluates one state three times: the set-up and the last step
+    with energy and virial (thermo), step 1 without; a callback after the pair
+    (fix external) keeps each step's forces, which must be the same to the
+    last bit, under suction and with broken bonds."""
+    X, V = irregular_cloud(n_side=6, seed=8)
+    rng = np.random.default_rng(4)
+    Y = X + rng.normal(0, 2e-5, X.shape)
+    sysm = PeriSystem(X, V, coeffs=(f"* * {K} {G} {DELTA}",))
+    sysm.command("fix crack all peri/unsat/fracture pair 1 1 stretch 0.01")
+    sysm.evaluate()
+    sysm.set_positions(Y)
+    sysm.set_suction(80e3)
+    sysm.command("peri/unsat/relax 0 mode single ftol 1e30")   # break the bonds past 1 %
+    assert sysm.lmp.extract_fix("crack", 0, 1, 0) > 0
+    frames = {}
+    lmp = sysm.lmp
+
+    def keep(caller, step, nlocal, tag, x, fext):
+        fext[:] = 0.0
+        order = np.argsort(tag[:nlocal])
+        frames[step] = np.array(lmp.numpy.extract_atom("f")[:nlocal])[order]
+
+    sysm.command("fix ext all external pf/callback 1 1")
+    lmp.set_fix_external_callback("ext", keep, None)
+    step0 = int(lmp.get_thermo("step"))
+    sysm.command("run 2")
+    sysm.close()
+    steps = sorted(frames)
+    assert steps == [step0, step0 + 1, step0 + 2]
+    F0 = frames[steps[0]]
+    assert np.abs(F0).max() > 0.0
+    assert np.array_equal(frames[steps[1]], F0)
+    assert np.array_equal(frames[steps[2]], F0)
