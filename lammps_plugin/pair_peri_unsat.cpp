@@ -44,6 +44,7 @@
 #endif
 
 using namespace LAMMPS_NS;
+using namespace PeriUnsat;
 
 // the two bond loops of every evaluation in versions for AVX-512 and AVX2 as
 // well, chosen when the plugin loads (x86-64 with GCC or clang; elsewhere the
@@ -57,7 +58,6 @@ using namespace LAMMPS_NS;
 #ifndef PERI_UNSAT_VECTOR_CLONES
 #define PERI_UNSAT_VECTOR_CLONES
 #endif
-using namespace PeriUnsat;
 
 static inline int thread_id()
 {
