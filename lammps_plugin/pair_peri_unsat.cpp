@@ -1379,6 +1379,13 @@ int PairPeriUnsat::pack_forward_comm(int n, int *list, double *buf, int /*pbc_fl
     for (int k = 0; k < n; k++) buf[m++] = gstiff[list[k]];
     return m;
   }
+  if (comm_mode == COMM_STIFF2) {
+    for (int k = 0; k < n; k++) {
+      buf[m++] = gstiff[list[k]];
+      buf[m++] = gstiff[nmax_stiff + list[k]];
+    }
+    return m;
+  }
   for (int k = 0; k < n; k++) {
     const int j = list[k];
     buf[m++] = coefA[j];
@@ -1396,6 +1403,13 @@ void PairPeriUnsat::unpack_forward_comm(int n, int first, double *buf)
   const int last = first + n;
   if (comm_mode == COMM_STIFF) {
     for (int i = first; i < last; i++) gstiff[i] = buf[m++];
+    return;
+  }
+  if (comm_mode == COMM_STIFF2) {
+    for (int i = first; i < last; i++) {
+      gstiff[i] = buf[m++];
+      gstiff[nmax_stiff + i] = buf[m++];
+    }
     return;
   }
   for (int i = first; i < last; i++) {
@@ -1453,7 +1467,7 @@ void PairPeriUnsat::stiffness_bound(double *kout, double *blocks, bool record)
     memory->destroy(gstiff);
     memory->destroy(kstiff);
     memory->destroy(sstiff);
-    memory->create(gstiff, nmax_stiff, "peri/unsat:gstiff");
+    memory->create(gstiff, 2 * nmax_stiff, "peri/unsat:gstiff");
     memory->create(kstiff, nmax_stiff, "peri/unsat:kstiff");
     memory->create(sstiff, 3 * nmax_stiff, "peri/unsat:sstiff");
   }
@@ -1462,50 +1476,67 @@ void PairPeriUnsat::stiffness_bound(double *kout, double *blocks, bool record)
   const double *wvolume = fix_bonds->wvolume;
   const double *xx = atom->x[0];
 
+  // pass 1 over the bonds: the sums omega nu r0 V of both ends and S_i
   for (int i = 0; i < nlocal; i++) gstiff[i] = gfrozen[i];    // the frozen bonds' share
-  for (int i = 0; i < nlocal; i++)
-    for (int b = bstart[i]; b < bstart[i + 1]; b++) {
-      const int j = bj[b];
-      const double t = bwv[b] * br0[b];
-      gstiff[i] += t * vfrac[j];
-      if (j < nlocal) gstiff[j] += t * vfrac[i];
-    }
-  // blocks: V_i sum_j omega nu r0 V_j, the scale of |sstiff_i| (the
-  // triangle inequality bounds their ratio by 1)
-  std::vector<double> hsum;
-  if (blocks)
-    for (int i = 0; i < nlocal; i++) hsum.push_back(gstiff[i] * vfrac[i]);
-  for (int i = 0; i < nlocal; i++) {
-    const double m = wvolume[i], K = bulk[type[i]] * coefF[i], G = shear[type[i]] * coefF[i];
-    const double a = (3.0 * K - 5.0 * G * (2.0 * m - mintact[i]) / m) / m;
-    gstiff[i] *= std::fabs(a) * 3.0 / m;
-  }
-  comm_mode = COMM_STIFF;
-  comm->forward_comm(this, 1);
-  comm_mode = COMM_COEF;
-
-  for (int i = 0; i < nall; i++) kstiff[i] = 0.0;
   for (int i = 0; i < 3 * nlocal; i++) sstiff[i] = 0.0;
   for (int i = 0; i < nlocal; i++) {
     const double xi = xx[3 * i], yi = xx[3 * i + 1], zi = xx[3 * i + 2];
     const double Vi = vfrac[i];
     for (int b = bstart[i]; b < bstart[i + 1]; b++) {
       const int j = bj[b];
-      const double wVV = bwv[b] * Vi * vfrac[j], r0b = br0[b];
-      const double T = bond_force(wVV, r0b, be[b], coefA[i] + coefA[j], coefB[i] + coefB[j]);
-      const double kk = wVV * (coefB[i] + coefB[j]) + std::fabs(T) * brinv[b];
-      const double sr = wVV * r0b * brinv[b];
+      const double t = bwv[b] * br0[b];
+      gstiff[i] += t * vfrac[j];
+      const double sr = bwv[b] * Vi * vfrac[j] * br0[b] * brinv[b];
       const double nx = (xx[3 * j] - xi) * sr, ny = (xx[3 * j + 1] - yi) * sr,
                    nz = (xx[3 * j + 2] - zi) * sr;
-      kstiff[i] += 2.0 * (kk + wVV * r0b * gstiff[j]);
       sstiff[3 * i] += nx;
       sstiff[3 * i + 1] += ny;
       sstiff[3 * i + 2] += nz;
       if (j < nlocal) {
-        kstiff[j] += 2.0 * (kk + wVV * r0b * gstiff[i]);
+        gstiff[j] += t * vfrac[i];
         sstiff[3 * j] -= nx;
         sstiff[3 * j + 1] -= ny;
         sstiff[3 * j + 2] -= nz;
+      }
+    }
+  }
+  // the row bound's g_i = |a_i| (3/m_i) sum, and for the blocks g_i (1 +
+  // rho_i) in the second half of gstiff with the S_i term of each block
+  // (stiffness_blocks); both go to the ghosts at once
+  double *gblock = blocks ? gstiff + nmax_stiff : nullptr;
+  for (int i = 0; i < nlocal; i++) {
+    const double hsum = gstiff[i] * vfrac[i];
+    const double m = wvolume[i], K = bulk[type[i]] * coefF[i], G = shear[type[i]] * coefF[i];
+    const double a = (3.0 * K - 5.0 * G * (2.0 * m - mintact[i]) / m) / m;
+    gstiff[i] *= std::fabs(a) * 3.0 / m;
+    if (blocks) gblock[i] = stiffness_blocks_start(blocks + 6 * i, i, hsum, gstiff[i]);
+  }
+  comm_mode = blocks ? COMM_STIFF2 : COMM_STIFF;
+  comm->forward_comm(this, blocks ? 2 : 1);
+  comm_mode = COMM_COEF;
+
+  // pass 2: the bonds' terms of the row bound and of the blocks
+  for (int i = 0; i < nall; i++) kstiff[i] = 0.0;
+  for (int i = 0; i < nlocal; i++) {
+    const double xi = xx[3 * i], yi = xx[3 * i + 1], zi = xx[3 * i + 2];
+    const double Vi = vfrac[i];
+    for (int b = bstart[i]; b < bstart[i + 1]; b++) {
+      const int j = bj[b];
+      const double wVV = bwv[b] * Vi * vfrac[j], r0b = br0[b], ri = brinv[b];
+      const double T = bond_force(wVV, r0b, be[b], coefA[i] + coefA[j], coefB[i] + coefB[j]);
+      const double ka = wVV * (coefB[i] + coefB[j]), g = std::fabs(T) * ri;
+      const double kk = ka + g;
+      kstiff[i] += 2.0 * (kk + wVV * r0b * gstiff[j]);
+      if (j < nlocal) kstiff[j] += 2.0 * (kk + wVV * r0b * gstiff[i]);
+      if (blocks) {
+        // the spring block 2 |A| = 2 ka n n^T + 2 g (I - n n^T), and the
+        // dilatation terms of the families of the other end along n
+        const double u[3] = {(xx[3 * j] - xi) * ri, (xx[3 * j + 1] - yi) * ri,
+                             (xx[3 * j + 2] - zi) * ri};
+        const double ends[2] = {2.0 * (ka - g) + wVV * r0b * gblock[j],
+                                2.0 * (ka - g) + wVV * r0b * gblock[i]};
+        for (int e = 0; e < ((j < nlocal) ? 2 : 1); e++)
+          PeriUnsat::sym6_add(blocks + 6 * ((e == 0) ? i : j), ends[e], u, 2.0 * g);
       }
     }
   }
@@ -1513,10 +1544,7 @@ void PairPeriUnsat::stiffness_bound(double *kout, double *blocks, bool record)
     const double *S = sstiff + 3 * i;
     kstiff[i] += 2.0 * std::sqrt(S[0] * S[0] + S[1] * S[1] + S[2] * S[2]) * gstiff[i];
   }
-  if (blocks) {
-    stiffness_blocks(blocks, hsum);
-    if (contact_on) cblock.assign(6 * (size_t) nall, 0.0);
-  }
+  if (blocks && contact_on) cblock.assign(6 * (size_t) nall, 0.0);
 
   if (contact_on) {
     double **x = atom->x;
@@ -1585,47 +1613,23 @@ void PairPeriUnsat::stiffness_bound(double *kout, double *blocks, bool record)
      (g_i . x)^2 <= (Gamma_i + |S_i|) (sum_j gamma_ij (n_ij . x_j)^2
                                        + |S_i| (s_i . x_i)^2),
    Gamma_i = sum_j gamma_ij, s_i = S_i / |S_i|: the row bound takes 2 Gamma_i
-   for Gamma_i + |S_i| and I for the projectors n n^T, s s^T.  Needs the row
-   bound's gstiff (|alpha_i| Gamma_i in its units, ghosts current) and sstiff;
-   leaves gstiff scaled by (1 + |S_i| / Gamma_i) / 1, ghosts included.
+   for Gamma_i + |S_i| and I for the projectors n n^T, s s^T.  Here the start
+   of block i (set to its S_i term) from the row bound's g_i (|alpha_i|
+   Gamma_i in its units) and S_i (sstiff) and hsum = V_i sum_j omega nu r0 V_j,
+   the scale of |S_i| (the triangle inequality bounds their ratio by 1);
+   returns g_i (1 + |S_i| / Gamma_i), which the bonds' pass of stiffness_bound
+   takes along each bond
 ------------------------------------------------------------------------- */
 
-void PairPeriUnsat::stiffness_blocks(double *blocks, const std::vector<double> &hsum)
+double PairPeriUnsat::stiffness_blocks_start(double *block, int i, double hsum, double g) const
 {
-  const int nlocal = atom->nlocal;
-  const double *vfrac = atom->vfrac;
-  const double *xx = atom->x[0];
-  for (int i = 0; i < 6 * nlocal; i++) blocks[i] = 0.0;
-  for (int i = 0; i < nlocal; i++) {
-    const double *S = sstiff + 3 * i;
-    const double sn = std::sqrt(S[0] * S[0] + S[1] * S[1] + S[2] * S[2]);
-    // frozen-frozen bonds are not in sstiff: there only the bound 1 holds
-    const double rho = (gfrozen[i] > 0.0 || !(hsum[i] > 0.0)) ? 1.0 : MIN(1.0, sn / hsum[i]);
-    if (sn > 0.0) PeriUnsat::sym6_add(blocks + 6 * i, (1.0 + rho) * gstiff[i] / sn, S, 0.0);
-    gstiff[i] *= 1.0 + rho;
-  }
-  comm_mode = COMM_STIFF;
-  comm->forward_comm(this, 1);
-  comm_mode = COMM_COEF;
-
-  for (int i = 0; i < nlocal; i++) {
-    const double xi = xx[3 * i], yi = xx[3 * i + 1], zi = xx[3 * i + 2];
-    const double Vi = vfrac[i];
-    for (int b = bstart[i]; b < bstart[i + 1]; b++) {
-      const int j = bj[b];
-      const double wVV = bwv[b] * Vi * vfrac[j], r0b = br0[b], ri = brinv[b];
-      const double T = bond_force(wVV, r0b, be[b], coefA[i] + coefA[j], coefB[i] + coefB[j]);
-      const double ka = wVV * (coefB[i] + coefB[j]), g = std::fabs(T) * ri;
-      const double u[3] = {(xx[3 * j] - xi) * ri, (xx[3 * j + 1] - yi) * ri,
-                           (xx[3 * j + 2] - zi) * ri};
-      // the spring block 2 |A| = 2 ka n n^T + 2 g (I - n n^T), and the
-      // dilatation terms of the families of the other end along n
-      const double ends[2] = {2.0 * (ka - g) + wVV * r0b * gstiff[j],
-                              2.0 * (ka - g) + wVV * r0b * gstiff[i]};
-      for (int e = 0; e < ((j < nlocal) ? 2 : 1); e++)
-        PeriUnsat::sym6_add(blocks + 6 * ((e == 0) ? i : j), ends[e], u, 2.0 * g);
-    }
-  }
+  const double *S = sstiff + 3 * i;
+  const double sn = std::sqrt(S[0] * S[0] + S[1] * S[1] + S[2] * S[2]);
+  // frozen-frozen bonds are not in sstiff: there only the bound 1 holds
+  const double rho = (gfrozen[i] > 0.0 || !(hsum > 0.0)) ? 1.0 : MIN(1.0, sn / hsum);
+  for (int c = 0; c < 6; c++) block[c] = 0.0;
+  if (sn > 0.0) PeriUnsat::sym6_add(block, (1.0 + rho) * g / sn, S, 0.0);
+  return g * (1.0 + rho);
 }
 
 /* ---------------------------------------------------------------------- */

@@ -230,10 +230,12 @@ class PairPeriUnsat : public Pair {
                    double *v);
   void force_range_plain(int lo, int hi, double *fo);
 
-  enum { COMM_COEF = 0, COMM_STIFF = 1, COMM_BLOCK = 2 };
+  enum { COMM_COEF = 0, COMM_STIFF = 1, COMM_BLOCK = 2, COMM_STIFF2 = 3 };
   int comm_mode;          // what the forward/reverse communication carries (COMM_*)
   int nmax_stiff;         // allocated length of the stiffness-bound scratch
-  double *gstiff;         // per atom: |dA_i/dtheta_i| (3/m_i) sum omega nu r0 V_j
+  // per atom: |dA_i/dtheta_i| (3/m_i) sum omega nu r0 V_j; from nmax_stiff on,
+  // the blocks' g_i (1 + rho_i) (stiffness_blocks_start)
+  double *gstiff;
   double *kstiff;         // per atom: row bound being accumulated (local + ghost)
   double *sstiff;         // per atom: sum_j omega nu V_i V_j r0 n_ij (3 per atom)
   std::vector<double> cblock;    // blocks: contact bounds being accumulated (local + ghost)
@@ -267,7 +269,7 @@ class PairPeriUnsat : public Pair {
   void destroy_peratom();
   void build_cache();
   void refresh_cache(const std::vector<std::array<int, 2>> &broken);
-  void stiffness_blocks(double *blocks, const std::vector<double> &hsum);
+  double stiffness_blocks_start(double *block, int i, double hsum, double g) const;
   void family_sums(int i);    // mintact, vintact, mfrozen, gfrozen, damage of local atom i
   double *be_dev_scratch();
 };
