@@ -58,6 +58,11 @@ using namespace PeriUnsat;
 #ifndef PERI_UNSAT_VECTOR_CLONES
 #define PERI_UNSAT_VECTOR_CLONES
 #endif
+#if defined(__GNUC__)
+#define PERI_UNSAT_ALWAYS_INLINE __attribute__((always_inline))
+#else
+#define PERI_UNSAT_ALWAYS_INLINE
+#endif
 
 static inline int thread_id()
 {
@@ -550,72 +555,38 @@ void PairPeriUnsat::theta_range(int lo, int hi, double *th)
 }
 
 /* ----------------------------------------------------------------------
-   pass 2 without energy or virial (most evaluations): force_range's forces,
-   the same operations in the same order, in a loop the compiler can keep in
-   registers
+   pass 2 over the local atoms [lo, hi): bond forces nu V_i V_j (t_ij + t_ji)
+   along the bond into fo (3 per atom); with EFLAG the deviatoric sums into
+   dev; with VFLAG the global virial into v and, if va is given, the per-atom
+   virial into va (6 per atom).  One loop for every case, made once per case,
+   so that the case of most evaluations (neither energy nor virial) is a loop
+   the compiler can keep in registers
 ------------------------------------------------------------------------- */
 
-PERI_UNSAT_VECTOR_CLONES
-void PairPeriUnsat::force_range_plain(int lo, int hi, double *__restrict fo)
+template <bool EFLAG, bool VFLAG>
+PERI_UNSAT_ALWAYS_INLINE inline void PairPeriUnsat::force_loop(int lo, int hi,
+                                                                double *__restrict fo,
+                                                                double *__restrict dev,
+                                                                double *__restrict va,
+                                                                double *__restrict v)
 {
   const int nlocal = atom->nlocal;
   const double *__restrict vfrac = atom->vfrac;
   const double *__restrict xx = atom->x[0];
   const int *__restrict jb = bj;
   const double *__restrict eb = be, *__restrict r0v = br0, *__restrict wv = bwv,
-               *__restrict rinv = brinv, *__restrict cA = coefA, *__restrict cB = coefB;
+               *__restrict rinv = brinv, *__restrict cA = coefA, *__restrict cB = coefB,
+               *__restrict th = theta;
   for (int i = lo; i < hi; i++) {
     const double xi = xx[3 * i], yi = xx[3 * i + 1], zi = xx[3 * i + 2];
     const double Ai = cA[i], Bi = cB[i], Vi = vfrac[i];
-    double fx = 0.0, fy = 0.0, fz = 0.0;
+    const double thi3 = EFLAG ? th[i] / 3.0 : 0.0;
+    double fx = 0.0, fy = 0.0, fz = 0.0, devi = 0.0;
     const int b1 = bstart[i + 1];
     for (int b = bstart[i]; b < b1; b++) {
       const int j = jb[b];
       const double wVV = wv[b] * Vi * vfrac[j];
       const double s = bond_force(wVV, r0v[b], eb[b], Ai + cA[j], Bi + cB[j]) * rinv[b];
-      const double sx = s * (xx[3 * j] - xi), sy = s * (xx[3 * j + 1] - yi),
-                   sz = s * (xx[3 * j + 2] - zi);
-      fx += sx;
-      fy += sy;
-      fz += sz;
-      if (j < nlocal) {
-        fo[3 * j] -= sx;
-        fo[3 * j + 1] -= sy;
-        fo[3 * j + 2] -= sz;
-      }
-    }
-    fo[3 * i] += fx;
-    fo[3 * i + 1] += fy;
-    fo[3 * i + 2] += fz;
-  }
-}
-
-/* ----------------------------------------------------------------------
-   pass 2 over the local atoms [lo, hi): bond forces nu V_i V_j (t_ij + t_ji)
-   along the bond into fo (3 per atom), the deviatoric sums into dev (eflag),
-   the per-atom virial into va (6 per atom, vflag_atom), the global virial into v
-------------------------------------------------------------------------- */
-
-void PairPeriUnsat::force_range(int lo, int hi, int eflag, int vflag, double *fo, double *dev,
-                                double *va, double *v)
-{
-  if (!eflag && !vflag) {
-    force_range_plain(lo, hi, fo);
-    return;
-  }
-  const int nlocal = atom->nlocal;
-  const double *vfrac = atom->vfrac;
-  const double *xx = atom->x[0];
-  for (int i = lo; i < hi; i++) {
-    const double xi = xx[3 * i], yi = xx[3 * i + 1], zi = xx[3 * i + 2];
-    const double Ai = coefA[i], Bi = coefB[i], Vi = vfrac[i];
-    const double thi3 = theta[i] / 3.0;
-    double fx = 0.0, fy = 0.0, fz = 0.0, devi = 0.0;
-    for (int b = bstart[i]; b < bstart[i + 1]; b++) {
-      const int j = bj[b];
-      const double e = be[b], r0b = br0[b];
-      const double wVV = bwv[b] * Vi * vfrac[j];
-      const double s = bond_force(wVV, r0b, e, Ai + coefA[j], Bi + coefB[j]) * brinv[b];
       const double dx = xx[3 * j] - xi, dy = xx[3 * j + 1] - yi, dz = xx[3 * j + 2] - zi;
       const double sx = s * dx, sy = s * dy, sz = s * dz;
       fx += sx;
@@ -627,15 +598,15 @@ void PairPeriUnsat::force_range(int lo, int hi, int eflag, int vflag, double *fo
         fo[3 * j + 1] -= sy;
         fo[3 * j + 2] -= sz;
       }
-      if (eflag) {
-        const double edi = e - thi3 * r0b;
-        devi += bwv[b] * vfrac[j] * edi * edi;
+      if (EFLAG) {
+        const double edi = eb[b] - thi3 * r0v[b];
+        devi += wv[b] * vfrac[j] * edi * edi;
         if (both) {
-          const double edj = e - theta[j] / 3.0 * r0b;
-          dev[j] += bwv[b] * Vi * edj * edj;
+          const double edj = eb[b] - th[j] / 3.0 * r0v[b];
+          dev[j] += wv[b] * Vi * edj * edj;
         }
       }
-      if (vflag) {
+      if (VFLAG) {
         // r_ij (x) F_ij for a bond held here whole, half of it for a ghost bond
         const double h = both ? 1.0 : 0.5;
         const double vb[6] = {-h * sx * dx, -h * sy * dy, -h * sz * dz,
@@ -652,8 +623,23 @@ void PairPeriUnsat::force_range(int lo, int hi, int eflag, int vflag, double *fo
     fo[3 * i] += fx;
     fo[3 * i + 1] += fy;
     fo[3 * i + 2] += fz;
-    if (eflag) dev[i] += devi + mfrozen[i] * thi3 * thi3;
+    if (EFLAG) dev[i] += devi + mfrozen[i] * thi3 * thi3;
   }
+}
+
+PERI_UNSAT_VECTOR_CLONES
+void PairPeriUnsat::force_range_plain(int lo, int hi, double *fo)
+{
+  force_loop<false, false>(lo, hi, fo, nullptr, nullptr, nullptr);
+}
+
+void PairPeriUnsat::force_range(int lo, int hi, int eflag, int vflag, double *fo, double *dev,
+                                double *va, double *v)
+{
+  if (!eflag && !vflag) force_range_plain(lo, hi, fo);
+  else if (!vflag) force_loop<true, false>(lo, hi, fo, dev, nullptr, nullptr);
+  else if (!eflag) force_loop<false, true>(lo, hi, fo, nullptr, va, v);
+  else force_loop<true, true>(lo, hi, fo, dev, va, v);
 }
 
 /* ---------------------------------------------------------------------- */

@@ -229,6 +229,8 @@ class PairPeriUnsat : public Pair {
   void force_range(int lo, int hi, int eflag, int vflag, double *fo, double *dev, double *va,
                    double *v);
   void force_range_plain(int lo, int hi, double *fo);
+  template <bool EFLAG, bool VFLAG>
+  void force_loop(int lo, int hi, double *fo, double *dev, double *va, double *v);
 
   enum { COMM_COEF = 0, COMM_STIFF = 1, COMM_BLOCK = 2, COMM_STIFF2 = 3 };
   int comm_mode;          // what the forward/reverse communication carries (COMM_*)
