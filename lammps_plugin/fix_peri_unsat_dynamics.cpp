@@ -90,16 +90,54 @@ void FixPeriUnsatDynamics::start_motion()
 }
 
 /* ----------------------------------------------------------------------
+   the group's local atoms that move and those that are held (frozen types)
+------------------------------------------------------------------------- */
+
+void FixPeriUnsatDynamics::sort_atoms()
+{
+  const int *mask = atom->mask, *type = atom->type;
+  moving.clear();
+  held.clear();
+  for (int i = 0; i < atom->nlocal; i++)
+    if (mask[i] & groupbit) (pair->frozen[type[i]] ? held : moving).push_back(i);
+}
+
+// a frozen point must carry no force (its bonds to other frozen points are
+// not computed): the first local one that does, or -1
+int FixPeriUnsatDynamics::unheld() const
+{
+  double **f = atom->f;
+  for (const int i : held)
+    if (f[i][0] != 0.0 || f[i][1] != 0.0 || f[i][2] != 0.0) return i;
+  return -1;
+}
+
+// the error for the point of lowest ID that unheld() found on any rank. Collective.
+void FixPeriUnsatDynamics::refuse_unheld(int i)
+{
+  const tagint mine = (i >= 0) ? atom->tag[i] : MAXTAGINT;
+  tagint first;
+  MPI_Allreduce(&mine, &first, 1, MPI_LMP_TAGINT, MPI_MIN, world);
+  double info[4] = {0.0, 0.0, 0.0, 0.0}, all[4];
+  if (i >= 0 && mine == first) {
+    info[0] = atom->type[i];
+    for (int c = 0; c < 3; c++) info[1 + c] = atom->f[i][c];
+  }
+  MPI_Allreduce(info, all, 4, MPI_DOUBLE, MPI_SUM, world);
+  error->all(FLERR, "fix {}: atom {} of frozen type {} (pair_style peri/unsat frozen) has the force "
+             "({:g}, {:g}, {:g}); frozen points must be held (fix setforce 0.0 0.0 0.0 on their "
+             "group)", id, first, (int) all[0], all[1], all[2], all[3]);
+}
+
+/* ----------------------------------------------------------------------
    v = c1 v + c2 F / M, then du . F and du . M du of the step du = dt v
 ------------------------------------------------------------------------- */
 
 void FixPeriUnsatDynamics::velocity_update(double c1, double c2)
 {
   double **v = atom->v, **f = atom->f;
-  const int *mask = atom->mask;
   double ab[2] = {0.0, 0.0}, all[2];
-  for (int i = 0; i < atom->nlocal; i++) {
-    if (!(mask[i] & groupbit)) continue;
+  for (const int i : moving) {
     if (kind == BLOCK) {
       double a[3], du[3];
       PeriUnsat::sym6_times(minv + 6 * i, f[i], a);
@@ -144,6 +182,7 @@ void FixPeriUnsatDynamics::update_mass(int changed)
       memory->create(minv, 6 * nmax, "PERI_UNSAT_DYNAMICS:minv");
     }
   }
+  sort_atoms();
   pair->stiffness_bound(kbound, (kind == BLOCK) ? mblock : nullptr, true);
   if (kind == BLOCK)    // the base's springs, isotropic: what they add to k_i
     for (int i = 0; i < nlocal; i++) mass[i] = kbound[i];
@@ -233,13 +272,11 @@ void FixPeriUnsatDynamics::block_masses(double kmean)
 void FixPeriUnsatDynamics::initial_integrate(int)
 {
   double **x = atom->x, **v = atom->v;
-  const int *mask = atom->mask;
-  for (int i = 0; i < atom->nlocal; i++)
-    if (mask[i] & groupbit) {
-      x[i][0] += dt * v[i][0];
-      x[i][1] += dt * v[i][1];
-      x[i][2] += dt * v[i][2];
-    }
+  for (const int i : moving) {
+    x[i][0] += dt * v[i][0];
+    x[i][1] += dt * v[i][1];
+    x[i][2] += dt * v[i][2];
+  }
 }
 
 void FixPeriUnsatDynamics::final_integrate()
@@ -248,16 +285,16 @@ void FixPeriUnsatDynamics::final_integrate()
   if (neighbor->ago == 0) update_mass();
 
   double **v = atom->v, **f = atom->f;
-  const int *mask = atom->mask;
-  const int nlocal = atom->nlocal;
 
   // q[1]: contact pairs that engaged since the masses were made and that
-  // their bound did not count: the masses are made anew at this state
-  double q[2] = {0.0, (double) pair->contacts_outside_bound()}, qall[2];
-  for (int i = 0; i < nlocal; i++)
-    if (mask[i] & groupbit)
-      q[0] += dt * (v[i][0] * f[i][0] + v[i][1] * f[i][1] + v[i][2] * f[i][2]);
-  MPI_Allreduce(q, qall, 2, MPI_DOUBLE, MPI_SUM, world);
+  // their bound did not count: the masses are made anew at this state;
+  // q[2]: frozen points with a force
+  const int bad = unheld();
+  double q[3] = {0.0, (double) pair->contacts_outside_bound(), (bad >= 0) ? 1.0 : 0.0}, qall[3];
+  for (const int i : moving)
+    q[0] += dt * (v[i][0] * f[i][0] + v[i][1] * f[i][1] + v[i][2] * f[i][2]);
+  MPI_Allreduce(q, qall, 3, MPI_DOUBLE, MPI_SUM, world);
+  if (qall[2] > 0.0) refuse_unheld(bad);
   if (qall[1] > 0.0) {
     update_mass();
     nrenew++;
@@ -282,19 +319,17 @@ void FixPeriUnsatDynamics::final_integrate()
 double FixPeriUnsatDynamics::motion_force()
 {
   double **v = atom->v;
-  const int *mask = atom->mask;
   double m = 0.0, all;
-  for (int i = 0; i < atom->nlocal; i++)
-    if (mask[i] & groupbit) {
-      if (kind == BLOCK) {
-        double p[3];
-        PeriUnsat::sym6_times(mblock + 6 * i, v[i], p);
-        m = MAX(m, std::sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]));
-      } else {
-        const double v2 = v[i][0] * v[i][0] + v[i][1] * v[i][1] + v[i][2] * v[i][2];
-        m = MAX(m, mass[i] * std::sqrt(v2));
-      }
+  for (const int i : moving) {
+    if (kind == BLOCK) {
+      double p[3];
+      PeriUnsat::sym6_times(mblock + 6 * i, v[i], p);
+      m = MAX(m, std::sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]));
+    } else {
+      const double v2 = v[i][0] * v[i][0] + v[i][1] * v[i][1] + v[i][2] * v[i][2];
+      m = MAX(m, mass[i] * std::sqrt(v2));
     }
+  }
   MPI_Allreduce(&m, &all, 1, MPI_DOUBLE, MPI_MAX, world);
   // a motion not yet measured counts at the highest frequency the bound allows
   const double w = (omega > 0.0) ? omega : 2.0 / dt;

@@ -16,7 +16,9 @@
    (stable) and a point is light in the directions its bonds do not
    stiffen.  The masses are made anew after bonds broke, at neighbour
    builds, and in any step in which a contact pair engages that their bound
-   did not count (PairPeriUnsat::contacts_outside_bound).  Not for users'
+   did not count (PairPeriUnsat::contacts_outside_bound).  Points of the
+   pair's frozen types are held: they are not integrated, and a force on one
+   (a frozen point that no fix setforce holds) is an error.  Not for users'
    inputs.
 ------------------------------------------------------------------------- */
 
@@ -24,6 +26,8 @@
 #define PERI_UNSAT_FIX_DYNAMICS_H
 
 #include "fix.h"
+
+#include <vector>
 
 namespace LAMMPS_NS {
 
@@ -70,6 +74,13 @@ class FixPeriUnsatDynamics : public Fix {
   double c;            // damping coefficient
   double a_prev, b_prev;    // du . F^{n-1} and du . M du of the last step
   class PairPeriUnsat *pair;
+  // local atoms of the group that move, and those of frozen types (held),
+  // as of the last update_mass (atoms keep their indices until a neighbour
+  // build, after which update_mass runs first)
+  std::vector<int> moving, held;
+  void sort_atoms();
+  int unheld() const;
+  void refuse_unheld(int i);
   void start_motion();
   void block_masses(double kmean);
   void velocity_update(double c1, double c2);

@@ -83,3 +83,15 @@ def test_a_bad_frozen_type_is_refused(rundir):
     text = frozen_bar(True).replace("frozen 2", "frozen 7")
     p = run_lmp(text, rundir)
     assert p.returncode != 0 and "ERROR" in p.stdout
+
+
+@pytest.mark.parametrize("nprocs", [1, pytest.param(2, marks=pytest.mark.mpi)])
+def test_mode_dynamic_refuses_a_frozen_point_that_is_not_held(rundir, nprocs):
+    # mode dynamic does not integrate frozen points; a force on one means no
+    # fix holds it, and the run stops at the first step instead of holding it
+    # silently (the same point named on every rank count)
+    text = frozen_bar(True, mode="dynamic").replace("fix bedfix bed setforce 0.0 0.0 0.0\n", "")
+    p = run_lmp(text, rundir, nprocs=nprocs)
+    assert_clean_error(p, "fix PERI_UNSAT_DYNAMICS: atom 85 of frozen type 2 (pair_style "
+                          "peri/unsat frozen) has the force")
+    assert "frozen points must be held (fix setforce 0.0 0.0 0.0 on their group)" in p.stdout
