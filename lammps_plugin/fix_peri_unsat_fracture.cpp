@@ -374,14 +374,16 @@ void FixPeriUnsatFracture::min_post_force(int)
    the largest ratio of the bonds evaluated (global).  Collective.
 ------------------------------------------------------------------------- */
 
-double FixPeriUnsatFracture::scan(int commit, int screen)
+double FixPeriUnsatFracture::scan(int commit, int screen, int current)
 {
   if (!pair || !fix_bonds || !fix_bonds->built)
     error->all(FLERR, "fix {} peri/unsat/fracture: bonds are evaluated before any run", id);
 
   // ghost positions of the accepted state, then its force-state coefficients
-  comm->forward_comm();
-  pair->compute_state();
+  if (!current) {
+    comm->forward_comm();
+    pair->compute_state();
+  }
 
   const double *A = pair->coef_A();
   const double *B = pair->coef_B();
@@ -777,9 +779,9 @@ double FixPeriUnsatFracture::peek()
   return scan(0, 0);
 }
 
-bigint FixPeriUnsatFracture::evaluate(int do_break, int all_at_once, int screen)
+bigint FixPeriUnsatFracture::evaluate(int do_break, int all_at_once, int screen, int current)
 {
-  const double rmax_all = scan(1, screen && all_at_once);
+  const double rmax_all = scan(1, screen && all_at_once, current);
   const int nlocal = atom->nlocal;
   const tagint *tag = atom->tag;
   const int *mask = atom->mask;

@@ -42,8 +42,9 @@ class FixPeriUnsatFracture : public Fix, public PeriUnsatBreaking {
   // all_at_once, else those within the sequential band of the most critical
   // one.  Returns the number of bonds broken (global, each counted once).
   // With screen (and all_at_once), only the bonds that the screen's bound
-  // does not keep below their criterion are evaluated.  Collective.
-  bigint evaluate(int do_break, int all_at_once, int screen) override;
+  // does not keep below their criterion are evaluated.  With current, the
+  // pair's state is taken as it is (PeriUnsatBreaking).  Collective.
+  bigint evaluate(int do_break, int all_at_once, int screen, int current) override;
   // the largest criterion ratio of the intact bonds at the current state, as
   // evaluate() would see it, without accepting the state.  Collective.
   double peek() override;
@@ -159,8 +160,9 @@ class FixPeriUnsatFracture : public Fix, public PeriUnsatBreaking {
   };
   std::vector<Unresolved> unresolved;
   // scan: evaluate the bonds at the current state (commit: accept it); with
-  // screen, those the screen's bound does not decide (see below)
-  double scan(int commit, int screen);
+  // screen, those the screen's bound does not decide (see below); with
+  // current, without computing the pair's state anew
+  double scan(int commit, int screen, int current = 0);
   // what scan evaluates of bond b of the plan (its index bi): criterion
   // ratio into ratio[][], work and state accepted with commit; with record,
   // the bond's reference for the screen (sref[bi])

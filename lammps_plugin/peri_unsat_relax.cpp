@@ -482,10 +482,10 @@ void RelaxPeriUnsat::sub_step_note(const Step &sp, const std::string &which, big
    the breaking and accepting fixes at the current state (collective)
 ------------------------------------------------------------------------- */
 
-bigint RelaxPeriUnsat::break_bonds(int all_at_once, int screen)
+bigint RelaxPeriUnsat::break_bonds(int all_at_once, int screen, int current)
 {
   bigint nb = 0;
-  for (auto *b : breakers) nb += b->evaluate(1, all_at_once, screen);
+  for (auto *b : breakers) nb += b->evaluate(1, all_at_once, screen, current);
   return nb;
 }
 

@@ -75,8 +75,8 @@ class RelaxPeriUnsat : public Command {
   // equal sub-steps (dstress; one without it), each settled by settle(sp)
   void equal_substeps(Step &, const std::function<void(Step &)> &settle);
   void relax(double ftol_abs, bigint evals_left, MinStats &);    // minimize, line fallback
-  // every breaking fix, at the current state (screen: see PeriUnsatBreaking)
-  bigint break_bonds(int all_at_once, int screen = 0);
+  // every breaking fix, at the current state (screen, current: see PeriUnsatBreaking)
+  bigint break_bonds(int all_at_once, int screen = 0, int current = 0);
   double peek_bonds();                    // the largest criterion ratio, nothing broken
   void commit_accepted();                 // every accepting fix, at an accepted state
   double force_norm_max();

@@ -466,8 +466,10 @@ class Dynamic : public RelaxMode {
       const bool settled = st.fnorm <= ftol_abs && dyn->motion_force() <= ftol_abs;
       // a check on the way may leave out the bonds a bound keeps below their
       // criterion; the check of a settled state, which may end the load
-      // step, evaluates every bond (its history and f_ID[4] are exact)
-      const bigint nb = run.break_bonds(1, settled ? 0 : 1);
+      // step, evaluates every bond (its history and f_ID[4] are exact).  The
+      // run's last force evaluation was at these positions and bonds, so the
+      // pair's state is current
+      const bigint nb = run.break_bonds(1, settled ? 0 : 1, 1);
       sp.passes++;
       if (nb > 0) {
         sp.broken += nb;

@@ -54,8 +54,11 @@ class PeriUnsatBreaking {
   // the pair's state (compute_state) that of the current positions and bonds.
   // With screen, bonds that a bound keeps below their criterion since the
   // last evaluation without screen may be left out (all_at_once only; which
-  // bonds break is the same, their history is accumulated where evaluated)
-  virtual bigint evaluate(int do_break, int all_at_once, int screen) = 0;
+  // bonds break is the same, their history is accumulated where evaluated).
+  // With current, the caller vouches that the pair's state is already that of
+  // the current positions and bonds (a force evaluation there was the last
+  // thing to change it), and it is not computed again
+  virtual bigint evaluate(int do_break, int all_at_once, int screen, int current) = 0;
   // the largest criterion ratio of the intact bonds, without accepting
   virtual double peek() = 0;
   virtual bigint broken_total() const = 0;    // broken bonds in the system (not collective)
