@@ -1468,16 +1468,17 @@ void PairPeriUnsat::stiffness_bound(double *kout, double *blocks, bool record)
   for (int i = 0; i < nlocal; i++) {
     const double xi = xx[3 * i], yi = xx[3 * i + 1], zi = xx[3 * i + 2];
     const double Vi = vfrac[i];
+    double gi = gstiff[i], sx = sstiff[3 * i], sy = sstiff[3 * i + 1], sz = sstiff[3 * i + 2];
     for (int b = bstart[i]; b < bstart[i + 1]; b++) {
       const int j = bj[b];
       const double t = bwv[b] * br0[b];
-      gstiff[i] += t * vfrac[j];
+      gi += t * vfrac[j];
       const double sr = bwv[b] * Vi * vfrac[j] * br0[b] * brinv[b];
       const double nx = (xx[3 * j] - xi) * sr, ny = (xx[3 * j + 1] - yi) * sr,
                    nz = (xx[3 * j + 2] - zi) * sr;
-      sstiff[3 * i] += nx;
-      sstiff[3 * i + 1] += ny;
-      sstiff[3 * i + 2] += nz;
+      sx += nx;
+      sy += ny;
+      sz += nz;
       if (j < nlocal) {
         gstiff[j] += t * vfrac[i];
         sstiff[3 * j] -= nx;
@@ -1485,6 +1486,10 @@ void PairPeriUnsat::stiffness_bound(double *kout, double *blocks, bool record)
         sstiff[3 * j + 2] -= nz;
       }
     }
+    gstiff[i] = gi;
+    sstiff[3 * i] = sx;
+    sstiff[3 * i + 1] = sy;
+    sstiff[3 * i + 2] = sz;
   }
   // the row bound's g_i = |a_i| (3/m_i) sum, and for the blocks g_i (1 +
   // rho_i) in the second half of gstiff with the S_i term of each block
@@ -1501,30 +1506,38 @@ void PairPeriUnsat::stiffness_bound(double *kout, double *blocks, bool record)
   comm->forward_comm(this, blocks ? 2 : 1);
   comm_mode = COMM_COEF;
 
-  // pass 2: the bonds' terms of the row bound and of the blocks
+  // pass 2: the bonds' terms of the row bound and of the blocks.  Row i's
+  // own sums are kept in registers from the value the rows before it left
+  // (the same additions in the same order)
   for (int i = 0; i < nall; i++) kstiff[i] = 0.0;
   for (int i = 0; i < nlocal; i++) {
     const double xi = xx[3 * i], yi = xx[3 * i + 1], zi = xx[3 * i + 2];
-    const double Vi = vfrac[i];
+    const double Vi = vfrac[i], Ai = coefA[i], Bi = coefB[i], gi = gstiff[i];
+    const double gbi = blocks ? gblock[i] : 0.0;
+    double ki = kstiff[i], bi[6] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
+    if (blocks)
+      for (int c = 0; c < 6; c++) bi[c] = blocks[6 * i + c];
     for (int b = bstart[i]; b < bstart[i + 1]; b++) {
       const int j = bj[b];
       const double wVV = bwv[b] * Vi * vfrac[j], r0b = br0[b], ri = brinv[b];
-      const double T = bond_force(wVV, r0b, be[b], coefA[i] + coefA[j], coefB[i] + coefB[j]);
-      const double ka = wVV * (coefB[i] + coefB[j]), g = std::fabs(T) * ri;
+      const double T = bond_force(wVV, r0b, be[b], Ai + coefA[j], Bi + coefB[j]);
+      const double ka = wVV * (Bi + coefB[j]), g = std::fabs(T) * ri;
       const double kk = ka + g;
-      kstiff[i] += 2.0 * (kk + wVV * r0b * gstiff[j]);
-      if (j < nlocal) kstiff[j] += 2.0 * (kk + wVV * r0b * gstiff[i]);
+      ki += 2.0 * (kk + wVV * r0b * gstiff[j]);
+      if (j < nlocal) kstiff[j] += 2.0 * (kk + wVV * r0b * gi);
       if (blocks) {
         // the spring block 2 |A| = 2 ka n n^T + 2 g (I - n n^T), and the
         // dilatation terms of the families of the other end along n
         const double u[3] = {(xx[3 * j] - xi) * ri, (xx[3 * j + 1] - yi) * ri,
                              (xx[3 * j + 2] - zi) * ri};
-        const double ends[2] = {2.0 * (ka - g) + wVV * r0b * gblock[j],
-                                2.0 * (ka - g) + wVV * r0b * gblock[i]};
-        for (int e = 0; e < ((j < nlocal) ? 2 : 1); e++)
-          PeriUnsat::sym6_add(blocks + 6 * ((e == 0) ? i : j), ends[e], u, 2.0 * g);
+        PeriUnsat::sym6_add(bi, 2.0 * (ka - g) + wVV * r0b * gblock[j], u, 2.0 * g);
+        if (j < nlocal)
+          PeriUnsat::sym6_add(blocks + 6 * j, 2.0 * (ka - g) + wVV * r0b * gbi, u, 2.0 * g);
       }
     }
+    kstiff[i] = ki;
+    if (blocks)
+      for (int c = 0; c < 6; c++) blocks[6 * i + c] = bi[c];
   }
   for (int i = 0; i < nlocal; i++) {
     const double *S = sstiff + 3 * i;
