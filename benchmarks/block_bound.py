@@ -70,7 +70,8 @@ def held_set_up(text, start):
 
 
 def blocks_of(lmp, nat):
-    """D_i with the dynamics' floor, in the order of atom IDs, and the scalar bounds."""
+    """D_i with the dynamics' floor and the damage, in the order of atom IDs, and
+    which points have no stiffness"""
     lmp.command("compute pu_bound all peri/unsat/atom")
     lmp.command("run 0 post no")
     pa = np.array(lmp.numpy.extract_compute("pu_bound", 1, 2))[:nat].copy()
@@ -88,7 +89,7 @@ def blocks_of(lmp, nat):
     D[bare] = kb[kb > 0].mean() * np.eye(3)
     tr = np.trace(D, axis1=1, axis2=2)
     D += FLOOR * tr[:, None, None] * np.eye(3)
-    return D, pa[:, 4], int(bare.sum())
+    return D, pa[:, 4], bare
 
 
 def main():
@@ -132,8 +133,8 @@ def main():
                 lmp.command("run 0 post no")
                 return np.ctypeslib.as_array(lmp.gather_atoms("f", 1, 3)).reshape(-1, 3).copy()
 
-            print(f"# {int(free.sum())} soil points; {bare} points without stiffness take the "
-                  f"mean scalar bound", flush=True)
+            print(f"# {int(free.sum())} soil points; {int((bare & free).sum())} of them without "
+                  f"stiffness take the mean scalar bound", flush=True)
             print(f"{'iteration':>9} {'Rayleigh quotient':>18}")
             v = np.random.default_rng(1).standard_normal((int(free.sum()), 3))
             lam = 0.0
