@@ -24,7 +24,6 @@ import argparse
 import ctypes
 import re
 import shutil
-import subprocess
 import sys
 import tempfile
 from pathlib import Path

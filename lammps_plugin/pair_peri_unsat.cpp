@@ -1493,7 +1493,7 @@ void PairPeriUnsat::stiffness_bound(double *kout, double *blocks, bool record)
   }
   // the row bound's g_i = |a_i| (3/m_i) sum, and for the blocks g_i (1 +
   // rho_i) in the second half of gstiff with the S_i term of each block
-  // (stiffness_blocks); both go to the ghosts at once
+  // (stiffness_blocks_start); both go to the ghosts at once
   double *gblock = blocks ? gstiff + nmax_stiff : nullptr;
   for (int i = 0; i < nlocal; i++) {
     const double hsum = gstiff[i] * vfrac[i];

@@ -161,7 +161,7 @@ class PairPeriUnsat : public Pair {
   // (T/r)(I - n n^T) enters the diagonal of both ends as 2 |A| (the 6x6 bond
   // matrix [A -A; -A A] lies below [2|A| 0; 0 2|A|]), the rest of the row
   // bound's dilatation coupling along the bonds and S_i (see
-  // stiffness_blocks), each contact pair that is in contact, or was at an
+  // stiffness_blocks_start), each contact pair that is in contact, or was at an
   // earlier recording call and is still within 1.1 d, as a spring like a bond
   // (the row bound: every pair within 1.1 d).  record: this call's counted
   // pairs become those of contacts_outside_bound() (mode dynamic's masses);
