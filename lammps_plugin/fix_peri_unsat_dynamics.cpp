@@ -7,13 +7,18 @@
 
 #include "atom.h"
 #include "comm.h"
+#include "compute.h"
 #include "error.h"
 #include "force.h"
+#include "kspace.h"
 #include "memory.h"
 #include "modify.h"
 #include "neighbor.h"
+#include "output.h"
 #include "pair_peri_unsat.h"
 #include "peri_unsat_math.h"
+#include "timer.h"
+#include "update.h"
 
 #include <cmath>
 #include <cstring>
@@ -55,7 +60,7 @@ FixPeriUnsatDynamics::~FixPeriUnsatDynamics()
 
 int FixPeriUnsatDynamics::setmask()
 {
-  return INITIAL_INTEGRATE | FINAL_INTEGRATE;
+  return INITIAL_INTEGRATE | FINAL_INTEGRATE | END_OF_STEP | POST_RUN;
 }
 
 void FixPeriUnsatDynamics::configure(int mass_kind, double s)
@@ -77,8 +82,82 @@ void FixPeriUnsatDynamics::init()
 
 void FixPeriUnsatDynamics::setup(int)
 {
+  ended = 0;
   update_mass();
   start_motion();
+}
+
+/* ----------------------------------------------------------------------
+   the check of watch(): at the end of every n-th step of a run and of its
+   last step.  A nonzero return ends the run after this step: 1 (done) by a
+   forced timeout that post_run() takes back, 2 (the check found LAMMPS'
+   timeout expired, which it has forced) as LAMMPS' own.  LAMMPS tallies the
+   energy and virial at a run's last step and prints its thermo output
+   there (which thermo keywords read after the run need); a run that ends
+   earlier gets both at the step it ends
+------------------------------------------------------------------------- */
+
+void FixPeriUnsatDynamics::watch(int n, std::function<int()> check)
+{
+  check_every = n;
+  checker = std::move(check);
+}
+
+void FixPeriUnsatDynamics::unwatch()
+{
+  check_every = 0;
+  checker = nullptr;
+}
+
+void FixPeriUnsatDynamics::end_of_step()
+{
+  if (!checker) return;
+  const bigint n = update->ntimestep;
+  if ((n - update->firststep) % check_every != 0 && n != update->laststep) return;
+  const int r = checker();
+  if (!r) return;
+  ended = r;
+  if (n == update->laststep) return;
+  tally_energy();
+  output->next_thermo = n;
+  output->write(n);
+  if (r == 1) {
+    timer->force_timeout();
+    forced = 1;
+  }
+}
+
+void FixPeriUnsatDynamics::post_run()
+{
+  if (forced) timer->reset_timeout();
+  forced = 0;
+}
+
+/* ----------------------------------------------------------------------
+   energy and virial of the current state, global and, where a compute asks
+   for them, per atom, as Verlet's step would tally them (its flags, the
+   pair and kspace terms); the forces this evaluation gives are those of the
+   step's own evaluation and are not kept
+------------------------------------------------------------------------- */
+
+void FixPeriUnsatDynamics::tally_energy()
+{
+  const bigint n = update->ntimestep;
+  int eflag = ENERGY_GLOBAL, vflag = VIRIAL_PAIR;
+  for (const auto *c : modify->get_compute_list()) {
+    if (c->peatomflag) eflag |= ENERGY_ATOM;
+    if (c->pressatomflag) vflag |= VIRIAL_ATOM;
+  }
+  update->eflag_global = update->vflag_global = n;
+  if (eflag & ENERGY_ATOM) update->eflag_atom = n;
+  if (vflag & VIRIAL_ATOM) update->vflag_atom = n;
+  const size_t nf = 3 * (size_t) (atom->nlocal + atom->nghost);
+  std::vector<double> fkeep(nf);
+  if (nf) memcpy(fkeep.data(), &atom->f[0][0], nf * sizeof(double));
+  if (nf) memset(&atom->f[0][0], 0, nf * sizeof(double));
+  if (force->pair && force->pair->compute_flag) force->pair->compute(eflag, vflag);
+  if (force->kspace && force->kspace->compute_flag) force->kspace->compute(eflag, vflag);
+  if (nf) memcpy(&atom->f[0][0], fkeep.data(), nf * sizeof(double));
 }
 
 void FixPeriUnsatDynamics::start_motion()

@@ -18,8 +18,9 @@
    builds, and in any step in which a contact pair engages that their bound
    did not count (PairPeriUnsat::contacts_outside_bound).  Points of the
    pair's frozen types are held: they are not integrated, and a force on one
-   (a frozen point that no fix setforce holds) is an error.  Not for users'
-   inputs.
+   (a frozen point that no fix setforce holds) is an error.  A check
+   function given by watch() runs at the end of every N-th step of a run
+   (and of its last step) and may end the run there.  Not for users' inputs.
 ------------------------------------------------------------------------- */
 
 #ifndef PERI_UNSAT_FIX_DYNAMICS_H
@@ -27,6 +28,7 @@
 
 #include "fix.h"
 
+#include <functional>
 #include <vector>
 
 namespace LAMMPS_NS {
@@ -40,6 +42,8 @@ class FixPeriUnsatDynamics : public Fix {
   void setup(int) override;
   void initial_integrate(int) override;
   void final_integrate() override;
+  void end_of_step() override;
+  void post_run() override;
   double memory_usage() override;
 
   enum Mass { ADR = 0, BLOCK, PHYSICAL, NMASS };
@@ -57,6 +61,15 @@ class FixPeriUnsatDynamics : public Fix {
   // max_i M_i omega |v_i| (force units, comparable with the force tolerance).
   // Collective.
   double motion_force();
+
+  // during the next runs, check() at the end of every n-th step of a run
+  // (counted from its first step) and of its last step; a nonzero return
+  // ends the run after that step, with the energy and virial of the state
+  // tallied as LAMMPS does at a run's last step.  unwatch() stops it.
+  void watch(int n, std::function<int()> check);
+  void unwatch();
+  // 1 if the last run was ended by the check (not by its length or a timeout)
+  int ended_by_check() const { return ended; }
 
   static int creating;    // 1 while peri/unsat/relax creates it (the only way to)
 
@@ -78,6 +91,11 @@ class FixPeriUnsatDynamics : public Fix {
   // as of the last update_mass (atoms keep their indices until a neighbour
   // build, after which update_mass runs first)
   std::vector<int> moving, held;
+  int check_every = 0;    // watch(): steps between checks, 0 without
+  std::function<int()> checker;
+  int ended = 0;     // what the check returned when it ended the last run
+  int forced = 0;    // 1 while the run is ended by a forced timeout of ours
+  void tally_energy();
   void sort_atoms();
   int unheld() const;
   void refuse_unheld(int i);

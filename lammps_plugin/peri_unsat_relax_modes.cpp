@@ -434,7 +434,9 @@ class Dynamic : public RelaxMode {
   /* damped dynamics from the current positions (a fresh start of the
      motion), bonds checked every 'check' steps and broken when past their
      criterion, until a settled state (largest force and largest motion
-     force below the tolerance) breaks no bond, or the budget is spent */
+     force below the tolerance) breaks no bond, or the budget is spent.  One
+     LAMMPS run, checked by the dynamics fix at the end of its steps, so that
+     LAMMPS tallies the energy and virial once, at the end */
   void dynamic_relax(Step &sp)
   {
     const double ftol_abs = sp.ftol_abs;
@@ -443,21 +445,25 @@ class Dynamic : public RelaxMode {
     const bigint step0 = update->ntimestep, eval0 = pair->neval;
     const double t0 = platform::walltime();
     double tnote = t0;
-    int first = 1;
     st.stop = RelaxPeriUnsat::CONVERGED;
     st.lines_tried = "none (dynamics)";
-    while (true) {
-      const bigint used = st.evals + (pair->neval - eval0);
-      if (used >= run.budget) {
-        st.stop = RelaxPeriUnsat::BUDGET;
-        break;
-      }
-      const int n = (int) MIN((bigint) check_every, run.budget - used);
-      run.quietly(fmt::format("run {} pre {} post no", n, first ? "yes" : "no"));
-      first = 0;
+    if (st.evals >= run.budget) {
+      st.stop = RelaxPeriUnsat::BUDGET;
+      return;
+    }
+    // the run's set-up evaluates the forces once, then one per step: the
+    // budget's last evaluation is the last step's (at least one step)
+    const bigint nsteps = MAX((bigint) 1, MIN(run.budget - st.evals - 1, (bigint) MAXSMALLINT));
+    // the check refers to this call's locals: it goes when the call ends, by
+    // an error too (the fix outlives an aborted command)
+    struct Unwatch {
+      FixPeriUnsatDynamics *fix;
+      ~Unwatch() { fix->unwatch(); }
+    } unwatch{dyn};
+    dyn->watch(check_every, [&]() -> int {
       if (run.timed_out()) {
         st.stop = RelaxPeriUnsat::TIMEOUT;
-        break;
+        return 2;
       }
       st.fnorm = run.force_norm_max();
       if (!std::isfinite(st.fnorm))
@@ -467,7 +473,7 @@ class Dynamic : public RelaxMode {
       // a check on the way may leave out the bonds a bound keeps below their
       // criterion; the check of a settled state, which may end the load
       // step, evaluates every bond (its history and f_ID[4] are exact).  The
-      // run's last force evaluation was at these positions and bonds, so the
+      // step's force evaluation was at these positions and bonds, so the
       // pair's state is current
       const bigint nb = run.break_bonds(1, settled ? 0 : 1, 1);
       sp.passes++;
@@ -476,14 +482,18 @@ class Dynamic : public RelaxMode {
         dyn->update_mass(1);
       } else if (settled) {
         run.commit_accepted();
-        break;
+        return 1;
       }
       run.progress_note(tnote, [&](double now) {
         return fmt::format("dynamics after {:.0f} s: {} steps, {} bonds broken, largest force "
                            "{:.4g} (tolerance {:.4g})", now - t0, update->ntimestep - step0,
                            sp.broken, st.fnorm, ftol_abs);
       });
-    }
+      return 0;
+    });
+    run.quietly(fmt::format("run {} pre yes post no", nsteps));
+    if (!dyn->ended_by_check())
+      st.stop = run.timed_out() ? RelaxPeriUnsat::TIMEOUT : RelaxPeriUnsat::BUDGET;
     st.iters += update->ntimestep - step0;
     st.evals += pair->neval - eval0;
   }

@@ -424,6 +424,32 @@ def test_dynamic_stops_at_the_timer_timeout(rundir):
 
 
 @pytest.mark.parametrize("nprocs", [1, pytest.param(2, marks=pytest.mark.mpi)])
+def test_dynamic_relax_leaves_the_energy_and_pressure_of_its_last_state(rundir, nprocs):
+    """Mode dynamic relaxes a load step in one LAMMPS run that a bond check
+    ends at a settled state, before the run's last step, where LAMMPS would
+    tally the energy and print its thermo output; the energy, pressure and
+    per-atom energy read after the command are those that `run 0` computes
+    at the same state (to round-off: the sums' order)."""
+    show = 'print "{} $(pe:%.17g) $(press:%.17g) $(c_esum:%.17g)"\n'
+    text = dynamic_bar(relax_steps=4, extra_after=show.format("AFTER") + "unfix dry\nrun 0\n"
+                       + show.format("FRESH"))
+    text = text.replace("compute pa all peri/unsat/atom\n", "compute pa all peri/unsat/atom\n"
+                        "compute epa all pe/atom\ncompute esum all reduce sum c_epa\n")
+    p = run_lmp(text, rundir, nprocs=nprocs)
+    assert p.returncode == 0, p.stdout[-2000:]
+    rows = relax_table(p.stdout)
+    assert rows[-1]["converged"] and rows[-1]["broken"] > 0, rows
+    vals = {}
+    for line in p.stdout.splitlines():
+        w = line.split()
+        if w and w[0] in ("AFTER", "FRESH"):
+            vals[w[0]] = np.array([float(v) for v in w[1:]])
+    after, fresh = vals["AFTER"], vals["FRESH"]
+    assert np.all(np.abs(fresh) > 0), fresh
+    np.testing.assert_allclose(after, fresh, rtol=1e-12)
+
+
+@pytest.mark.parametrize("nprocs", [1, pytest.param(2, marks=pytest.mark.mpi)])
 def test_bonds_broken_inside_a_run_act_no_more(rundir, nprocs):
     """Mode dynamic breaks bonds between the force evaluations of one run, and
     the pair follows them without rebuilding its bond cache.  The forces of
