@@ -47,6 +47,7 @@ FixPeriUnsatDynamics::FixPeriUnsatDynamics(LAMMPS *lmp, int narg, char **arg) :
   omega = 0.0;
   c = 0.0;
   skip = 1;
+  renew = 0;
   a_prev = b_prev = 0.0;
 }
 
@@ -83,6 +84,7 @@ void FixPeriUnsatDynamics::init()
 void FixPeriUnsatDynamics::setup(int)
 {
   ended = 0;
+  renew = 0;
   update_mass();
   start_motion();
 }
@@ -131,6 +133,7 @@ void FixPeriUnsatDynamics::post_run()
 {
   if (forced) timer->reset_timeout();
   forced = 0;
+  pair->cancel_bound();
 }
 
 /* ----------------------------------------------------------------------
@@ -270,13 +273,7 @@ void FixPeriUnsatDynamics::update_mass(int changed)
   if (kind == BLOCK)
     for (int i = 0; i < nlocal; i++)
       for (int c = 0; c < 3; c++) mblock[6 * i + c] += kbound[i] - mass[i];
-  if (changed) {
-    // points left without an intact bond are held in place: stop them
-    const double *vint = pair->intact_volume();
-    double **v = atom->v;
-    for (int i = 0; i < nlocal; i++)
-      if (vint && vint[i] <= 0.0) v[i][0] = v[i][1] = v[i][2] = 0.0;
-  }
+  if (changed) stop_isolated();
   const double *rho = atom->rmass, *vfrac = atom->vfrac;
   if (kind == PHYSICAL) {
     // dt = safety x 2 min sqrt(rho V / k)
@@ -311,6 +308,23 @@ void FixPeriUnsatDynamics::update_mass(int changed)
     if (kind == BLOCK) block_masses(kmean);
   }
   if (changed) skip = 1;
+}
+
+// points left without an intact bond are held in place: stop them
+void FixPeriUnsatDynamics::stop_isolated()
+{
+  const double *vint = pair->intact_volume();
+  double **v = atom->v;
+  for (int i = 0; i < atom->nlocal; i++)
+    if (vint && vint[i] <= 0.0) v[i][0] = v[i][1] = v[i][2] = 0.0;
+}
+
+void FixPeriUnsatDynamics::masses_after_breaks()
+{
+  stop_isolated();
+  renew = 1;
+  skip = 1;
+  pair->request_bound(kind == BLOCK);    // taken along by the next force evaluation
 }
 
 /* ----------------------------------------------------------------------
@@ -360,8 +374,10 @@ void FixPeriUnsatDynamics::initial_integrate(int)
 
 void FixPeriUnsatDynamics::final_integrate()
 {
-  // atoms were re-sorted or migrated: their masses are rebuilt (same values)
-  if (neighbor->ago == 0) update_mass();
+  // bonds broke at the last check, or atoms were re-sorted or migrated: the
+  // masses of this state (after a migration alone, the same values)
+  if (renew || neighbor->ago == 0) update_mass();
+  renew = 0;
 
   double **v = atom->v, **f = atom->f;
 

@@ -57,6 +57,10 @@ class FixPeriUnsatDynamics : public Fix {
   // broke, call with changed = 1 (the next damping estimate is skipped, as
   // the force jump is not a stiffness).  Collective.
   void update_mass(int changed = 0);
+  // after bonds broke (the pair following only the bonds): points left
+  // without an intact bond stop, and the masses are made anew in the next
+  // step, at the state of its force evaluation.  Collective.
+  void masses_after_breaks();
   // largest |F| the current motion would carry at its turning point,
   // max_i M_i omega |v_i| (force units, comparable with the force tolerance).
   // Collective.
@@ -84,6 +88,7 @@ class FixPeriUnsatDynamics : public Fix {
   double *mblock, *minv;    // BLOCK: M_i and M_i^-1 (6 per atom: xx yy zz xy xz yz)
   int nmax;
   int skip;            // 1: the next step keeps the current damping
+  int renew;           // 1: the next step makes the masses anew (masses_after_breaks)
   double c;            // damping coefficient
   double a_prev, b_prev;    // du . F^{n-1} and du . M du of the last step
   class PairPeriUnsat *pair;
@@ -100,6 +105,7 @@ class FixPeriUnsatDynamics : public Fix {
   int unheld() const;
   void refuse_unheld(int i);
   void start_motion();
+  void stop_isolated();
   void block_masses(double kmean);
   void velocity_update(double c1, double c2);
 };

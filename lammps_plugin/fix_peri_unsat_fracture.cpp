@@ -838,8 +838,12 @@ bigint FixPeriUnsatFracture::evaluate(int do_break, int all_at_once, int screen,
   nbroken_last = nball;
   nbroken_total += nball;
 
-  // isolated points of the new bond set (the pair refreshes its cache lazily)
-  if (nball > 0) pair->compute_state();
+  // isolated points of the new bond set (the pair refreshes its cache lazily;
+  // with current, its state waits for the caller's next force evaluation)
+  if (nball > 0) {
+    if (current) pair->sync_cache();
+    else pair->compute_state();
+  }
   const double *vint = pair->intact_volume();
   bigint niso = 0;
   for (int i = 0; i < nlocal; i++)

@@ -414,7 +414,30 @@ void PairPeriUnsat::refresh_cache(const std::vector<std::array<int, 2>> &broken)
 
 /* ---------------------------------------------------------------------- */
 
+void PairPeriUnsat::sync_cache()
+{
+  if (!fix_bonds || !fix_bonds->built)
+    error->all(FLERR, "pair_style peri/unsat: bond families were not built before the force call");
+  grow_peratom();
+  if (neighbor->ago == 0 || cache_nlocal != atom->nlocal) {
+    build_cache();
+    bound_eval = -1;
+  } else if (cache_version != fix_bonds->bond_version) {
+    const auto *broken = fix_bonds->break_log();
+    if (broken) refresh_cache(*broken);
+    else build_cache();
+    bound_eval = -1;
+  }
+}
+
 void PairPeriUnsat::compute_state()
+{
+  state_passes(false);
+}
+
+// compute_state; with bound (and one thread), stiffness_bound's first pass
+// over the bonds in the dilatation's, its factors sent with the coefficients
+void PairPeriUnsat::state_passes(bool bound)
 {
   if (!fix_bonds || !fix_bonds->built)
     error->all(FLERR, "pair_style peri/unsat: bond families were not built before the force call");
@@ -424,21 +447,22 @@ void PairPeriUnsat::compute_state()
   const double *wvolume = fix_bonds->wvolume;
   const double *suction = fix_suction->suction;
 
-  grow_peratom();
-  if (neighbor->ago == 0 || cache_nlocal != nlocal) {
-    build_cache();
-  } else if (cache_version != fix_bonds->bond_version) {
-    const auto *broken = fix_bonds->break_log();
-    if (broken) refresh_cache(*broken);
-    else build_cache();
-  }
+  sync_cache();
 
   // pass 1: extensions and dilatation theta_i = (3/m) sum omega r0 e nu V_j
 
   const int nth = thread_ranges(nlocal);
+  bound_fusing = (bound && nth == 1) ? bound_request : 0;
   if (nth == 1) {
     for (int i = 0; i < nlocal; i++) theta[i] = 0.0;
-    theta_range(0, nlocal, theta);
+    if (bound_fusing) {
+      grow_stiff();
+      for (int i = 0; i < nlocal; i++) gstiff[i] = gfrozen[i];    // the frozen bonds' share
+      for (int i = 0; i < 3 * nlocal; i++) sstiff[i] = 0.0;
+      theta_range_bound(0, nlocal, theta);
+    } else {
+      theta_range(0, nlocal, theta);
+    }
   } else {
     double *buf = thread_buffer(nth, 1, nlocal);
 #pragma omp parallel num_threads(nth)
@@ -481,6 +505,11 @@ void PairPeriUnsat::compute_state()
   }
 
   comm->forward_comm(this);
+  if (bound_fusing) {
+    if (bound_fusing == 2) bstiff.resize(6 * (size_t) nlocal);
+    bound_scale(bound_fusing == 2 ? bstiff.data() : nullptr);
+    bound_send(bound_fusing == 2);
+  }
 }
 
 /* ----------------------------------------------------------------------
@@ -514,8 +543,8 @@ double *PairPeriUnsat::thread_buffer(int nth, int width, int nlocal)
    bonds, and the sums omega r0 e nu V into th[i] and th[j] (unscaled)
 ------------------------------------------------------------------------- */
 
-PERI_UNSAT_VECTOR_CLONES
-void PairPeriUnsat::theta_range(int lo, int hi, double *th)
+template <bool BOUND>
+PERI_UNSAT_ALWAYS_INLINE inline void PairPeriUnsat::theta_loop(int lo, int hi, double *th)
 {
   const int nlocal = atom->nlocal;
   const double *__restrict vfrac = atom->vfrac;
@@ -544,14 +573,57 @@ void PairPeriUnsat::theta_range(int lo, int hi, double *th)
       rinv[b] = 1.0 / ((r > 0.0) ? r : HUGE_VAL);
     }
     double thi = 0.0;
+    // the bound's first pass (stiffness_bound): the sums omega nu r0 V of
+    // both ends and S_i, the same operations in the same order
+    double gi = 0.0, sx = 0.0, sy = 0.0, sz = 0.0;
+    if (BOUND) {
+      gi = gstiff[i];
+      sx = sstiff[3 * i];
+      sy = sstiff[3 * i + 1];
+      sz = sstiff[3 * i + 2];
+    }
     for (int b = b0; b < b1; b++) {
       const int j = jb[b];
       const double c = wv[b] * r0b[b] * eb[b];
       thi += c * vfrac[j];
       if (j < nlocal) th[j] += c * Vi;
+      if (BOUND) {
+        const double t = wv[b] * r0b[b];
+        gi += t * vfrac[j];
+        const double sr = wv[b] * Vi * vfrac[j] * r0b[b] * rinv[b];
+        const double nx = (xx[3 * j] - xi) * sr, ny = (xx[3 * j + 1] - yi) * sr,
+                     nz = (xx[3 * j + 2] - zi) * sr;
+        sx += nx;
+        sy += ny;
+        sz += nz;
+        if (j < nlocal) {
+          gstiff[j] += t * Vi;
+          sstiff[3 * j] -= nx;
+          sstiff[3 * j + 1] -= ny;
+          sstiff[3 * j + 2] -= nz;
+        }
+      }
     }
     th[i] += thi;
+    if (BOUND) {
+      gstiff[i] = gi;
+      sstiff[3 * i] = sx;
+      sstiff[3 * i + 1] = sy;
+      sstiff[3 * i + 2] = sz;
+    }
   }
+}
+
+PERI_UNSAT_VECTOR_CLONES
+void PairPeriUnsat::theta_range(int lo, int hi, double *th)
+{
+  theta_loop<false>(lo, hi, th);
+}
+
+PERI_UNSAT_VECTOR_CLONES
+void PairPeriUnsat::theta_range_bound(int lo, int hi, double *th)
+{
+  theta_loop<true>(lo, hi, th);
 }
 
 /* ----------------------------------------------------------------------
@@ -563,7 +635,7 @@ void PairPeriUnsat::theta_range(int lo, int hi, double *th)
    the compiler can keep in registers
 ------------------------------------------------------------------------- */
 
-template <bool EFLAG, bool VFLAG>
+template <bool EFLAG, bool VFLAG, bool BOUND>
 PERI_UNSAT_ALWAYS_INLINE inline void PairPeriUnsat::force_loop(int lo, int hi,
                                                                 double *__restrict fo,
                                                                 double *__restrict dev,
@@ -577,17 +649,46 @@ PERI_UNSAT_ALWAYS_INLINE inline void PairPeriUnsat::force_loop(int lo, int hi,
   const double *__restrict eb = be, *__restrict r0v = br0, *__restrict wv = bwv,
                *__restrict rinv = brinv, *__restrict cA = coefA, *__restrict cB = coefB,
                *__restrict th = theta;
+  // the bound's second pass (stiffness_bound, the same operations in the
+  // same order): row bounds into kstiff, blocks into bstiff
+  double *__restrict ks = kstiff, *__restrict blk = bstiff.data();
+  const double *__restrict gs = gstiff;
+  const double *__restrict gb = gstiff + nmax_stiff;
+  const bool with_blocks = BOUND && bound_fusing == 2;
   for (int i = lo; i < hi; i++) {
     const double xi = xx[3 * i], yi = xx[3 * i + 1], zi = xx[3 * i + 2];
     const double Ai = cA[i], Bi = cB[i], Vi = vfrac[i];
     const double thi3 = EFLAG ? th[i] / 3.0 : 0.0;
     double fx = 0.0, fy = 0.0, fz = 0.0, devi = 0.0;
+    double ki = 0.0, gi = 0.0, gbi = 0.0, bi[6] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
+    if (BOUND) {
+      ki = ks[i];
+      gi = gs[i];
+      if (with_blocks) {
+        gbi = gb[i];
+        for (int c = 0; c < 6; c++) bi[c] = blk[6 * i + c];
+      }
+    }
     const int b1 = bstart[i + 1];
     for (int b = bstart[i]; b < b1; b++) {
       const int j = jb[b];
       const double wVV = wv[b] * Vi * vfrac[j];
-      const double s = bond_force(wVV, r0v[b], eb[b], Ai + cA[j], Bi + cB[j]) * rinv[b];
+      const double T = bond_force(wVV, r0v[b], eb[b], Ai + cA[j], Bi + cB[j]);
+      const double s = T * rinv[b];
       const double dx = xx[3 * j] - xi, dy = xx[3 * j + 1] - yi, dz = xx[3 * j + 2] - zi;
+      if (BOUND) {
+        const double ri = rinv[b], r0b = r0v[b];
+        const double ka = wVV * (Bi + cB[j]), g = std::fabs(T) * ri;
+        const double kk = ka + g;
+        ki += 2.0 * (kk + wVV * r0b * gs[j]);
+        if (j < nlocal) ks[j] += 2.0 * (kk + wVV * r0b * gi);
+        if (with_blocks) {
+          const double u[3] = {dx * ri, dy * ri, dz * ri};
+          PeriUnsat::sym6_add(bi, 2.0 * (ka - g) + wVV * r0b * gb[j], u, 2.0 * g);
+          if (j < nlocal)
+            PeriUnsat::sym6_add(blk + 6 * j, 2.0 * (ka - g) + wVV * r0b * gbi, u, 2.0 * g);
+        }
+      }
       const double sx = s * dx, sy = s * dy, sz = s * dz;
       fx += sx;
       fy += sy;
@@ -624,22 +725,41 @@ PERI_UNSAT_ALWAYS_INLINE inline void PairPeriUnsat::force_loop(int lo, int hi,
     fo[3 * i + 1] += fy;
     fo[3 * i + 2] += fz;
     if (EFLAG) dev[i] += devi + mfrozen[i] * thi3 * thi3;
+    if (BOUND) {
+      ks[i] = ki;
+      if (with_blocks)
+        for (int c = 0; c < 6; c++) blk[6 * i + c] = bi[c];
+    }
   }
 }
 
 PERI_UNSAT_VECTOR_CLONES
 void PairPeriUnsat::force_range_plain(int lo, int hi, double *fo)
 {
-  force_loop<false, false>(lo, hi, fo, nullptr, nullptr, nullptr);
+  force_loop<false, false, false>(lo, hi, fo, nullptr, nullptr, nullptr);
 }
 
+PERI_UNSAT_VECTOR_CLONES
+void PairPeriUnsat::force_range_bound(int lo, int hi, double *fo)
+{
+  force_loop<false, false, true>(lo, hi, fo, nullptr, nullptr, nullptr);
+}
+
+// with the bound's second pass where this evaluation takes it along
 void PairPeriUnsat::force_range(int lo, int hi, int eflag, int vflag, double *fo, double *dev,
                                 double *va, double *v)
 {
+  if (bound_fusing) {
+    if (!eflag && !vflag) force_range_bound(lo, hi, fo);
+    else if (!vflag) force_loop<true, false, true>(lo, hi, fo, dev, nullptr, nullptr);
+    else if (!eflag) force_loop<false, true, true>(lo, hi, fo, nullptr, va, v);
+    else force_loop<true, true, true>(lo, hi, fo, dev, va, v);
+    return;
+  }
   if (!eflag && !vflag) force_range_plain(lo, hi, fo);
-  else if (!vflag) force_loop<true, false>(lo, hi, fo, dev, nullptr, nullptr);
-  else if (!eflag) force_loop<false, true>(lo, hi, fo, nullptr, va, v);
-  else force_loop<true, true>(lo, hi, fo, dev, va, v);
+  else if (!vflag) force_loop<true, false, false>(lo, hi, fo, dev, nullptr, nullptr);
+  else if (!eflag) force_loop<false, true, false>(lo, hi, fo, nullptr, va, v);
+  else force_loop<true, true, false>(lo, hi, fo, dev, va, v);
 }
 
 /* ---------------------------------------------------------------------- */
@@ -648,7 +768,7 @@ void PairPeriUnsat::compute(int eflag, int vflag)
 {
   ev_init(eflag, vflag);
   neval++;
-  compute_state();
+  state_passes(bound_request != 0);
 
   const int nlocal = atom->nlocal;
   const int *type = atom->type;
@@ -668,7 +788,15 @@ void PairPeriUnsat::compute(int eflag, int vflag)
 
   const int nth = static_cast<int>(trange.size()) - 1;    // compute_state's split
   if (nth == 1) {
+    if (bound_fusing)
+      for (int i = 0; i < nlocal + atom->nghost; i++) kstiff[i] = 0.0;
     force_range(0, nlocal, eflag, vflag, ff, dev, va, v);
+    if (bound_fusing) {
+      bound_s_terms();
+      bound_eval = neval;
+      bound_kind = bound_fusing;
+      bound_request = bound_fusing = 0;
+    }
   } else {
     // per thread: forces (3), deviatoric sums (1), per-atom virial (6)
     const int width = 3 + (eflag ? 1 : 0) + (va ? 6 : 0);
@@ -1445,24 +1573,24 @@ void PairPeriUnsat::unpack_reverse_comm(int n, int *list, double *buf)
    Each term is counted on both ends.  See doc/peri_unsat_relax.md.
 ------------------------------------------------------------------------- */
 
-void PairPeriUnsat::stiffness_bound(double *kout, double *blocks, bool record)
+void PairPeriUnsat::grow_stiff()
 {
-  const int nlocal = atom->nlocal, nall = nlocal + atom->nghost;
-  if (atom->nmax > nmax_stiff) {
-    nmax_stiff = atom->nmax;
-    memory->destroy(gstiff);
-    memory->destroy(kstiff);
-    memory->destroy(sstiff);
-    memory->create(gstiff, 2 * nmax_stiff, "peri/unsat:gstiff");
-    memory->create(kstiff, nmax_stiff, "peri/unsat:kstiff");
-    memory->create(sstiff, 3 * nmax_stiff, "peri/unsat:sstiff");
-  }
-  const int *type = atom->type;
-  const double *vfrac = atom->vfrac;
-  const double *wvolume = fix_bonds->wvolume;
-  const double *xx = atom->x[0];
+  if (atom->nmax <= nmax_stiff) return;
+  nmax_stiff = atom->nmax;
+  memory->destroy(gstiff);
+  memory->destroy(kstiff);
+  memory->destroy(sstiff);
+  memory->create(gstiff, 2 * nmax_stiff, "peri/unsat:gstiff");
+  memory->create(kstiff, nmax_stiff, "peri/unsat:kstiff");
+  memory->create(sstiff, 3 * nmax_stiff, "peri/unsat:sstiff");
+}
 
-  // pass 1 over the bonds: the sums omega nu r0 V of both ends and S_i
+// pass 1 over the bonds: the sums omega nu r0 V of both ends and S_i
+void PairPeriUnsat::bound_first_pass()
+{
+  const int nlocal = atom->nlocal;
+  const double *vfrac = atom->vfrac;
+  const double *xx = atom->x[0];
   for (int i = 0; i < nlocal; i++) gstiff[i] = gfrozen[i];    // the frozen bonds' share
   for (int i = 0; i < 3 * nlocal; i++) sstiff[i] = 0.0;
   for (int i = 0; i < nlocal; i++) {
@@ -1491,24 +1619,43 @@ void PairPeriUnsat::stiffness_bound(double *kout, double *blocks, bool record)
     sstiff[3 * i + 1] = sy;
     sstiff[3 * i + 2] = sz;
   }
-  // the row bound's g_i = |a_i| (3/m_i) sum, and for the blocks g_i (1 +
-  // rho_i) in the second half of gstiff with the S_i term of each block
-  // (stiffness_blocks_start); both go to the ghosts at once
-  double *gblock = blocks ? gstiff + nmax_stiff : nullptr;
-  for (int i = 0; i < nlocal; i++) {
+}
+
+// the row bound's g_i = |a_i| (3/m_i) sum, and with blocks g_i (1 + rho_i)
+// in the second half of gstiff with the S_i term of each block
+// (stiffness_blocks_start); needs the coefficients of the state
+void PairPeriUnsat::bound_scale(double *blocks)
+{
+  const int *type = atom->type;
+  const double *vfrac = atom->vfrac;
+  const double *wvolume = fix_bonds->wvolume;
+  double *gblock = gstiff + nmax_stiff;
+  for (int i = 0; i < atom->nlocal; i++) {
     const double hsum = gstiff[i] * vfrac[i];
     const double m = wvolume[i], K = bulk[type[i]] * coefF[i], G = shear[type[i]] * coefF[i];
     const double a = (3.0 * K - 5.0 * G * (2.0 * m - mintact[i]) / m) / m;
     gstiff[i] *= std::fabs(a) * 3.0 / m;
     if (blocks) gblock[i] = stiffness_blocks_start(blocks + 6 * i, i, hsum, gstiff[i]);
   }
+}
+
+// both factors go to the ghosts at once
+void PairPeriUnsat::bound_send(bool blocks)
+{
   comm_mode = blocks ? COMM_STIFF2 : COMM_STIFF;
   comm->forward_comm(this, blocks ? 2 : 1);
   comm_mode = COMM_COEF;
+}
 
-  // pass 2: the bonds' terms of the row bound and of the blocks.  Row i's
-  // own sums are kept in registers from the value the rows before it left
-  // (the same additions in the same order)
+// pass 2: the bonds' terms of the row bound and of the blocks, then the S_i
+// term of the row bound.  Row i's own sums are kept in registers from the
+// value the rows before it left (the same additions in the same order)
+void PairPeriUnsat::bond_pass_bound(double *blocks)
+{
+  const int nlocal = atom->nlocal, nall = nlocal + atom->nghost;
+  const double *vfrac = atom->vfrac;
+  const double *xx = atom->x[0];
+  const double *gblock = gstiff + nmax_stiff;
   for (int i = 0; i < nall; i++) kstiff[i] = 0.0;
   for (int i = 0; i < nlocal; i++) {
     const double xi = xx[3 * i], yi = xx[3 * i + 1], zi = xx[3 * i + 2];
@@ -1539,10 +1686,35 @@ void PairPeriUnsat::stiffness_bound(double *kout, double *blocks, bool record)
     if (blocks)
       for (int c = 0; c < 6; c++) blocks[6 * i + c] = bi[c];
   }
-  for (int i = 0; i < nlocal; i++) {
+  bound_s_terms();
+}
+
+// the S_i term of the row bound, 2 |S_i| g_i
+void PairPeriUnsat::bound_s_terms()
+{
+  for (int i = 0; i < atom->nlocal; i++) {
     const double *S = sstiff + 3 * i;
     kstiff[i] += 2.0 * std::sqrt(S[0] * S[0] + S[1] * S[1] + S[2] * S[2]) * gstiff[i];
   }
+}
+
+void PairPeriUnsat::stiffness_bound(double *kout, double *blocks, bool record)
+{
+  const int nlocal = atom->nlocal, nall = nlocal + atom->nghost;
+  const double *vfrac = atom->vfrac;
+  grow_stiff();
+  const int kind = blocks ? 2 : 1;
+  if (bound_eval == neval && bound_kind == kind) {
+    // the bonds' part, taken along by the last force evaluation (request_bound)
+    if (blocks)
+      for (int i = 0; i < 6 * nlocal; i++) blocks[i] = bstiff[i];
+  } else {
+    bound_first_pass();
+    bound_scale(blocks);
+    bound_send(blocks != nullptr);
+    bond_pass_bound(blocks);
+  }
+  bound_eval = -1;
   if (blocks && contact_on) cblock.assign(6 * (size_t) nall, 0.0);
 
   if (contact_on) {

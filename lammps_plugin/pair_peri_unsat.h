@@ -87,6 +87,9 @@ class PairPeriUnsat : public Pair {
   // recompute extensions, dilatations and the per-atom coefficients A, B, P of
   // the current positions (ghost positions must be current); no forces
   void compute_state();
+  // only the bond cache and the family sums (intact volume, damage) of the
+  // current bonds, as compute_state() makes them first; no state
+  void sync_cache();
   // per-atom coefficients of the last compute_state(), local and ghost atoms
   const double *coef_A() const { return coefA; }
   const double *coef_B() const { return coefB; }
@@ -167,6 +170,12 @@ class PairPeriUnsat : public Pair {
   // pairs become those of contacts_outside_bound() (mode dynamic's masses);
   // without it nothing is kept (compute peri/unsat/atom).  Collective.
   void stiffness_bound(double *k, double *blocks = nullptr, bool record = false);
+  // ask for the next force evaluation to take the bonds' part of
+  // stiffness_bound (with blocks or not) along in its own two passes over
+  // the bonds (on one thread; the same numbers as stiffness_bound computes
+  // at that state, which then only adds the contact part); 0 cancels
+  void request_bound(int with_blocks) { bound_request = with_blocks + 1; }
+  void cancel_bound() { bound_request = 0; }
   // the contact pairs that engaged (came within their contact distance) in
   // the force evaluations since the last stiffness_bound, which had not
   // counted them (the row bound counts the pairs within 1.1 of their contact
@@ -226,11 +235,28 @@ class PairPeriUnsat : public Pair {
   int thread_ranges(int nlocal);    // fills trange; returns the threads used
   double *thread_buffer(int nth, int width, int nlocal);    // nth parts of width * nlocal
   void theta_range(int lo, int hi, double *th);
+  void theta_range_bound(int lo, int hi, double *th);
+  template <bool BOUND> void theta_loop(int lo, int hi, double *th);
   void force_range(int lo, int hi, int eflag, int vflag, double *fo, double *dev, double *va,
                    double *v);
   void force_range_plain(int lo, int hi, double *fo);
-  template <bool EFLAG, bool VFLAG>
+  void force_range_bound(int lo, int hi, double *fo);
+  template <bool EFLAG, bool VFLAG, bool BOUND>
   void force_loop(int lo, int hi, double *fo, double *dev, double *va, double *v);
+  void state_passes(bool bound);    // compute_state, with the bound's first pass if bound
+
+  // the stiffness bound taken along by a force evaluation (request_bound)
+  int bound_request = 0;     // 0 none, 1 row bound, 2 with blocks
+  int bound_fusing = 0;      // the same, in the evaluation under way
+  bigint bound_eval = -1;    // neval of the evaluation whose bound kstiff/bstiff hold
+  int bound_kind = 0;        // and its kind (1, 2)
+  std::vector<double> bstiff;    // its blocks (6 per local atom)
+  void grow_stiff();
+  void bound_first_pass();           // the sums of stiffness_bound's first pass
+  void bound_scale(double *blocks);  // their per-atom factors (and the blocks' S terms)
+  void bound_send(bool blocks);      // those factors to the ghosts
+  void bond_pass_bound(double *blocks);    // stiffness_bound's second pass over the bonds
+  void bound_s_terms();                    // the S_i terms of the row bound
 
   enum { COMM_COEF = 0, COMM_STIFF = 1, COMM_BLOCK = 2, COMM_STIFF2 = 3 };
   int comm_mode;          // what the forward/reverse communication carries (COMM_*)

@@ -479,7 +479,7 @@ class Dynamic : public RelaxMode {
       sp.passes++;
       if (nb > 0) {
         sp.broken += nb;
-        dyn->update_mass(1);
+        dyn->masses_after_breaks();
       } else if (settled) {
         run.commit_accepted();
         return 1;

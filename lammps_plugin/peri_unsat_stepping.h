@@ -57,7 +57,9 @@ class PeriUnsatBreaking {
   // bonds break is the same, their history is accumulated where evaluated).
   // With current, the caller vouches that the pair's state is already that of
   // the current positions and bonds (a force evaluation there was the last
-  // thing to change it), and it is not computed again
+  // thing to change it), and it is not computed again; after breaks the pair
+  // then follows only the bonds (its cache and family sums, sync_cache), and
+  // its state is that of the next force evaluation
   virtual bigint evaluate(int do_break, int all_at_once, int screen, int current) = 0;
   // the largest criterion ratio of the intact bonds, without accepting
   virtual double peek() = 0;

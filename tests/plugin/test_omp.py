@@ -74,6 +74,29 @@ def test_threaded_bar_breaks_the_serial_bonds(rundir):
     np.testing.assert_allclose(d1, d0, atol=1e-12)
 
 
+@pytest.mark.parametrize("mass", ["adr", "block"])
+def test_threaded_dynamics_breaks_the_serial_bonds(rundir, mass):
+    """Mode dynamic: after a check that broke bonds, the serial style takes
+    the stiffness bound of the new masses along in the next force
+    evaluation's passes over the bonds, while two threads compute it in its
+    own passes (the same numbers at that state).  The notched bar's broken
+    count of every load step and the damage of every point agree."""
+    relax = "peri/unsat/relax 20\n"
+    dyn = f"peri/unsat/relax 20 mode dynamic check 5 mass {mass}\n"
+    out = {}
+    for name, text in (("serial", notched_bar_input(dump="serial.dump")),
+                       ("omp", omp_bar(dump="omp.dump"))):
+        assert relax in text
+        p = run_lmp(text.replace(relax, dyn), rundir, name=f"in.{name}")
+        assert p.returncode == 0, p.stdout[-2000:]
+        out[name] = (relax_table(p.stdout), crack_set(rundir / f"{name}.dump"))
+    assert "bond loops on 2 threads" in p.stdout
+    (t0, d0), (t1, d1) = out["serial"], out["omp"]
+    assert t0[-1]["total"] > 0 and all(r["converged"] for r in t0)
+    assert [r["total"] for r in t0] == [r["total"] for r in t1]
+    np.testing.assert_allclose(d1, d0, atol=1e-12)
+
+
 @pytest.mark.mpi
 def test_threaded_bar_on_two_ranks_and_across_a_restart(rundir, monkeypatch):
     # 2 ranks x 2 threads on 2 cores: threads that spin at a barrier while the
