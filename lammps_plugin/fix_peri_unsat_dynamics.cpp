@@ -248,7 +248,7 @@ void FixPeriUnsatDynamics::velocity_update(double c1, double c2)
 
 /* ---------------------------------------------------------------------- */
 
-void FixPeriUnsatDynamics::update_mass(int changed)
+void FixPeriUnsatDynamics::update_mass()
 {
   const int nlocal = atom->nlocal;
   if (atom->nmax > nmax) {
@@ -273,7 +273,6 @@ void FixPeriUnsatDynamics::update_mass(int changed)
   if (kind == BLOCK)
     for (int i = 0; i < nlocal; i++)
       for (int c = 0; c < 3; c++) mblock[6 * i + c] += kbound[i] - mass[i];
-  if (changed) stop_isolated();
   const double *rho = atom->rmass, *vfrac = atom->vfrac;
   if (kind == PHYSICAL) {
     // dt = safety x 2 min sqrt(rho V / k)
@@ -307,7 +306,6 @@ void FixPeriUnsatDynamics::update_mass(int changed)
       mass[i] = ((kbound[i] > 0.0) ? kbound[i] : kmean) / (4.0 * safety * safety);
     if (kind == BLOCK) block_masses(kmean);
   }
-  if (changed) skip = 1;
 }
 
 // points left without an intact bond are held in place: stop them

@@ -14,9 +14,10 @@
    (dt = 1) M_i is the 3x3 matrix D_i / (4 safety^2) of the pair's
    block-diagonal bound K <= diag(D_i), so 4 M - K is positive definite
    (stable) and a point is light in the directions its bonds do not
-   stiffen.  The masses are made anew after bonds broke, at neighbour
-   builds, and in any step in which a contact pair engages that their bound
-   did not count (PairPeriUnsat::contacts_outside_bound).  Points of the
+   stiffen.  The masses are made anew in the step after a check that
+   broke bonds (at its force evaluation's state), at neighbour builds, and
+   in any step in which a contact pair engages that their bound did not
+   count (PairPeriUnsat::contacts_outside_bound).  Points of the
    pair's frozen types are held: they are not integrated, and a force on one
    (a frozen point that no fix setforce holds) is an error.  A check
    function given by watch() runs at the end of every N-th step of a run
@@ -53,13 +54,13 @@ class FixPeriUnsatDynamics : public Fix {
   void configure(int mass_kind, double safety);
   // masses and time step from the stiffness bound of the current state (the
   // pair's state must be that of the current positions and bonds, as a
-  // force evaluation or the breakers' evaluate() leave it); after bonds
-  // broke, call with changed = 1 (the next damping estimate is skipped, as
-  // the force jump is not a stiffness).  Collective.
-  void update_mass(int changed = 0);
+  // force evaluation leaves it).  Collective.
+  void update_mass();
   // after bonds broke (the pair following only the bonds): points left
   // without an intact bond stop, and the masses are made anew in the next
-  // step, at the state of its force evaluation.  Collective.
+  // step, at the state of its force evaluation, which takes the pair's
+  // stiffness bound along; that step keeps the damping (the force jump of
+  // the breaks is not a stiffness).  Not collective.
   void masses_after_breaks();
   // largest |F| the current motion would carry at its turning point,
   // max_i M_i omega |v_i| (force units, comparable with the force tolerance).
