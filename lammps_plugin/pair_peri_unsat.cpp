@@ -456,9 +456,7 @@ void PairPeriUnsat::state_passes(bool bound)
   if (nth == 1) {
     for (int i = 0; i < nlocal; i++) theta[i] = 0.0;
     if (bound_fusing) {
-      grow_stiff();
-      for (int i = 0; i < nlocal; i++) gstiff[i] = gfrozen[i];    // the frozen bonds' share
-      for (int i = 0; i < 3 * nlocal; i++) sstiff[i] = 0.0;
+      bound_start();
       theta_range_bound(0, nlocal, theta);
     } else {
       theta_range(0, nlocal, theta);
@@ -574,7 +572,7 @@ PERI_UNSAT_ALWAYS_INLINE inline void PairPeriUnsat::theta_loop(int lo, int hi, d
     }
     double thi = 0.0;
     // the bound's first pass (stiffness_bound): the sums omega nu r0 V of
-    // both ends and S_i, the same operations in the same order
+    // both ends and S_i
     double gi = 0.0, sx = 0.0, sy = 0.0, sz = 0.0;
     if (BOUND) {
       gi = gstiff[i];
@@ -649,8 +647,8 @@ PERI_UNSAT_ALWAYS_INLINE inline void PairPeriUnsat::force_loop(int lo, int hi,
   const double *__restrict eb = be, *__restrict r0v = br0, *__restrict wv = bwv,
                *__restrict rinv = brinv, *__restrict cA = coefA, *__restrict cB = coefB,
                *__restrict th = theta;
-  // the bound's second pass (stiffness_bound, the same operations in the
-  // same order): row bounds into kstiff, blocks into bstiff
+  // the bound's second pass (stiffness_bound): row bounds into kstiff,
+  // blocks into bstiff
   double *__restrict ks = kstiff, *__restrict blk = bstiff.data();
   const double *__restrict gs = gstiff;
   const double *__restrict gb = gstiff + nmax_stiff;
@@ -1585,40 +1583,12 @@ void PairPeriUnsat::grow_stiff()
   memory->create(sstiff, 3 * nmax_stiff, "peri/unsat:sstiff");
 }
 
-// pass 1 over the bonds: the sums omega nu r0 V of both ends and S_i
-void PairPeriUnsat::bound_first_pass()
+// the start of the bound's first pass: each row's sums hold its frozen bonds' share
+void PairPeriUnsat::bound_start()
 {
-  const int nlocal = atom->nlocal;
-  const double *vfrac = atom->vfrac;
-  const double *xx = atom->x[0];
-  for (int i = 0; i < nlocal; i++) gstiff[i] = gfrozen[i];    // the frozen bonds' share
-  for (int i = 0; i < 3 * nlocal; i++) sstiff[i] = 0.0;
-  for (int i = 0; i < nlocal; i++) {
-    const double xi = xx[3 * i], yi = xx[3 * i + 1], zi = xx[3 * i + 2];
-    const double Vi = vfrac[i];
-    double gi = gstiff[i], sx = sstiff[3 * i], sy = sstiff[3 * i + 1], sz = sstiff[3 * i + 2];
-    for (int b = bstart[i]; b < bstart[i + 1]; b++) {
-      const int j = bj[b];
-      const double t = bwv[b] * br0[b];
-      gi += t * vfrac[j];
-      const double sr = bwv[b] * Vi * vfrac[j] * br0[b] * brinv[b];
-      const double nx = (xx[3 * j] - xi) * sr, ny = (xx[3 * j + 1] - yi) * sr,
-                   nz = (xx[3 * j + 2] - zi) * sr;
-      sx += nx;
-      sy += ny;
-      sz += nz;
-      if (j < nlocal) {
-        gstiff[j] += t * vfrac[i];
-        sstiff[3 * j] -= nx;
-        sstiff[3 * j + 1] -= ny;
-        sstiff[3 * j + 2] -= nz;
-      }
-    }
-    gstiff[i] = gi;
-    sstiff[3 * i] = sx;
-    sstiff[3 * i + 1] = sy;
-    sstiff[3 * i + 2] = sz;
-  }
+  grow_stiff();
+  for (int i = 0; i < atom->nlocal; i++) gstiff[i] = gfrozen[i];
+  for (int i = 0; i < 3 * atom->nlocal; i++) sstiff[i] = 0.0;
 }
 
 // the row bound's g_i = |a_i| (3/m_i) sum, and with blocks g_i (1 + rho_i)
@@ -1647,48 +1617,6 @@ void PairPeriUnsat::bound_send(bool blocks)
   comm_mode = COMM_COEF;
 }
 
-// pass 2: the bonds' terms of the row bound and of the blocks, then the S_i
-// term of the row bound.  Row i's own sums are kept in registers from the
-// value the rows before it left (the same additions in the same order)
-void PairPeriUnsat::bond_pass_bound(double *blocks)
-{
-  const int nlocal = atom->nlocal, nall = nlocal + atom->nghost;
-  const double *vfrac = atom->vfrac;
-  const double *xx = atom->x[0];
-  const double *gblock = gstiff + nmax_stiff;
-  for (int i = 0; i < nall; i++) kstiff[i] = 0.0;
-  for (int i = 0; i < nlocal; i++) {
-    const double xi = xx[3 * i], yi = xx[3 * i + 1], zi = xx[3 * i + 2];
-    const double Vi = vfrac[i], Ai = coefA[i], Bi = coefB[i], gi = gstiff[i];
-    const double gbi = blocks ? gblock[i] : 0.0;
-    double ki = kstiff[i], bi[6] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
-    if (blocks)
-      for (int c = 0; c < 6; c++) bi[c] = blocks[6 * i + c];
-    for (int b = bstart[i]; b < bstart[i + 1]; b++) {
-      const int j = bj[b];
-      const double wVV = bwv[b] * Vi * vfrac[j], r0b = br0[b], ri = brinv[b];
-      const double T = bond_force(wVV, r0b, be[b], Ai + coefA[j], Bi + coefB[j]);
-      const double ka = wVV * (Bi + coefB[j]), g = std::fabs(T) * ri;
-      const double kk = ka + g;
-      ki += 2.0 * (kk + wVV * r0b * gstiff[j]);
-      if (j < nlocal) kstiff[j] += 2.0 * (kk + wVV * r0b * gi);
-      if (blocks) {
-        // the spring block 2 |A| = 2 ka n n^T + 2 g (I - n n^T), and the
-        // dilatation terms of the families of the other end along n
-        const double u[3] = {(xx[3 * j] - xi) * ri, (xx[3 * j + 1] - yi) * ri,
-                             (xx[3 * j + 2] - zi) * ri};
-        PeriUnsat::sym6_add(bi, 2.0 * (ka - g) + wVV * r0b * gblock[j], u, 2.0 * g);
-        if (j < nlocal)
-          PeriUnsat::sym6_add(blocks + 6 * j, 2.0 * (ka - g) + wVV * r0b * gbi, u, 2.0 * g);
-      }
-    }
-    kstiff[i] = ki;
-    if (blocks)
-      for (int c = 0; c < 6; c++) blocks[6 * i + c] = bi[c];
-  }
-  bound_s_terms();
-}
-
 // the S_i term of the row bound, 2 |S_i| g_i
 void PairPeriUnsat::bound_s_terms()
 {
@@ -1704,16 +1632,24 @@ void PairPeriUnsat::stiffness_bound(double *kout, double *blocks, bool record)
   const double *vfrac = atom->vfrac;
   grow_stiff();
   const int kind = blocks ? 2 : 1;
-  if (bound_eval == neval && bound_kind == kind) {
-    // the bonds' part, taken along by the last force evaluation (request_bound)
-    if (blocks)
-      for (int i = 0; i < 6 * nlocal; i++) blocks[i] = bstiff[i];
-  } else {
-    bound_first_pass();
-    bound_scale(blocks);
+  if (bound_eval != neval || bound_kind != kind) {
+    // the bonds' part in the loops of a force evaluation that takes it along
+    // (request_bound), their dilatation and forces into scratch; at the
+    // state's positions they give its extensions and 1/r again, bit for bit
+    bound_fusing = kind;
+    bound_start();
+    std::vector<double> th(nlocal, 0.0), fo(3 * (size_t) nlocal, 0.0);
+    theta_range_bound(0, nlocal, th.data());
+    if (blocks) bstiff.resize(6 * (size_t) nlocal);
+    bound_scale(blocks ? bstiff.data() : nullptr);
     bound_send(blocks != nullptr);
-    bond_pass_bound(blocks);
+    for (int i = 0; i < nall; i++) kstiff[i] = 0.0;
+    force_range_bound(0, nlocal, fo.data());
+    bound_s_terms();
+    bound_fusing = 0;
   }
+  if (blocks)
+    for (int i = 0; i < 6 * nlocal; i++) blocks[i] = bstiff[i];
   bound_eval = -1;
   if (blocks && contact_on) cblock.assign(6 * (size_t) nall, 0.0);
 

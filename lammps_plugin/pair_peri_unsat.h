@@ -252,10 +252,9 @@ class PairPeriUnsat : public Pair {
   int bound_kind = 0;        // and its kind (1, 2)
   std::vector<double> bstiff;    // its blocks (6 per local atom)
   void grow_stiff();
-  void bound_first_pass();           // the sums of stiffness_bound's first pass
+  void bound_start();                // the bound's first pass before its bonds
   void bound_scale(double *blocks);  // their per-atom factors (and the blocks' S terms)
   void bound_send(bool blocks);      // those factors to the ghosts
-  void bond_pass_bound(double *blocks);    // stiffness_bound's second pass over the bonds
   void bound_s_terms();                    // the S_i terms of the row bound
 
   enum { COMM_COEF = 0, COMM_STIFF = 1, COMM_BLOCK = 2, COMM_STIFF2 = 3 };

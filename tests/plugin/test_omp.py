@@ -78,9 +78,11 @@ def test_threaded_bar_breaks_the_serial_bonds(rundir):
 def test_threaded_dynamics_breaks_the_serial_bonds(rundir, mass):
     """Mode dynamic: after a check that broke bonds, the serial style takes
     the stiffness bound of the new masses along in the next force
-    evaluation's passes over the bonds, while two threads compute it in its
-    own passes (the same numbers at that state).  The notched bar's broken
-    count of every load step and the damage of every point agree."""
+    evaluation's passes over the bonds, while with two threads the bound runs
+    those loops by itself after the evaluation (the same numbers at that
+    state).  The notched bar's broken count of every load step and the
+    damage of every point agree (with mass adr it fails if the row bounds of
+    the evaluation that takes them along are not set to zero first)."""
     relax = "peri/unsat/relax 20\n"
     dyn = f"peri/unsat/relax 20 mode dynamic check 5 mass {mass}\n"
     out = {}
