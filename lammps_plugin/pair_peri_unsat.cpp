@@ -503,11 +503,7 @@ void PairPeriUnsat::state_passes(bool bound)
   }
 
   comm->forward_comm(this);
-  if (bound_fusing) {
-    if (bound_fusing == 2) bstiff.resize(6 * (size_t) nlocal);
-    bound_scale(bound_fusing == 2 ? bstiff.data() : nullptr);
-    bound_send(bound_fusing == 2);
-  }
+  if (bound_fusing) bound_factors();
 }
 
 /* ----------------------------------------------------------------------
@@ -681,6 +677,8 @@ PERI_UNSAT_ALWAYS_INLINE inline void PairPeriUnsat::force_loop(int lo, int hi,
         ki += 2.0 * (kk + wVV * r0b * gs[j]);
         if (j < nlocal) ks[j] += 2.0 * (kk + wVV * r0b * gi);
         if (with_blocks) {
+          // the spring block 2 |A| = 2 ka n n^T + 2 g (I - n n^T), and the
+          // dilatation terms of the families of the other end along n
           const double u[3] = {dx * ri, dy * ri, dz * ri};
           PeriUnsat::sym6_add(bi, 2.0 * (ka - g) + wVV * r0b * gb[j], u, 2.0 * g);
           if (j < nlocal)
@@ -786,14 +784,11 @@ void PairPeriUnsat::compute(int eflag, int vflag)
 
   const int nth = static_cast<int>(trange.size()) - 1;    // compute_state's split
   if (nth == 1) {
-    if (bound_fusing)
-      for (int i = 0; i < nlocal + atom->nghost; i++) kstiff[i] = 0.0;
     force_range(0, nlocal, eflag, vflag, ff, dev, va, v);
     if (bound_fusing) {
-      bound_s_terms();
+      bound_finish();
       bound_eval = neval;
-      bound_kind = bound_fusing;
-      bound_request = bound_fusing = 0;
+      bound_request = 0;
     }
   } else {
     // per thread: forces (3), deviatoric sums (1), per-atom virial (6)
@@ -1583,12 +1578,14 @@ void PairPeriUnsat::grow_stiff()
   memory->create(sstiff, 3 * nmax_stiff, "peri/unsat:sstiff");
 }
 
-// the start of the bound's first pass: each row's sums hold its frozen bonds' share
+// the start of the bound's passes: each row's sums of the first hold its
+// frozen bonds' share, the row bounds of the second nothing yet
 void PairPeriUnsat::bound_start()
 {
   grow_stiff();
   for (int i = 0; i < atom->nlocal; i++) gstiff[i] = gfrozen[i];
   for (int i = 0; i < 3 * atom->nlocal; i++) sstiff[i] = 0.0;
+  for (int i = 0; i < atom->nlocal + atom->nghost; i++) kstiff[i] = 0.0;
 }
 
 // the row bound's g_i = |a_i| (3/m_i) sum, and with blocks g_i (1 + rho_i)
@@ -1609,21 +1606,28 @@ void PairPeriUnsat::bound_scale(double *blocks)
   }
 }
 
-// both factors go to the ghosts at once
-void PairPeriUnsat::bound_send(bool blocks)
+// between the two passes (bound_fusing: the kind): the factors, and the
+// blocks' S terms in bstiff; both factors go to the ghosts at once
+void PairPeriUnsat::bound_factors()
 {
+  const bool blocks = bound_fusing == 2;
+  if (blocks) bstiff.resize(6 * (size_t) atom->nlocal);
+  bound_scale(blocks ? bstiff.data() : nullptr);
   comm_mode = blocks ? COMM_STIFF2 : COMM_STIFF;
   comm->forward_comm(this, blocks ? 2 : 1);
   comm_mode = COMM_COEF;
 }
 
-// the S_i term of the row bound, 2 |S_i| g_i
-void PairPeriUnsat::bound_s_terms()
+// after the second pass: the S_i term of the row bound, 2 |S_i| g_i; the
+// passes are done (their kind is bound_kind)
+void PairPeriUnsat::bound_finish()
 {
   for (int i = 0; i < atom->nlocal; i++) {
     const double *S = sstiff + 3 * i;
     kstiff[i] += 2.0 * std::sqrt(S[0] * S[0] + S[1] * S[1] + S[2] * S[2]) * gstiff[i];
   }
+  bound_kind = bound_fusing;
+  bound_fusing = 0;
 }
 
 void PairPeriUnsat::stiffness_bound(double *kout, double *blocks, bool record)
@@ -1640,13 +1644,9 @@ void PairPeriUnsat::stiffness_bound(double *kout, double *blocks, bool record)
     bound_start();
     std::vector<double> th(nlocal, 0.0), fo(3 * (size_t) nlocal, 0.0);
     theta_range_bound(0, nlocal, th.data());
-    if (blocks) bstiff.resize(6 * (size_t) nlocal);
-    bound_scale(blocks ? bstiff.data() : nullptr);
-    bound_send(blocks != nullptr);
-    for (int i = 0; i < nall; i++) kstiff[i] = 0.0;
+    bound_factors();
     force_range_bound(0, nlocal, fo.data());
-    bound_s_terms();
-    bound_fusing = 0;
+    bound_finish();
   }
   if (blocks)
     for (int i = 0; i < 6 * nlocal; i++) blocks[i] = bstiff[i];

@@ -173,7 +173,8 @@ class PairPeriUnsat : public Pair {
   // ask for the next force evaluation to take the bonds' part of
   // stiffness_bound (with blocks or not) along in its own two passes over
   // the bonds (on one thread; the same numbers as stiffness_bound computes
-  // at that state, which then only adds the contact part); 0 cancels
+  // at that state, which then only adds the contact part); cancel_bound()
+  // withdraws the request
   void request_bound(int with_blocks) { bound_request = with_blocks + 1; }
   void cancel_bound() { bound_request = 0; }
   // the contact pairs that engaged (came within their contact distance) in
@@ -252,10 +253,10 @@ class PairPeriUnsat : public Pair {
   int bound_kind = 0;        // and its kind (1, 2)
   std::vector<double> bstiff;    // its blocks (6 per local atom)
   void grow_stiff();
-  void bound_start();                // the bound's first pass before its bonds
-  void bound_scale(double *blocks);  // their per-atom factors (and the blocks' S terms)
-  void bound_send(bool blocks);      // those factors to the ghosts
-  void bound_s_terms();                    // the S_i terms of the row bound
+  void bound_start();                // the bound's passes before their bonds
+  void bound_scale(double *blocks);  // the first pass's per-atom factors (and S terms)
+  void bound_factors();              // those, between the passes, also to the ghosts
+  void bound_finish();               // after the second pass: the S_i terms of the row bound
 
   enum { COMM_COEF = 0, COMM_STIFF = 1, COMM_BLOCK = 2, COMM_STIFF2 = 3 };
   int comm_mode;          // what the forward/reverse communication carries (COMM_*)

@@ -80,9 +80,8 @@ def test_threaded_dynamics_breaks_the_serial_bonds(rundir, mass):
     the stiffness bound of the new masses along in the next force
     evaluation's passes over the bonds, while with two threads the bound runs
     those loops by itself after the evaluation (the same numbers at that
-    state).  The notched bar's broken count of every load step and the
-    damage of every point agree (with mass adr it fails if the row bounds of
-    the evaluation that takes them along are not set to zero first)."""
+    state, from the same loops).  The notched bar's broken count of every
+    load step and the damage of every point agree."""
     relax = "peri/unsat/relax 20\n"
     dyn = f"peri/unsat/relax 20 mode dynamic check 5 mass {mass}\n"
     out = {}
