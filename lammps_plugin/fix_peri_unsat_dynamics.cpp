@@ -32,8 +32,8 @@ const char *const FixPeriUnsatDynamics::MASS_NAMES[NMASS] = {"adr", "block", "ph
 /* ---------------------------------------------------------------------- */
 
 FixPeriUnsatDynamics::FixPeriUnsatDynamics(LAMMPS *lmp, int narg, char **arg) :
-    Fix(lmp, narg, arg), mass(nullptr), kbound(nullptr), mblock(nullptr), minv(nullptr), nmax(0),
-    pair(nullptr)
+    Fix(lmp, narg, arg), mass(nullptr), kbound(nullptr), mblock(nullptr), minv(nullptr),
+    bound_out(nullptr), nmax(0), pair(nullptr)
 {
   if (!creating || narg != 3 || strcmp(id, "PERI_UNSAT_DYNAMICS") != 0)
     error->all(FLERR,
@@ -41,6 +41,9 @@ FixPeriUnsatDynamics::FixPeriUnsatDynamics(LAMMPS *lmp, int narg, char **arg) :
                "dynamic), which creates it; do not define it in an input",
                id, style);
   time_integrate = 1;
+  peratom_flag = 1;
+  size_peratom_cols = 7;
+  peratom_freq = 1;
   kind = ADR;
   safety = 0.9;
   dt = 1.0;
@@ -57,6 +60,7 @@ FixPeriUnsatDynamics::~FixPeriUnsatDynamics()
   memory->destroy(kbound);
   memory->destroy(mblock);
   memory->destroy(minv);
+  memory->destroy(bound_out);
 }
 
 int FixPeriUnsatDynamics::setmask()
@@ -263,6 +267,9 @@ void FixPeriUnsatDynamics::update_mass()
       memory->create(mblock, 6 * nmax, "PERI_UNSAT_DYNAMICS:mblock");
       memory->create(minv, 6 * nmax, "PERI_UNSAT_DYNAMICS:minv");
     }
+    memory->destroy(bound_out);
+    memory->create(bound_out, nmax, 7, "PERI_UNSAT_DYNAMICS:bound_out");
+    array_atom = bound_out;
   }
   sort_atoms();
   pair->stiffness_bound(kbound, (kind == BLOCK) ? mblock : nullptr, true);
@@ -273,6 +280,10 @@ void FixPeriUnsatDynamics::update_mass()
   if (kind == BLOCK)
     for (int i = 0; i < nlocal; i++)
       for (int c = 0; c < 3; c++) mblock[6 * i + c] += kbound[i] - mass[i];
+  for (int i = 0; i < nlocal; i++) {
+    bound_out[i][0] = kbound[i];
+    for (int c = 0; c < 6; c++) bound_out[i][1 + c] = (kind == BLOCK) ? mblock[6 * i + c] : 0.0;
+  }
   const double *rho = atom->rmass, *vfrac = atom->vfrac;
   if (kind == PHYSICAL) {
     // dt = safety x 2 min sqrt(rho V / k)
@@ -431,5 +442,5 @@ double FixPeriUnsatDynamics::motion_force()
 
 double FixPeriUnsatDynamics::memory_usage()
 {
-  return ((kind == BLOCK) ? 14.0 : 2.0) * nmax * sizeof(double);
+  return ((kind == BLOCK) ? 21.0 : 9.0) * nmax * sizeof(double);
 }

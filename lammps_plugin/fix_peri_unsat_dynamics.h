@@ -15,13 +15,19 @@
    block-diagonal bound K <= diag(D_i), so 4 M - K is positive definite
    (stable) and a point is light in the directions its bonds do not
    stiffen.  The masses are made anew in the step after a check that
-   broke bonds (at its force evaluation's state), at neighbour builds, and
+   broke bonds (at its force evaluation's state, for the points whose
+   bonds or partners' families changed; the others keep theirs), at
+   neighbour builds, and
    in any step in which a contact pair engages that their bound did not
    count (PairPeriUnsat::contacts_outside_bound).  Points of the
    pair's frozen types are held: they are not integrated, and a force on one
    (a frozen point that no fix setforce holds) is an error.  A check
    function given by watch() runs at the end of every N-th step of a run
-   (and of its last step) and may end the run there.  Not for users' inputs.
+   (and of its last step) and may end the run there.  Its per-atom array
+   (7 columns) is the stiffness bound of the current masses: the row bound
+   k_i, then the block bound D_i (xx yy zz xy xz yz; 0 without mass block),
+   each with the base's springs, before the scaling by 1/(4 safety^2).  Not
+   for users' inputs.
 ------------------------------------------------------------------------- */
 
 #ifndef PERI_UNSAT_FIX_DYNAMICS_H
@@ -87,6 +93,8 @@ class FixPeriUnsatDynamics : public Fix {
   double safety;
   double *mass, *kbound;
   double *mblock, *minv;    // BLOCK: M_i and M_i^-1 (6 per atom: xx yy zz xy xz yz)
+  // per-atom output: the bound the masses came from (k_i, D_i; 7 per atom)
+  double **bound_out;
   int nmax;
   int skip;            // 1: the next step keeps the current damping
   int renew;           // 1: the next step makes the masses anew (masses_after_breaks)

@@ -338,6 +338,8 @@ void PairPeriUnsat::build_cache()
   cache_version = fix_bonds->bond_version;
   ncache_builds++;
   fix_bonds->clear_break_log();
+  kbase.clear();    // the masses' base was made for other indices
+  fam_changed.assign(nlocal, 0);
 }
 
 /* ----------------------------------------------------------------------
@@ -407,7 +409,11 @@ void PairPeriUnsat::refresh_cache(const std::vector<std::array<int, 2>> &broken)
   for (const auto &ik : broken) ends.push_back(ik[0]);
   std::sort(ends.begin(), ends.end());
   ends.erase(std::unique(ends.begin(), ends.end()), ends.end());
-  for (const int i : ends) family_sums(i);
+  if ((int) fam_changed.size() != atom->nlocal) fam_changed.assign(atom->nlocal, 0);
+  for (const int i : ends) {
+    family_sums(i);
+    fam_changed[i] = 1;
+  }
   cache_version = fix_bonds->bond_version;
   fix_bonds->clear_break_log();
 }
@@ -453,6 +459,7 @@ void PairPeriUnsat::state_passes(bool bound)
 
   const int nth = thread_ranges(nlocal);
   bound_fusing = (bound && nth == 1) ? bound_request : 0;
+  bound_rows_only = bound_fusing && bound_rows_possible(bound_fusing);
   if (nth == 1) {
     for (int i = 0; i < nlocal; i++) theta[i] = 0.0;
     if (bound_fusing) {
@@ -482,11 +489,13 @@ void PairPeriUnsat::state_passes(bool bound)
   // load step): it is kept with the suction and type it was computed for
   const int fresh = sig_valid;
   sig_valid = 1;
-#pragma omp parallel for num_threads(nth) if (nth > 1) schedule(static)
+  int renewed = !fresh;
+#pragma omp parallel for num_threads(nth) if (nth > 1) schedule(static) reduction(| : renewed)
   for (int i = 0; i < nlocal; i++) {
     const int itype = type[i];
     const double m = wvolume[i];
     if (!fresh || sigs[i] != suction[i] || sigt[i] != itype) {
+      renewed = 1;
       sigv[i] = isotropic_stress(itype, suction[i]);
       coefF[i] = stiffness_factor(itype, suction[i]);
       coefS[i] = suction_stress(itype, suction[i]);
@@ -501,9 +510,11 @@ void PairPeriUnsat::state_passes(bool bound)
     coefB[i] = 15.0 * G / m;
     coefP[i] = sig / (3.0 * K);
   }
+  if (renewed) coef_version++;
 
   comm->forward_comm(this);
   if (bound_fusing) bound_factors();
+  if (bound_rows_only) bound_select_rows();
 }
 
 /* ----------------------------------------------------------------------
@@ -649,7 +660,10 @@ PERI_UNSAT_ALWAYS_INLINE inline void PairPeriUnsat::force_loop(int lo, int hi,
   const double *__restrict gs = gstiff;
   const double *__restrict gb = gstiff + nmax_stiff;
   const bool with_blocks = BOUND && bound_fusing == 2;
+  // with bound_rows, only the bonds of those rows (their forces incomplete)
+  const char *__restrict rows = BOUND ? bound_rows : nullptr;
   for (int i = lo; i < hi; i++) {
+    const bool every = !rows || rows[i];
     const double xi = xx[3 * i], yi = xx[3 * i + 1], zi = xx[3 * i + 2];
     const double Ai = cA[i], Bi = cB[i], Vi = vfrac[i];
     const double thi3 = EFLAG ? th[i] / 3.0 : 0.0;
@@ -666,6 +680,7 @@ PERI_UNSAT_ALWAYS_INLINE inline void PairPeriUnsat::force_loop(int lo, int hi,
     const int b1 = bstart[i + 1];
     for (int b = bstart[i]; b < b1; b++) {
       const int j = jb[b];
+      if (BOUND && !every && !rows[j]) continue;
       const double wVV = wv[b] * Vi * vfrac[j];
       const double T = bond_force(wVV, r0v[b], eb[b], Ai + cA[j], Bi + cB[j]);
       const double s = T * rinv[b];
@@ -745,7 +760,7 @@ void PairPeriUnsat::force_range_bound(int lo, int hi, double *fo)
 void PairPeriUnsat::force_range(int lo, int hi, int eflag, int vflag, double *fo, double *dev,
                                 double *va, double *v)
 {
-  if (bound_fusing) {
+  if (bound_fusing && !bound_rows_only) {
     if (!eflag && !vflag) force_range_bound(lo, hi, fo);
     else if (!vflag) force_loop<true, false, true>(lo, hi, fo, dev, nullptr, nullptr);
     else if (!eflag) force_loop<false, true, true>(lo, hi, fo, nullptr, va, v);
@@ -786,7 +801,10 @@ void PairPeriUnsat::compute(int eflag, int vflag)
   if (nth == 1) {
     force_range(0, nlocal, eflag, vflag, ff, dev, va, v);
     if (bound_fusing) {
+      const bool rows_only = bound_rows_only;
+      if (rows_only) bound_rows_pass();
       bound_finish();
+      bound_commit(rows_only);
       bound_eval = neval;
       bound_request = 0;
     }
@@ -1486,6 +1504,10 @@ int PairPeriUnsat::pack_forward_comm(int n, int *list, double *buf, int /*pbc_fl
     for (int k = 0; k < n; k++) buf[m++] = gstiff[list[k]];
     return m;
   }
+  if (comm_mode == COMM_ROWS) {
+    for (int k = 0; k < n; k++) buf[m++] = bchanged[list[k]];
+    return m;
+  }
   if (comm_mode == COMM_STIFF2) {
     for (int k = 0; k < n; k++) {
       buf[m++] = gstiff[list[k]];
@@ -1510,6 +1532,10 @@ void PairPeriUnsat::unpack_forward_comm(int n, int first, double *buf)
   const int last = first + n;
   if (comm_mode == COMM_STIFF) {
     for (int i = first; i < last; i++) gstiff[i] = buf[m++];
+    return;
+  }
+  if (comm_mode == COMM_ROWS) {
+    for (int i = first; i < last; i++) bchanged[i] = buf[m++];
     return;
   }
   if (comm_mode == COMM_STIFF2) {
@@ -1628,6 +1654,86 @@ void PairPeriUnsat::bound_finish()
   }
   bound_kind = bound_fusing;
   bound_fusing = 0;
+  bound_rows_only = false;
+}
+
+// the bound after breaks may keep the base's rows: one of this kind, made
+// for this cache (build_cache clears it) and these coefficients, on every
+// rank.  Collective
+bool PairPeriUnsat::bound_rows_possible(int kind) const
+{
+  const size_t nlocal = atom->nlocal;
+  int ok = base_kind == kind && base_coef == coef_version && kbase.size() == nlocal &&
+      (kind == 1 || bbase.size() == 6 * nlocal) && fam_changed.size() == nlocal;
+  int all = 0;
+  MPI_Allreduce(&ok, &all, 1, MPI_INT, MPI_MIN, world);
+  return all != 0;
+}
+
+// the rows computed anew after breaks: a point that lost a bond since the
+// base, and every point bonded to one (its dilatation coupling and its
+// bonds' forces changed; a ghost's loss comes from its owner).  Collective
+void PairPeriUnsat::bound_select_rows()
+{
+  const int nlocal = atom->nlocal, nall = nlocal + atom->nghost;
+  bchanged.assign(nall, 0.0);
+  for (int i = 0; i < nlocal; i++) bchanged[i] = fam_changed[i];
+  comm_mode = COMM_ROWS;
+  comm->forward_comm(this, 1);
+  comm_mode = COMM_COEF;
+  brows.assign(nall, 0);
+  for (int i = 0; i < nlocal; i++) {
+    if (bchanged[i] != 0.0) brows[i] = 1;
+    for (int b = bstart[i]; b < bstart[i + 1]; b++) {
+      const int j = bj[b];
+      if (bchanged[i] != 0.0 || bchanged[j] != 0.0) {
+        brows[i] = 1;
+        if (j < nlocal) brows[j] = 1;
+      }
+    }
+  }
+  bigint n = 0;
+  for (int i = 0; i < nlocal; i++) n += brows[i];
+  bound_rows_renewed += n;
+  bound_rows_offered += nlocal;
+}
+
+// the bound's second pass over the bonds of the rows of brows (their forces
+// into scratch: they leave out the other bonds)
+void PairPeriUnsat::bound_rows_pass()
+{
+  std::vector<double> fo(3 * (size_t) atom->nlocal, 0.0);
+  bound_rows = brows.data();
+  force_range_bound(0, atom->nlocal, fo.data());
+  bound_rows = nullptr;
+}
+
+// the masses' base from the bound just made (kstiff without contact,
+// bstiff; bound_kind): taken whole, or only its rows of brows, the others
+// going back to the base's
+void PairPeriUnsat::bound_commit(bool rows_only)
+{
+  const int nlocal = atom->nlocal;
+  const bool blocks = bound_kind == 2;
+  if (rows_only) {
+    for (int i = 0; i < nlocal; i++) {
+      double *from = brows[i] ? kstiff : kbase.data();
+      double *to = brows[i] ? kbase.data() : kstiff;
+      to[i] = from[i];
+      if (blocks) {
+        double *bf = brows[i] ? bstiff.data() : bbase.data();
+        double *bt = brows[i] ? bbase.data() : bstiff.data();
+        for (int c = 0; c < 6; c++) bt[6 * i + c] = bf[6 * i + c];
+      }
+    }
+  } else {
+    kbase.assign(kstiff, kstiff + nlocal);
+    if (blocks) bbase.assign(bstiff.begin(), bstiff.begin() + 6 * (size_t) nlocal);
+    else bbase.clear();
+  }
+  base_kind = bound_kind;
+  base_coef = coef_version;
+  fam_changed.assign(nlocal, 0);
 }
 
 void PairPeriUnsat::stiffness_bound(double *kout, double *blocks, bool record)
@@ -1639,14 +1745,26 @@ void PairPeriUnsat::stiffness_bound(double *kout, double *blocks, bool record)
   if (bound_eval != neval || bound_kind != kind) {
     // the bonds' part in the loops of a force evaluation that takes it along
     // (request_bound), their dilatation and forces into scratch; at the
-    // state's positions they give its extensions and 1/r again, bit for bit
+    // state's positions they give its extensions and 1/r again, bit for bit.
+    // The masses after breaks that no evaluation took along (threads) keep
+    // the base's other rows here, as that evaluation would have
+    const bool rows_only = record && bound_request == kind && bound_rows_possible(kind);
     bound_fusing = kind;
     bound_start();
     std::vector<double> th(nlocal, 0.0), fo(3 * (size_t) nlocal, 0.0);
     theta_range_bound(0, nlocal, th.data());
     bound_factors();
-    force_range_bound(0, nlocal, fo.data());
+    if (rows_only) {
+      bound_select_rows();
+      bound_rows_pass();
+    } else {
+      force_range_bound(0, nlocal, fo.data());
+    }
     bound_finish();
+    if (record) {
+      bound_commit(rows_only);
+      bound_request = 0;
+    }
   }
   if (blocks)
     for (int i = 0; i < 6 * nlocal; i++) blocks[i] = bstiff[i];

@@ -170,11 +170,16 @@ class PairPeriUnsat : public Pair {
   // pairs become those of contacts_outside_bound() (mode dynamic's masses);
   // without it nothing is kept (compute peri/unsat/atom).  Collective.
   void stiffness_bound(double *k, double *blocks = nullptr, bool record = false);
-  // ask for the next force evaluation to take the bonds' part of
-  // stiffness_bound (with blocks or not) along in its own two passes over
-  // the bonds (on one thread; the same numbers as stiffness_bound computes
-  // at that state, which then only adds the contact part); cancel_bound()
-  // withdraws the request
+  // the bound after bonds broke (mode dynamic's masses after a check): ask
+  // for the next force evaluation to take the bonds' part of stiffness_bound
+  // (with blocks or not) along in its own two passes over the bonds (on one
+  // thread; the same numbers as stiffness_bound computes at that state,
+  // which then only adds the contact part).  Only the rows whose bonds or
+  // partners' families changed since the last recording call are computed
+  // at that state (a broken bond's ends and their families' points); every
+  // other row keeps its bonds' part of that call (without threads, or with
+  // them, in stiffness_bound's own passes).  cancel_bound() withdraws the
+  // request
   void request_bound(int with_blocks) { bound_request = with_blocks + 1; }
   void cancel_bound() { bound_request = 0; }
   // the contact pairs that engaged (came within their contact distance) in
@@ -183,6 +188,9 @@ class PairPeriUnsat : public Pair {
   // distance, the blocks only those in contact): the bound stays a bound
   // while this is 0 (mode dynamic makes its masses anew when it is not)
   bigint contacts_outside_bound() const { return ncontact_outside; }
+  // rows of the bounds after breaks (request_bound) computed anew, and rows
+  // they had (local atoms, summed over the requests)
+  bigint bound_rows_renewed = 0, bound_rows_offered = 0;
   int pack_reverse_comm(int, int, double *) override;
   void unpack_reverse_comm(int, int *, double *) override;
 
@@ -249,6 +257,9 @@ class PairPeriUnsat : public Pair {
   // the stiffness bound taken along by a force evaluation (request_bound)
   int bound_request = 0;     // 0 none, 1 row bound, 2 with blocks
   int bound_fusing = 0;      // the same, in the evaluation under way
+  bool bound_rows_only = false;    // which computes only the rows of brows
+  bigint coef_version = 0;   // bumped when a point's suction or type changed
+  bigint base_coef = -1;     // coef_version of the base
   bigint bound_eval = -1;    // neval of the evaluation whose bound kstiff/bstiff hold
   int bound_kind = 0;        // and its kind (1, 2)
   std::vector<double> bstiff;    // its blocks (6 per local atom)
@@ -257,8 +268,22 @@ class PairPeriUnsat : public Pair {
   void bound_scale(double *blocks);  // the first pass's per-atom factors (and S terms)
   void bound_factors();              // those, between the passes, also to the ghosts
   void bound_finish();               // after the second pass: the S_i terms of the row bound
+  // the bonds' part of the last recording bound (the masses' base, local
+  // rows), its kind, and whether it holds for the current cache
+  std::vector<double> kbase, bbase;
+  int base_kind = 0;
+  std::vector<char> fam_changed;     // per local atom: lost a bond since the base
+  // per atom (local + ghost): a row computed anew (bound_select_rows); the
+  // force loop's bound then takes only the bonds with such an end
+  std::vector<char> brows;
+  std::vector<double> bchanged;      // fam_changed, local and ghost (COMM_ROWS)
+  const char *bound_rows = nullptr;
+  bool bound_rows_possible(int kind) const;
+  void bound_select_rows();
+  void bound_rows_pass();            // the second pass over those bonds, forces to scratch
+  void bound_commit(bool rows_only); // the base from the bound just made (or merged into it)
 
-  enum { COMM_COEF = 0, COMM_STIFF = 1, COMM_BLOCK = 2, COMM_STIFF2 = 3 };
+  enum { COMM_COEF = 0, COMM_STIFF = 1, COMM_BLOCK = 2, COMM_STIFF2 = 3, COMM_ROWS = 4 };
   int comm_mode;          // what the forward/reverse communication carries (COMM_*)
   int nmax_stiff;         // allocated length of the stiffness-bound scratch
   // per atom: |dA_i/dtheta_i| (3/m_i) sum omega nu r0 V_j; from nmax_stiff on,

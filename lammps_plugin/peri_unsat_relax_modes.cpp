@@ -385,6 +385,8 @@ class Dynamic : public RelaxMode {
     dyn = own_integrator<FixPeriUnsatDynamics>(lmp, "PERI_UNSAT_DYNAMICS", "dynamic integrates");
     dyn->configure(mass_kind, safety);
     screen_counts(screen0);
+    rows0[0] = run.pair->bound_rows_renewed;
+    rows0[1] = run.pair->bound_rows_offered;
   }
 
   std::string header() const override
@@ -403,12 +405,18 @@ class Dynamic : public RelaxMode {
     if (!dyn) return;    // a later run of the user's must not integrate with it
     bigint now[3];
     screen_counts(now);
+    bigint rows[2] = {run.pair->bound_rows_renewed - rows0[0],
+                      run.pair->bound_rows_offered - rows0[1]}, rows_all[2];
+    MPI_Allreduce(rows, rows_all, 2, MPI_LMP_BIGINT, MPI_SUM, world);
     if (comm->me == 0) {
       utils::logmesg(lmp, "peri/unsat/relax: mode dynamic: masses made anew {} times between "
                      "bond checks, for contacts that engaged outside their bound\n", dyn->nrenew);
       const bigint n = now[0] - screen0[0], ev = now[1] - screen0[1], pl = now[2] - screen0[2];
       utils::logmesg(lmp, "peri/unsat/relax: mode dynamic: {} bond checks screened, evaluating "
                      "{:.1f} % of their planned bonds\n", n, pl > 0 ? 100.0 * ev / pl : 0.0);
+      if (rows_all[1] > 0)
+        utils::logmesg(lmp, "peri/unsat/relax: mode dynamic: masses after breaks: {:.1f} % of "
+                       "their rows bounded anew\n", 100.0 * rows_all[0] / rows_all[1]);
     }
     modify->delete_fix("PERI_UNSAT_DYNAMICS");
     dyn = nullptr;
@@ -420,6 +428,7 @@ class Dynamic : public RelaxMode {
   double safety = 0.9;
   FixPeriUnsatDynamics *dyn = nullptr;
   bigint screen0[3] = {0, 0, 0};    // the breakers' screen counts at setup
+  bigint rows0[2] = {0, 0};         // the pair's rows of bounds after breaks at setup
 
   void screen_counts(bigint *out) const
   {

@@ -4,6 +4,8 @@ finite-difference stiffness matrix, the settled state against the closed-form
 free shrinkage and the minimiser's equilibrium, ranks and restart, sub-step
 counts by hand, and the refusals."""
 
+import re
+
 import numpy as np
 import pytest
 
@@ -469,3 +471,51 @@ def test_bonds_broken_inside_a_run_act_no_more(rundir, nprocs):
     f_fresh = np.c_[fresh["fx"], fresh["fy"], fresh["fz"]]
     assert np.abs(f_fresh).max() > 0
     np.testing.assert_array_equal(f_last, f_fresh)
+
+
+HELD_BREAKS = """units micro
+boundary m m m
+atom_style peri
+atom_modify map array
+lattice sc 1000.0
+region box block -0.5 19.5 -0.5 4.5 -0.5 2.5
+create_box 1 box
+create_atoms 1 region box
+set group all volume 1.0e9
+set group all density 1.8
+pair_style peri/unsat
+pair_coeff 1 1 4.9e4 1.88e4 2100.0
+neighbor 300.0 bin
+compute pa all peri/unsat/atom
+run 0 post no
+displace_atoms all random 2.0 2.0 2.0 4711 units box
+fix hold all setforce 0.0 0.0 0.0
+fix crack all peri/unsat/fracture pair 1 1 energy off stretch 3.5e-3
+peri/unsat/relax 1 mode dynamic mass {mass} check 2 every 1 "write_dump all custom out.dump id c_pa[5] c_pa[7] c_pa[8] c_pa[9] c_pa[10] c_pa[11] c_pa[12] c_pa[13] f_PERI_UNSAT_DYNAMICS[1] f_PERI_UNSAT_DYNAMICS[2] f_PERI_UNSAT_DYNAMICS[3] f_PERI_UNSAT_DYNAMICS[4] f_PERI_UNSAT_DYNAMICS[5] f_PERI_UNSAT_DYNAMICS[6] f_PERI_UNSAT_DYNAMICS[7] modify format float %.17g"
+"""
+
+
+@pytest.mark.parametrize("nprocs", [1, pytest.param(2, marks=pytest.mark.mpi)])
+@pytest.mark.parametrize("mass", ["adr", "block"])
+def test_masses_after_breaks_are_the_bound_of_the_state(rundir, mass, nprocs):
+    """After a check that broke bonds, mode dynamic bounds anew only the rows
+    whose bonds or partners' families changed (a broken bond's ends and the
+    points bonded to them) and keeps the others from the last full bound.
+    Every point held (setforce): the state does not move, so the masses'
+    bound after the breaks (the fix's per-atom array) must be the full bound
+    of compute peri/unsat/atom at that state, row by row and to the last bit;
+    a row left out that changed, or a restricted sum that missed a bond,
+    differs.  On 2 ranks the losses of ghost points come from their owner."""
+    p = run_lmp(HELD_BREAKS.format(mass=mass), rundir, nprocs=nprocs)
+    assert p.returncode == 0, p.stdout[-2000:]
+    rows = relax_table(p.stdout)
+    assert rows[-1]["converged"] and rows[-1]["broken"] > 0, rows
+    share = [float(m) for m in re.findall(r"masses after breaks: ([0-9.]+) %", p.stdout)]
+    assert share and 0.0 < share[0] < 60.0, share    # a part of the rows, not all
+    d = read_dump(rundir / "out.dump")
+    assert d["c_pa[5]"].max() > 0.0 and (d["c_pa[5]"] == 0.0).sum() > 20
+    full = np.c_[tuple(d[f"c_pa[{c}]"] for c in range(7, 14))]
+    kept = np.c_[tuple(d[f"f_PERI_UNSAT_DYNAMICS[{c}]"] for c in range(1, 8))]
+    ncols = 7 if mass == "block" else 1
+    assert np.all(full[:, 0] > 0.0)
+    np.testing.assert_array_equal(kept[:, :ncols], full[:, :ncols])
