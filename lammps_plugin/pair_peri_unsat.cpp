@@ -335,6 +335,20 @@ void PairPeriUnsat::build_cache()
   bstart[nlocal] = n;
   ncache = n;
   cache_nlocal = nlocal;
+  // the entries by partner, in the cache's order (so by owner)
+  const int nall = nlocal + atom->nghost;
+  tstart.assign(nall + 1, 0);
+  for (int b = 0; b < n; b++) tstart[bj[b] + 1]++;
+  for (int a = 0; a < nall; a++) tstart[a + 1] += tstart[a];
+  tentry.resize(n);
+  towner.resize(n);
+  std::vector<int> fill(tstart.begin(), tstart.end() - 1);
+  for (int i = 0; i < nlocal; i++)
+    for (int b = bstart[i]; b < bstart[i + 1]; b++) {
+      const int t = fill[bj[b]]++;
+      tentry[t] = b;
+      towner[t] = i;
+    }
   cache_version = fix_bonds->bond_version;
   ncache_builds++;
   fix_bonds->clear_break_log();
@@ -640,6 +654,19 @@ void PairPeriUnsat::theta_range_bound(int lo, int hi, double *th)
    the compiler can keep in registers
 ------------------------------------------------------------------------- */
 
+// one bond's share in the stiffness bound of one of its ends: the row bound
+// k and, with blocks, the block (the spring block 2 |A| = 2 ka n n^T + 2 g
+// (I - n n^T), and the dilatation terms of the families of the other end
+// along n); ka its spring stiffness, g = |T| / r, wr = omega nu V_i V_j r0,
+// gso and gbo the other end's factors, u = n
+static PERI_UNSAT_ALWAYS_INLINE inline void bound_add(double &k, double *block, double ka,
+                                                      double g, double wr, double gso,
+                                                      double gbo, const double *u)
+{
+  k += 2.0 * (ka + g + wr * gso);
+  if (block) PeriUnsat::sym6_add(block, 2.0 * (ka - g) + wr * gbo, u, 2.0 * g);
+}
+
 template <bool EFLAG, bool VFLAG, bool BOUND>
 PERI_UNSAT_ALWAYS_INLINE inline void PairPeriUnsat::force_loop(int lo, int hi,
                                                                 double *__restrict fo,
@@ -660,10 +687,7 @@ PERI_UNSAT_ALWAYS_INLINE inline void PairPeriUnsat::force_loop(int lo, int hi,
   const double *__restrict gs = gstiff;
   const double *__restrict gb = gstiff + nmax_stiff;
   const bool with_blocks = BOUND && bound_fusing == 2;
-  // with bound_rows, only the bonds of those rows (their forces incomplete)
-  const char *__restrict rows = BOUND ? bound_rows : nullptr;
   for (int i = lo; i < hi; i++) {
-    const bool every = !rows || rows[i];
     const double xi = xx[3 * i], yi = xx[3 * i + 1], zi = xx[3 * i + 2];
     const double Ai = cA[i], Bi = cB[i], Vi = vfrac[i];
     const double thi3 = EFLAG ? th[i] / 3.0 : 0.0;
@@ -680,25 +704,17 @@ PERI_UNSAT_ALWAYS_INLINE inline void PairPeriUnsat::force_loop(int lo, int hi,
     const int b1 = bstart[i + 1];
     for (int b = bstart[i]; b < b1; b++) {
       const int j = jb[b];
-      if (BOUND && !every && !rows[j]) continue;
       const double wVV = wv[b] * Vi * vfrac[j];
       const double T = bond_force(wVV, r0v[b], eb[b], Ai + cA[j], Bi + cB[j]);
       const double s = T * rinv[b];
       const double dx = xx[3 * j] - xi, dy = xx[3 * j + 1] - yi, dz = xx[3 * j + 2] - zi;
       if (BOUND) {
-        const double ri = rinv[b], r0b = r0v[b];
-        const double ka = wVV * (Bi + cB[j]), g = std::fabs(T) * ri;
-        const double kk = ka + g;
-        ki += 2.0 * (kk + wVV * r0b * gs[j]);
-        if (j < nlocal) ks[j] += 2.0 * (kk + wVV * r0b * gi);
-        if (with_blocks) {
-          // the spring block 2 |A| = 2 ka n n^T + 2 g (I - n n^T), and the
-          // dilatation terms of the families of the other end along n
-          const double u[3] = {dx * ri, dy * ri, dz * ri};
-          PeriUnsat::sym6_add(bi, 2.0 * (ka - g) + wVV * r0b * gb[j], u, 2.0 * g);
-          if (j < nlocal)
-            PeriUnsat::sym6_add(blk + 6 * j, 2.0 * (ka - g) + wVV * r0b * gbi, u, 2.0 * g);
-        }
+        const double ri = rinv[b];
+        const double ka = wVV * (Bi + cB[j]), g = std::fabs(T) * ri, wr = wVV * r0v[b];
+        const double u[3] = {dx * ri, dy * ri, dz * ri};
+        double *bj6 = with_blocks ? blk + 6 * j : nullptr;
+        bound_add(ki, with_blocks ? bi : nullptr, ka, g, wr, gs[j], with_blocks ? gb[j] : 0.0, u);
+        if (j < nlocal) bound_add(ks[j], bj6, ka, g, wr, gi, gbi, u);
       }
       const double sx = s * dx, sy = s * dy, sz = s * dz;
       fx += sx;
@@ -1681,31 +1697,60 @@ void PairPeriUnsat::bound_select_rows()
   comm_mode = COMM_ROWS;
   comm->forward_comm(this, 1);
   comm_mode = COMM_COEF;
-  brows.assign(nall, 0);
-  for (int i = 0; i < nlocal; i++) {
-    if (bchanged[i] != 0.0) brows[i] = 1;
-    for (int b = bstart[i]; b < bstart[i + 1]; b++) {
-      const int j = bj[b];
-      if (bchanged[i] != 0.0 || bchanged[j] != 0.0) {
-        brows[i] = 1;
-        if (j < nlocal) brows[j] = 1;
-      }
+  brows.assign(nlocal, 0);
+  rowlist.clear();
+  auto add = [&](int a) {
+    if (a < nlocal && !brows[a]) {
+      brows[a] = 1;
+      rowlist.push_back(a);
     }
+  };
+  for (int a = 0; a < nall; a++) {
+    if (bchanged[a] == 0.0) continue;
+    add(a);
+    if (a < nlocal)
+      for (int b = bstart[a]; b < bstart[a + 1]; b++) add(bj[b]);
+    for (int t = tstart[a]; t < tstart[a + 1]; t++) add(towner[t]);
   }
-  bigint n = 0;
-  for (int i = 0; i < nlocal; i++) n += brows[i];
-  bound_rows_renewed += n;
+  bound_rows_renewed += (bigint) rowlist.size();
   bound_rows_offered += nlocal;
 }
 
-// the bound's second pass over the bonds of the rows of brows (their forces
-// into scratch: they leave out the other bonds)
+// the bound's second pass for the rows of rowlist, each row by itself: the
+// terms of force_loop's pass, added in its order (the entries held by other
+// atoms, by owner, then the row's own), so the same numbers to the last bit
 void PairPeriUnsat::bound_rows_pass()
 {
-  std::vector<double> fo(3 * (size_t) atom->nlocal, 0.0);
-  bound_rows = brows.data();
-  force_range_bound(0, atom->nlocal, fo.data());
-  bound_rows = nullptr;
+  const double *vfrac = atom->vfrac;
+  const double *xx = atom->x[0];
+  const double *gs = gstiff, *gb = gstiff + nmax_stiff;
+  const bool with_blocks = bound_fusing == 2;
+  for (const int i : rowlist) {
+    double ki = kstiff[i], bi[6] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
+    if (with_blocks)
+      for (int c = 0; c < 6; c++) bi[c] = bstiff[6 * i + c];
+    double *bp = with_blocks ? bi : nullptr;
+    // entry b held by atom o with partner j: the bound's terms of force_loop
+    auto entry = [&](int o, int b, double gso, double gbo) {
+      const int j = bj[b];
+      const double wVV = bwv[b] * vfrac[o] * vfrac[j];
+      const double T = bond_force(wVV, br0[b], be[b], coefA[o] + coefA[j], coefB[o] + coefB[j]);
+      const double ri = brinv[b];
+      const double ka = wVV * (coefB[o] + coefB[j]), g = std::fabs(T) * ri, wr = wVV * br0[b];
+      const double u[3] = {(xx[3 * j] - xx[3 * o]) * ri, (xx[3 * j + 1] - xx[3 * o + 1]) * ri,
+                           (xx[3 * j + 2] - xx[3 * o + 2]) * ri};
+      bound_add(ki, bp, ka, g, wr, gso, gbo, u);
+    };
+    for (int t = tstart[i]; t < tstart[i + 1]; t++) {
+      const int o = towner[t];
+      entry(o, tentry[t], gs[o], with_blocks ? gb[o] : 0.0);
+    }
+    for (int b = bstart[i]; b < bstart[i + 1]; b++)
+      entry(i, b, gs[bj[b]], with_blocks ? gb[bj[b]] : 0.0);
+    kstiff[i] = ki;
+    if (with_blocks)
+      for (int c = 0; c < 6; c++) bstiff[6 * i + c] = bi[c];
+  }
 }
 
 // the masses' base from the bound just made (kstiff without contact,

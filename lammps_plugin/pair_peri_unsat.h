@@ -276,11 +276,15 @@ class PairPeriUnsat : public Pair {
   // per atom (local + ghost): a row computed anew (bound_select_rows); the
   // force loop's bound then takes only the bonds with such an end
   std::vector<char> brows;
+  std::vector<int> rowlist;          // the local atoms of brows
   std::vector<double> bchanged;      // fam_changed, local and ghost (COMM_ROWS)
-  const char *bound_rows = nullptr;
   bool bound_rows_possible(int kind) const;
   void bound_select_rows();
-  void bound_rows_pass();            // the second pass over those bonds, forces to scratch
+  void bound_rows_pass();            // the second pass for the rows of rowlist
+  // the cache entries by partner: for atom a (local or ghost) entries
+  // tstart[a] .. tstart[a + 1] - 1 of tentry (and their owners, towner), in
+  // the cache's order (built with it)
+  std::vector<int> tstart, tentry, towner;
   void bound_commit(bool rows_only); // the base from the bound just made (or merged into it)
 
   enum { COMM_COEF = 0, COMM_STIFF = 1, COMM_BLOCK = 2, COMM_STIFF2 = 3, COMM_ROWS = 4 };
