@@ -12,8 +12,9 @@ dstress 2 kPa), once per seed and path, through the driver's sweep
 - dynamic: damped dynamics with scalar masses (`solver.mass = "adr"`), bonds
   checked every 10 steps during the relaxation, all past their criterion at
   once;
-- block: the same with block masses (`solver.mass = "block"`): the shipped
-  disc's solver;
+- block: the same with block masses (`solver.mass = "block"`); with `-p
+  solver.check=5` the shipped disc's solver (its tables at check 10 were made
+  before the disc checked every 5 steps);
 - newton1: an equilibrium path: mode newton with `fracture.sequential = 1`,
   each load step relaxed to equilibrium (Newton-Krylov), then every bond past
   its criterion broken at once and the state relaxed again, until an
@@ -54,8 +55,8 @@ from pydriver.scene import PRESETS, load  # noqa: E402
 SMALL = {"scene.name": "disc50", "geometry.diameter": 0.05, "geometry.points": 3675,
          "solver.nprocs": 1, "loading.suction_end": 2e6, "loading.steps": 100,
          "output.map_steps": [25, 50, 75, 100]}
-PATHS = {"dynamic": {"solver.mass": "adr"},
-         "block": {"solver.mass": "block"},
+PATHS = {"dynamic": {"solver.mass": "adr", "solver.check": 10},
+         "block": {"solver.mass": "block", "solver.check": 10},
          "newton1": {"solver.mode": "newton", "fracture.sequential": 1.0},
          "staggered1": {"solver.mode": "staggered", "fracture.sequential": 1.0}}
 AT_MPA = (1.0, 1.5, 2.0)
