@@ -1697,11 +1697,11 @@ void PairPeriUnsat::bound_select_rows()
   comm_mode = COMM_ROWS;
   comm->forward_comm(this, 1);
   comm_mode = COMM_COEF;
-  brows.assign(nlocal, 0);
+  std::vector<char> listed(nlocal, 0);
   rowlist.clear();
   auto add = [&](int a) {
-    if (a < nlocal && !brows[a]) {
-      brows[a] = 1;
+    if (a < nlocal && !listed[a]) {
+      listed[a] = 1;
       rowlist.push_back(a);
     }
   };
@@ -1754,23 +1754,20 @@ void PairPeriUnsat::bound_rows_pass()
 }
 
 // the masses' base from the bound just made (kstiff without contact,
-// bstiff; bound_kind): taken whole, or only its rows of brows, the others
-// going back to the base's
+// bstiff; bound_kind): taken whole, or only its rows of rowlist, after which
+// kstiff and bstiff hold the base (the other rows as they were)
 void PairPeriUnsat::bound_commit(bool rows_only)
 {
   const int nlocal = atom->nlocal;
   const bool blocks = bound_kind == 2;
   if (rows_only) {
-    for (int i = 0; i < nlocal; i++) {
-      double *from = brows[i] ? kstiff : kbase.data();
-      double *to = brows[i] ? kbase.data() : kstiff;
-      to[i] = from[i];
-      if (blocks) {
-        double *bf = brows[i] ? bstiff.data() : bbase.data();
-        double *bt = brows[i] ? bbase.data() : bstiff.data();
-        for (int c = 0; c < 6; c++) bt[6 * i + c] = bf[6 * i + c];
-      }
+    for (const int i : rowlist) {
+      kbase[i] = kstiff[i];
+      if (blocks)
+        for (int c = 0; c < 6; c++) bbase[6 * i + c] = bstiff[6 * i + c];
     }
+    std::copy(kbase.begin(), kbase.end(), kstiff);
+    if (blocks) std::copy(bbase.begin(), bbase.end(), bstiff.begin());
   } else {
     kbase.assign(kstiff, kstiff + nlocal);
     if (blocks) bbase.assign(bstiff.begin(), bstiff.begin() + 6 * (size_t) nlocal);
@@ -1796,13 +1793,14 @@ void PairPeriUnsat::stiffness_bound(double *kout, double *blocks, bool record)
     const bool rows_only = record && bound_request == kind && bound_rows_possible(kind);
     bound_fusing = kind;
     bound_start();
-    std::vector<double> th(nlocal, 0.0), fo(3 * (size_t) nlocal, 0.0);
+    std::vector<double> th(nlocal, 0.0);
     theta_range_bound(0, nlocal, th.data());
     bound_factors();
     if (rows_only) {
       bound_select_rows();
       bound_rows_pass();
     } else {
+      std::vector<double> fo(3 * (size_t) nlocal, 0.0);
       force_range_bound(0, nlocal, fo.data());
     }
     bound_finish();

@@ -257,7 +257,7 @@ class PairPeriUnsat : public Pair {
   // the stiffness bound taken along by a force evaluation (request_bound)
   int bound_request = 0;     // 0 none, 1 row bound, 2 with blocks
   int bound_fusing = 0;      // the same, in the evaluation under way
-  bool bound_rows_only = false;    // which computes only the rows of brows
+  bool bound_rows_only = false;    // which computes only the rows of rowlist
   bigint coef_version = 0;   // bumped when a point's suction or type changed
   bigint base_coef = -1;     // coef_version of the base
   bigint bound_eval = -1;    // neval of the evaluation whose bound kstiff/bstiff hold
@@ -273,10 +273,7 @@ class PairPeriUnsat : public Pair {
   std::vector<double> kbase, bbase;
   int base_kind = 0;
   std::vector<char> fam_changed;     // per local atom: lost a bond since the base
-  // per atom (local + ghost): a row computed anew (bound_select_rows); the
-  // force loop's bound then takes only the bonds with such an end
-  std::vector<char> brows;
-  std::vector<int> rowlist;          // the local atoms of brows
+  std::vector<int> rowlist;          // local atoms whose rows are bounded anew (bound_select_rows)
   std::vector<double> bchanged;      // fam_changed, local and ghost (COMM_ROWS)
   bool bound_rows_possible(int kind) const;
   void bound_select_rows();
