@@ -89,15 +89,17 @@ def main(argv=None):
     ap.add_argument("-p", "--param", action="append", default=[], metavar="FIELD=V")
     args = ap.parse_args(argv)
     seeds = [int(s) for s in args.seeds.split(",")]
-    scene = load(ROOT / "inputs" / "disc.toml").with_params(
-        {**SMALL, **sweep.parse_overrides(args.param)})
+    overrides = sweep.parse_overrides(args.param)
+    scene = load(ROOT / "inputs" / "disc.toml").with_params({**SMALL, **overrides})
     names = args.paths.split(",")
     unknown = [k for k in names if k not in PATHS and k not in PRESETS]
     if unknown:
         raise SystemExit(f"disc50_paths.py: --paths {','.join(unknown)}: each must be a path "
                          f"({', '.join(PATHS)}) or a preset ({', '.join(PRESETS)})")
     paths = {k: PATHS[k] if k in PATHS else scene.preset_params(k) for k in names}
-    points = [{**p, "scene.seed": s} for p in paths.values() for s in seeds]
+    # the overrides over each path's own fields too (-p solver.check=5 on the
+    # paths that pin check 10)
+    points = [{**p, **overrides, "scene.seed": s} for p in paths.values() for s in seeds]
     runs = sweep.run_points(scene, points, args.out, jobs=args.jobs)
     table, frames = {}, []
     for k, (sc, res, d) in enumerate(runs):

@@ -362,6 +362,9 @@ SCHEMA: dict[str, dict] = {
         "mass": choice(("adr", "block", "physical"), "adr", "fictitious masses (adaptive "
                   "dynamic relaxation): scalar or 3x3 blocks of the stiffness bound; or rho V",
                   applies=DYNAMIC, keyword="mass"),
+        "safety": real(0.9, "time step of the dynamics as a fraction of the largest step its "
+                    "stiffness bound makes stable", None, "in (0, 1]", applies=DYNAMIC,
+                    keyword="safety"),
         "eta": real(0.1, "relative tolerance of a Newton iteration's linear solve", None,
                  "in (0, 1)", applies=NEWTON, keyword="eta"),
         "refactor": integer(20, "CG iterations of a Newton iteration that call for a new "

@@ -312,6 +312,20 @@ def test_screened_checks_on_one_and_two_ranks_and_across_a_restart(rundir):
         mode_text="bond checks screened")
 
 
+def test_the_scene_defaults_of_mode_dynamic_are_the_commands_own(rundir):
+    """The driver writes check, mass and safety only where a scene sets them
+    apart from the schema's defaults, so those must be the values the relax
+    command takes without them: its header line names them."""
+    from pydriver.schema import lookup
+
+    p = run_lmp(block(nsteps=1, relax="peri/unsat/relax 1 mode dynamic"), rundir)
+    assert p.returncode == 0, p.stdout[-2000:]
+    header = next(ln for ln in p.stdout.splitlines() if "mode dynamic (" in ln)
+    assert (f"(bond checks every {lookup('solver.check').default} steps, "
+            f"mass {lookup('solver.mass').default}, "
+            f"safety {lookup('solver.safety').default:g})") in header, header
+
+
 def test_dstress_sub_steps_by_hand(rundir):
     """One load step 0 -> 20 kPa, van Genuchten sa 20 kPa, n 2:
     S_r s = 20 t / sqrt(1 + t^2) kPa at t = s / 20 kPa.  The fewest equal
