@@ -141,16 +141,12 @@ def input_text(scene, geom, data_name: str, dump_dir: str = "dumps", alt_dir: st
         relax_opts += f" adapt {_fmt(sv['adapt'])}"
     if sv["dstress"] > 0:
         relax_opts += f" dstress {_fmt(sv['dstress'] * PRESSURE)}"
-    if sv["check"] != lookup("solver.check").default:
-        relax_opts += f" check {sv['check']}"
-    if sv["mass"] != lookup("solver.mass").default:
-        relax_opts += f" mass {sv['mass']}"
-    if sv["safety"] != lookup("solver.safety").default:
-        relax_opts += f" safety {_fmt(sv['safety'])}"
-    if sv["eta"] != lookup("solver.eta").default:
-        relax_opts += f" eta {_fmt(sv['eta'])}"
-    if sv["refactor"] != lookup("solver.refactor").default:
-        relax_opts += f" refactor {sv['refactor']}"
+    # the modes' own keywords (a field that does not apply to the scene's
+    # mode holds its default)
+    for key in ("check", "mass", "safety", "eta", "refactor"):
+        field = lookup(f"solver.{key}")
+        if sv[key] != field.default:
+            relax_opts += " " + field.words(sv[key], sv)
     flow_dt = (f" flow {_fmt(scene.flow_parameters()['step_time'] * units.TIME)}"
                if scene["flow"]["enabled"] else "")
     read_data = f"read_data       {input_word(data_name, 'data file')}"
