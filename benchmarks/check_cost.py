@@ -2,20 +2,20 @@
 
     .venv/bin/python benchmarks/check_cost.py [--input inputs/disc.in] [--start 40] [--steps 3]
                                               [--checks 10,5,3] [--screens no,yes]
-                                              [--nprocs 2] [--repeat 2]
+                                              [--damps 1] [--nprocs 2] [--repeat 2]
 
 Runs the input's relax command (mode dynamic) for its first `--start` load
 steps once and writes a restart there (in a scratch copy of inputs/), then
-continues it for `--steps` load steps with every `check N` of `--checks` and
-every `screen` of `--screens` (the fracture fixes' keyword), in turn,
-`--repeat` times.  The continuation is the input with `read_restart` for its
+continues it for `--steps` load steps with every `check N` of `--checks`,
+every `screen` of `--screens` (the fracture fixes' keyword) and every `damp D`
+of `--damps` (the relax command's), in turn, `--repeat` times.  The continuation is the input with `read_restart` for its
 data file, without what the restart holds (pair style and coefficients) and
 without its dumps.  Prints per row: the median wall time of the continuation
 (LAMMPS' own timer around the relax command), its force evaluations, bond
 checks, screened checks and the share of their bonds they evaluated, broken
 bonds, and the wall time over the first row's.  Rows with the same `check`
-break the same bonds (screening decides the same bonds); a warning says so
-if not.
+and `damp` break the same bonds (screening decides the same bonds); a
+warning says so if not.
 """
 
 import argparse
@@ -60,12 +60,24 @@ def lammps(workdir, name, nprocs):
     return p.stdout
 
 
-def continuation(text, steps, check, screen):
+def damp_values(text):
+    try:
+        vals = [float(v) for v in text.split(",") if v]
+    except ValueError:
+        vals = []
+    if not vals or not all(0.0 < v <= 1.0 for v in vals):
+        raise SystemExit(f"check_cost: --damps '{text}' must be comma-separated numbers in (0, 1]")
+    return vals
+
+
+def continuation(text, steps, check, screen, damp):
     """The input from start.restart: its set-up without the restart's part,
-    its fixes (fracture fixes with `screen`) and `steps` load steps."""
+    its fixes (fracture fixes with `screen`) and `steps` load steps with
+    `check` and `damp`."""
     m = RELAX.search(text)
     keywords = re.sub(r"\s+every\s+.*$", "", m.group(2))    # no dumps
     keywords = re.sub(r"\s+check\s+\S+", "", keywords) + f" check {check}"
+    keywords = re.sub(r"\s+damp\s+\S+", "", keywords) + f" damp {damp:g}"
     out = []
     for line in text[:m.start()].splitlines():
         word = line.split()[0] if line.split() else ""
@@ -90,10 +102,12 @@ def main(argv=None):
     ap.add_argument("--steps", type=int, default=3, help="load steps timed after it")
     ap.add_argument("--checks", default="10,5,3")
     ap.add_argument("--screens", default="no,yes")
+    ap.add_argument("--damps", default="1")
     ap.add_argument("--nprocs", type=int, default=2)
     ap.add_argument("--repeat", type=int, default=2)
     args = ap.parse_args(argv)
     checks = positive_ints(args.checks, "--checks")
+    damps = damp_values(args.damps)
     screens = [s for s in args.screens.split(",") if s]
     if not screens or any(s not in ("yes", "no") for s in screens):
         raise SystemExit(f"check_cost: --screens '{args.screens}' must be yes and/or no")
@@ -117,39 +131,39 @@ def main(argv=None):
         print(f"check_cost: load steps 1-{args.start} of {args.input} ...", file=sys.stderr,
               flush=True)
         lammps(work, "start.in", args.nprocs)
-        for check in checks:
-            for screen in screens:
-                (work / f"c{check}{screen}.in").write_text(
-                    continuation(text, args.steps, check, screen))
+        cases = [(c, s, d) for c in checks for s in screens for d in damps]
+        for check, screen, damp in cases:
+            (work / f"c{check}{screen}d{damp:g}.in").write_text(
+                continuation(text, args.steps, check, screen, damp))
         for rep in range(args.repeat):
-            for check in checks:
-                for screen in screens:
-                    print(f"\rrun {rep + 1}/{args.repeat}: check {check:<3} screen {screen:<3}",
-                          end="", file=sys.stderr, flush=True)
-                    out = lammps(work, f"c{check}{screen}.in", args.nprocs)
-                    s, sc, w = SUMMARY.search(out), SCREENED.search(out), WALL.search(out)
-                    if not (s and sc and w):
-                        raise SystemExit("check_cost: no relax summary or timer in the output")
-                    rows.setdefault((check, screen), []).append(
-                        (float(w.group(1)), int(s.group(2)), int(s.group(1)), int(sc.group(1)),
-                         float(sc.group(2)), int(s.group(3))))
+            for check, screen, damp in cases:
+                print(f"\rrun {rep + 1}/{args.repeat}: check {check:<3} screen {screen:<3} "
+                      f"damp {damp:<5g}", end="", file=sys.stderr, flush=True)
+                out = lammps(work, f"c{check}{screen}d{damp:g}.in", args.nprocs)
+                s, sc, w = SUMMARY.search(out), SCREENED.search(out), WALL.search(out)
+                if not (s and sc and w):
+                    raise SystemExit("check_cost: no relax summary or timer in the output")
+                rows.setdefault((check, screen, damp), []).append(
+                    (float(w.group(1)), int(s.group(2)), int(s.group(1)), int(sc.group(1)),
+                     float(sc.group(2)), int(s.group(3))))
         print(file=sys.stderr)
 
     base = float(np.median([r[0] for r in next(iter(rows.values()))]))
     print(f"{args.input}: load steps {args.start + 1}-{args.start + args.steps} from a restart, "
           f"{args.nprocs} rank(s), median of {args.repeat} runs per row, rows in turn")
-    print(f"{'check':>5} {'screen':>6} {'wall s':>8} {'fevals':>7} {'checks':>6} "
+    print(f"{'check':>5} {'screen':>6} {'damp':>5} {'wall s':>8} {'fevals':>7} {'checks':>6} "
           f"{'screened':>8} {'bonds %':>7} {'broken':>7} {'vs first':>8}")
-    for (check, screen), rs in rows.items():
+    for (check, screen, damp), rs in rows.items():
         t = float(np.median([r[0] for r in rs]))
         _, fe, nc, ns, share, nb = rs[0]
-        print(f"{check:>5} {screen:>6} {t:8.2f} {fe:7d} {nc:6d} {ns:8d} {share:7.1f} {nb:7d} "
-              f"{t / base:8.2f}")
+        print(f"{check:>5} {screen:>6} {damp:>5g} {t:8.2f} {fe:7d} {nc:6d} {ns:8d} {share:7.1f} "
+              f"{nb:7d} {t / base:8.2f}")
     for check in checks:
-        broken = {rs[0][5] for (c, _), rs in rows.items() if c == check}
-        if len(broken) > 1:
-            print(f"warning: check {check}: the screens broke different numbers of bonds: "
-                  f"{sorted(broken)}")
+        for damp in damps:
+            broken = {rs[0][5] for (c, _, d), rs in rows.items() if c == check and d == damp}
+            if len(broken) > 1:
+                print(f"warning: check {check}, damp {damp:g}: the screens broke different "
+                      f"numbers of bonds: {sorted(broken)}")
 
 
 if __name__ == "__main__":

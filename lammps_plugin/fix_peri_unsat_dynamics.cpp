@@ -46,6 +46,7 @@ FixPeriUnsatDynamics::FixPeriUnsatDynamics(LAMMPS *lmp, int narg, char **arg) :
   peratom_freq = 1;
   kind = ADR;
   safety = 0.9;
+  damp = 1.0;
   dt = 1.0;
   omega = 0.0;
   c = 0.0;
@@ -68,10 +69,11 @@ int FixPeriUnsatDynamics::setmask()
   return INITIAL_INTEGRATE | FINAL_INTEGRATE | END_OF_STEP | POST_RUN;
 }
 
-void FixPeriUnsatDynamics::configure(int mass_kind, double s)
+void FixPeriUnsatDynamics::configure(int mass_kind, double s, double d)
 {
   kind = mass_kind;
   safety = s;
+  damp = d;
 }
 
 /* ---------------------------------------------------------------------- */
@@ -408,7 +410,7 @@ void FixPeriUnsatDynamics::final_integrate()
     const double w2 = -(qall[0] - a_prev) / b_prev;
     if (w2 > 0.0) {
       omega = std::sqrt(w2);
-      c = MIN(2.0 * omega, 2.0 / dt);
+      c = MIN(damp * 2.0 * omega, 2.0 / dt);
     } else {
       c = 0.0;
     }

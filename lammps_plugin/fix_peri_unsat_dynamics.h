@@ -5,7 +5,8 @@
    1983 and Kilic and Madenci 2010):
      v^{n+1/2} = ((2 - c dt) v^{n-1/2} + 2 dt F^n / M) / (2 + c dt)
      x^{n+1}   = x^n + dt v^{n+1/2}
-   with the damping c = 2 omega from the Rayleigh quotient of the last step,
+   with the damping c = 2 damp omega (damp in (0, 1], 1: the critical
+   damping of that frequency) from the Rayleigh quotient of the last step,
      omega^2 = -(du . (F^n - F^{n-1})) / (du . M du),  du = dt v^{n-1/2},
    and the masses M_i either physical (rho_i V_i, dt from the stability
    bound) or fictitious (dt = 1, M_i from the stability bound, ADR).  The
@@ -56,8 +57,8 @@ class FixPeriUnsatDynamics : public Fix {
   enum Mass { ADR = 0, BLOCK, PHYSICAL, NMASS };
   static const char *const MASS_NAMES[NMASS];    // the keyword value of each, by Mass
   // masses: ADR (scalar, dt = 1), BLOCK (3x3, dt = 1) or PHYSICAL (rho V);
-  // safety in (0, 1]
-  void configure(int mass_kind, double safety);
+  // safety in (0, 1]; damp in (0, 1], the damping's share of 2 omega
+  void configure(int mass_kind, double safety, double damp);
   // masses and time step from the stiffness bound of the current state (the
   // pair's state must be that of the current positions and bonds, as a
   // force evaluation leaves it).  Collective.
@@ -90,7 +91,7 @@ class FixPeriUnsatDynamics : public Fix {
 
  private:
   int kind;
-  double safety;
+  double safety, damp;
   double *mass, *kbound;
   double *mblock, *minv;    // BLOCK: M_i and M_i^-1 (6 per atom: xx yy zz xy xz yz)
   // per-atom output: the bound the masses came from (k_i, D_i; 7 per atom)

@@ -12,6 +12,7 @@
                                       dynamic relaxation, default) or rho V with the
                                       stable time step
      safety  s                        dynamic: fraction of the stable step (0.9)
+     damp    d                        dynamic: damping as a share of 2 omega (1)
      passes  P                        cap on break-relax passes per load step (1000)
      ftol    f                        force tolerance relative to the load (1e-6):
                                       max_i |F_i| < f * Vbar^(2/3) * max(S_r s, 1e-6 K)

@@ -346,6 +346,8 @@ class Newton : public QuasiStatic {
                           block-diagonal stiffness bound; or rho V with the
                           stable time step
      safety s             fraction of the stable time step (0.9)
+     damp d               the damping as a share of the critical damping of
+                          the motion's current frequency, 2 omega (1)
 ------------------------------------------------------------------------- */
 
 class Dynamic : public RelaxMode {
@@ -353,7 +355,10 @@ class Dynamic : public RelaxMode {
   Dynamic(LAMMPS *lmp, RelaxPeriUnsat &run) : RelaxMode(lmp, run) {}
   const char *name() const override { return "dynamic"; }
   const char *kind() const override { return "dynamic"; }
-  std::vector<std::string> keywords() const override { return {"check", "mass", "safety"}; }
+  std::vector<std::string> keywords() const override
+  {
+    return {"check", "mass", "safety", "damp"};
+  }
 
   int keyword(int, char **arg, int iarg) override
   {
@@ -371,11 +376,16 @@ class Dynamic : public RelaxMode {
       if (mass_kind < 0)
         error->all(FLERR, "peri/unsat/relax: mass '{}' must be {}, {} or {}", val, names[0],
                    names[1], names[2]);
-    } else {
+    } else if (key == "safety") {
       safety = utils::numeric(FLERR, val, false, lmp);
       if (!(safety > 0.0 && safety <= 1.0))
         error->all(FLERR, "peri/unsat/relax: safety {} must be in (0, 1] (the fraction of the "
                    "stable time step)", val);
+    } else {
+      damp = utils::numeric(FLERR, val, false, lmp);
+      if (!(damp > 0.0 && damp <= 1.0))
+        error->all(FLERR, "peri/unsat/relax: damp {} must be in (0, 1] (the share of the "
+                   "critical damping 2 omega)", val);
     }
     return 2;
   }
@@ -383,7 +393,7 @@ class Dynamic : public RelaxMode {
   void setup() override
   {
     dyn = own_integrator<FixPeriUnsatDynamics>(lmp, "PERI_UNSAT_DYNAMICS", "dynamic integrates");
-    dyn->configure(mass_kind, safety);
+    dyn->configure(mass_kind, safety, damp);
     screen_counts(screen0);
     rows0[0] = run.pair->bound_rows_renewed;
     rows0[1] = run.pair->bound_rows_offered;
@@ -391,8 +401,9 @@ class Dynamic : public RelaxMode {
 
   std::string header() const override
   {
-    return fmt::format("mode dynamic (bond checks every {} steps, mass {}, safety {:g}), at most",
-                       check_every, FixPeriUnsatDynamics::MASS_NAMES[mass_kind], safety);
+    return fmt::format("mode dynamic (bond checks every {} steps, mass {}, safety {:g}, damp "
+                       "{:g}), at most", check_every, FixPeriUnsatDynamics::MASS_NAMES[mass_kind],
+                       safety, damp);
   }
 
   void load_step(Step &sp) override
@@ -426,6 +437,7 @@ class Dynamic : public RelaxMode {
   int check_every = 10;
   int mass_kind = FixPeriUnsatDynamics::ADR;
   double safety = 0.9;
+  double damp = 1.0;
   FixPeriUnsatDynamics *dyn = nullptr;
   bigint screen0[3] = {0, 0, 0};    // the breakers' screen counts at setup
   bigint rows0[2] = {0, 0};         // the pair's rows of bounds after breaks at setup

@@ -143,7 +143,7 @@ def input_text(scene, geom, data_name: str, dump_dir: str = "dumps", alt_dir: st
         relax_opts += f" dstress {_fmt(sv['dstress'] * PRESSURE)}"
     # the modes' own keywords (a field that does not apply to the scene's
     # mode holds its default)
-    for key in ("check", "mass", "safety", "eta", "refactor"):
+    for key in ("check", "mass", "safety", "damp", "eta", "refactor"):
         field = lookup(f"solver.{key}")
         if sv[key] != field.default:
             relax_opts += " " + field.words(sv[key], sv)

@@ -365,6 +365,9 @@ SCHEMA: dict[str, dict] = {
         "safety": real(0.9, "time step of the dynamics as a fraction of the largest step its "
                     "stiffness bound makes stable", None, "in (0, 1]", applies=DYNAMIC,
                     keyword="safety"),
+        "damp": real(1.0, "damping of the dynamics as a share of the critical damping of the "
+                  "motion's current frequency (2 omega)", None, "in (0, 1]", applies=DYNAMIC,
+                  keyword="damp"),
         "eta": real(0.1, "relative tolerance of a Newton iteration's linear solve", None,
                  "in (0, 1)", applies=NEWTON, keyword="eta"),
         "refactor": integer(20, "CG iterations of a Newton iteration that call for a new "

@@ -9,7 +9,7 @@ import re
 import numpy as np
 import pytest
 
-from builders import (PeriSystem, block, irregular_cloud, notched_bar_continuation,
+from builders import (MICRO_LATTICE, PeriSystem, block, irregular_cloud, notched_bar_continuation,
                       notched_bar_input, placed_points, ranks_and_restart_agree, read_dump,
                       relax_table, relaxed_blocks, run_lmp)
 from refmodel import van_genuchten
@@ -161,6 +161,59 @@ def test_dynamic_free_body_settles_to_the_closed_form_shrinkage(mass):
     assert err.max() < 1e-5, err.max()
 
 
+CENTRE_SPRING = MICRO_LATTICE + """region box block -0.5 2.5 -0.5 2.5 -0.5 2.5
+create_box 1 box
+create_atoms 1 box
+set group all volume 1.0e9
+set group all density 1.8
+pair_style peri/unsat
+pair_coeff 1 1 4.9e4 1.88e4 1500.0
+group centre id 14
+group rim subtract all centre
+fix hold rim setforce 0.0 0.0 0.0
+displace_atoms centre move {u0} 0.0 0.0 units box
+dump d centre custom 1 traj.dump id x
+dump_modify d format float %.17g
+peri/unsat/relax 0 mode dynamic mass adr ftol 1e-12 {damp}
+"""
+
+
+def dump_track(path):
+    """x of a one-atom dump by timestep (the last frame of each step)."""
+    lines = path.read_text().splitlines()
+    track = {}
+    for k, ln in enumerate(lines):
+        if ln.startswith("ITEM: TIMESTEP"):
+            track[int(lines[k + 1])] = float(lines[k + 9].split()[1])
+    return np.array([track[n] for n in sorted(track)])
+
+
+@pytest.mark.parametrize("damp", [None, 1.0, 0.5, 0.25])
+def test_damping_is_its_share_of_twice_the_motions_frequency(rundir, damp):
+    """The middle point of a 3 x 3 x 3 cube, its 26 neighbours held, moved
+    by u0 along x: by the cube's symmetry a one-degree-of-freedom spring,
+    F = -k u.  With dt = 1 the first step gives a = k / M = 2 (1 - u1 / u0);
+    the Rayleigh quotient of each step is then a, so c = min(2 damp sqrt(a),
+    2) and the central-difference recurrence v' = ((2 - c) v + 2 F / M) /
+    (2 + c), u' = u + v' gives the whole track by hand (damp 1 where the
+    keyword is left out)."""
+    u0 = 1.0e-3
+    text = CENTRE_SPRING.format(u0=u0, damp="" if damp is None else f"damp {damp}")
+    p = run_lmp(text, rundir)
+    assert p.returncode == 0, p.stdout[-2000:]
+    u = dump_track(rundir / "traj.dump") - 1000.0
+    assert len(u) > 40 and u[0] == pytest.approx(u0, rel=1e-9)
+    a = 2.0 * (1.0 - u[1] / u[0])
+    assert 0.1 < a < 4.0
+    c = min(2.0 * (1.0 if damp is None else damp) * np.sqrt(a), 2.0)
+    ref = [u[0], u[1]]
+    v = u[1] - u[0]
+    for _ in range(38):
+        v = ((2.0 - c) * v - 2.0 * a * ref[-1]) / (2.0 + c)
+        ref.append(ref[-1] + v)
+    np.testing.assert_allclose(u[:40], ref, rtol=0, atol=1e-5 * u0)
+
+
 CONTACT_PUSH = """units micro
 boundary m m m
 atom_style peri
@@ -237,22 +290,23 @@ def test_dynamic_reaches_the_minimisers_equilibrium(rundir):
         assert max(r["fevals"] for r in rows[2:]) <= 50, rows
 
 
-def dynamic_bar(relax_steps=20, mass="adr", check=5, **kw):
+def dynamic_bar(relax_steps=20, mass="adr", check=5, damp=1.0, **kw):
     """The notched bar of test_fracture in mode dynamic."""
     text = notched_bar_input(relax_steps=relax_steps, **kw)
     old = f"peri/unsat/relax {relax_steps}\n"
     assert old in text
     return text.replace(old, f"peri/unsat/relax {relax_steps} mode dynamic check {check} "
-                        f"mass {mass}\n")
+                        f"mass {mass} damp {damp:g}\n")
 
 
 @pytest.mark.mpi
-@pytest.mark.parametrize("mass", ["adr", "block"])
-def test_dynamic_cracks_on_one_and_two_ranks_and_across_a_restart(rundir, mass):
+@pytest.mark.parametrize("mass,damp", [("adr", 1.0), ("block", 1.0), ("block", 0.5)])
+def test_dynamic_cracks_on_one_and_two_ranks_and_across_a_restart(rundir, mass, damp):
     ranks_and_restart_agree(
-        rundir, lambda **kw: dynamic_bar(mass=mass, **kw),
-        notched_bar_continuation(f"peri/unsat/relax 16 mode dynamic check 5 mass {mass}"),
-        mode_text=f"mass {mass}")
+        rundir, lambda **kw: dynamic_bar(mass=mass, damp=damp, **kw),
+        notched_bar_continuation(f"peri/unsat/relax 16 mode dynamic check 5 mass {mass} "
+                                 f"damp {damp:g}"),
+        mode_text=f"mass {mass}, safety 0.9, damp {damp:g})")
 
 
 def with_screen(text, rule, screen):
@@ -313,7 +367,7 @@ def test_screened_checks_on_one_and_two_ranks_and_across_a_restart(rundir):
 
 
 def test_the_scene_defaults_of_mode_dynamic_are_the_commands_own(rundir):
-    """The driver writes check, mass and safety only where a scene sets them
+    """The driver writes check, mass, safety and damp only where a scene sets them
     apart from the schema's defaults, so those must be the values the relax
     command takes without them: its header line names them."""
     from pydriver.schema import lookup
@@ -323,7 +377,8 @@ def test_the_scene_defaults_of_mode_dynamic_are_the_commands_own(rundir):
     header = next(ln for ln in p.stdout.splitlines() if "mode dynamic (" in ln)
     assert (f"(bond checks every {lookup('solver.check').default} steps, "
             f"mass {lookup('solver.mass').default}, "
-            f"safety {lookup('solver.safety').default:g})") in header, header
+            f"safety {lookup('solver.safety').default:g}, "
+            f"damp {lookup('solver.damp').default:g})") in header, header
 
 
 def test_dstress_sub_steps_by_hand(rundir):
@@ -348,6 +403,9 @@ def test_dstress_sub_steps_by_hand(rundir):
     ("mode dynamic adapt 0.1", "keyword adapt applies to the quasi-static modes"),
     ("mode dynamic ftol/pass 1e-4", "keyword ftol/pass applies to the quasi-static modes"),
     ("mode dynamic safety 1.5", "safety 1.5 must be in (0, 1]"),
+    ("mode dynamic damp 0", "damp 0 must be in (0, 1]"),
+    ("mode dynamic damp 1.2", "damp 1.2 must be in (0, 1]"),
+    ("mode staggered damp 0.5", "keyword damp applies to mode dynamic only"),
     ("mode dynamic mass heavy", "mass 'heavy' must be adr, block or physical"),
     ("dstress -1", "dstress -1 must be positive"),
     ("dstress 2 adapt 0.1", "dstress and adapt both sub-step the load"),

@@ -350,9 +350,9 @@ def test_writer_models_only_what_the_scene_needs():
 
 
 def test_dynamic_solver_fields_reach_the_relax_command():
-    """check, mass and safety reach peri/unsat/relax where a scene sets them
-    apart from their defaults (the plugin's own: test_dynamics.py), and a
-    safety outside (0, 1] or outside mode dynamic is refused."""
+    """check, mass, safety and damp reach peri/unsat/relax where a scene sets
+    them apart from their defaults (the plugin's own: test_dynamics.py), and a
+    safety or damp outside (0, 1] or outside mode dynamic is refused."""
     base = load(DATA / "tiny_bar.toml").with_params({"solver.mode": "dynamic"})
 
     def relax_line(scene):
@@ -360,14 +360,20 @@ def test_dynamic_solver_fields_reach_the_relax_command():
         return next(ln for ln in text.splitlines() if ln.startswith("peri/unsat/relax"))
 
     line = relax_line(base)
-    assert "mode dynamic" in line and not any(k in line.split() for k in ("check", "mass", "safety"))
+    assert "mode dynamic" in line and not any(k in line.split()
+                                              for k in ("check", "mass", "safety", "damp"))
     line = relax_line(base.with_params({"solver.safety": 0.99, "solver.mass": "block",
-                                        "solver.check": 5}))
-    assert " check 5 " in line and " mass block " in line and " safety 0.99" in line, line
+                                        "solver.check": 5, "solver.damp": 0.5}))
+    assert (" check 5 " in line and " mass block " in line and " safety 0.99" in line
+            and " damp 0.5" in line), line
     with pytest.raises(SceneError, match=r"solver.safety.*in \(0, 1\]"):
         base.with_params({"solver.safety": 1.5})
     with pytest.raises(SceneError, match="solver.safety: applies where solver.mode is dynamic"):
         base.with_params({"solver.mode": "staggered", "solver.safety": 0.99})
+    with pytest.raises(SceneError, match=r"solver.damp.*in \(0, 1\]"):
+        base.with_params({"solver.damp": 0.0})
+    with pytest.raises(SceneError, match="solver.damp: applies where solver.mode is dynamic"):
+        base.with_params({"solver.mode": "staggered", "solver.damp": 0.5})
 
 
 def test_sweep_values_parse_numbers_words_and_bracketed_lists():
