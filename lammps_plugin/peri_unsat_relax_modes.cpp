@@ -376,16 +376,15 @@ class Dynamic : public RelaxMode {
       if (mass_kind < 0)
         error->all(FLERR, "peri/unsat/relax: mass '{}' must be {}, {} or {}", val, names[0],
                    names[1], names[2]);
-    } else if (key == "safety") {
-      safety = utils::numeric(FLERR, val, false, lmp);
-      if (!(safety > 0.0 && safety <= 1.0))
-        error->all(FLERR, "peri/unsat/relax: safety {} must be in (0, 1] (the fraction of the "
-                   "stable time step)", val);
     } else {
-      damp = utils::numeric(FLERR, val, false, lmp);
-      if (!(damp > 0.0 && damp <= 1.0))
-        error->all(FLERR, "peri/unsat/relax: damp {} must be in (0, 1] (the share of the "
-                   "critical damping 2 omega)", val);
+      // safety and damp: shares in (0, 1]
+      const double v = utils::numeric(FLERR, val, false, lmp);
+      const bool is_safety = key == "safety";
+      if (!(v > 0.0 && v <= 1.0))
+        error->all(FLERR, "peri/unsat/relax: {} {} must be in (0, 1] ({})", key, val,
+                   is_safety ? "the fraction of the stable time step"
+                             : "the share of the critical damping 2 omega");
+      (is_safety ? safety : damp) = v;
     }
     return 2;
   }
